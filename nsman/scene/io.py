@@ -1,0 +1,167 @@
+"""SceneGraph <-> JSON, with validation that names the bad field, and atomic writes."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from nsman.scene.graph import Grasp, SceneGraph, SceneObject, Workspace
+
+FORMAT_VERSION = 1
+
+
+class SceneValidationError(ValueError):
+    """A scene file or dict is malformed; the message names the source and the field."""
+
+
+def scene_to_dict(scene: SceneGraph) -> dict[str, Any]:
+    def obj(o: SceneObject) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "id": o.id,
+            "instance": o.instance,
+            "category": o.category,
+            "color": o.color,
+            "material": o.material,
+            "box": [round(v, 6) for v in o.box],
+            "pose": [round(v, 6) for v in o.pose],
+        }
+        if o.bbox2d is not None:
+            d["bbox2d"] = [round(v, 3) for v in o.bbox2d]
+        if o.grasp is not None:
+            g = o.grasp
+            d["grasp"] = {
+                "u": round(g.u, 3), "v": round(g.v, 3), "angle": round(g.angle, 6),
+                "width": round(g.width, 6), "quality": round(g.quality, 6),
+            }
+            if g.position is not None:
+                d["grasp"]["position"] = [round(v, 6) for v in g.position]
+        return d
+
+    ws = scene.workspace
+    return {
+        "version": FORMAT_VERSION,
+        "scene_id": scene.scene_id,
+        "workspace": {"width": ws.width, "depth": ws.depth, "height": ws.height},
+        "objects": [obj(o) for o in scene.objects],
+    }
+
+
+def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        got = f"{len(value)} values" if isinstance(value, (list, tuple)) else type(value).__name__
+        raise SceneValidationError(f"{where}: expected a list of {n} numbers, got {got}")
+    out = []
+    for i, v in enumerate(value):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise SceneValidationError(f"{where}[{i}]: expected a finite number, got {v!r}")
+        out.append(float(v))
+    return tuple(out)
+
+
+def _number(d: dict, key: str, where: str) -> float:
+    if key not in d:
+        raise SceneValidationError(f"{where}.{key}: missing")
+    return _numbers([d[key]], 1, f"{where}.{key}")[0]
+
+
+def _string(d: dict, key: str, where: str) -> str:
+    v = d.get(key)
+    if not isinstance(v, str) or not v:
+        raise SceneValidationError(f"{where}.{key}: expected a non-empty string, got {v!r}")
+    return v
+
+
+def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
+    """Build a SceneGraph from its JSON dict; every error names ``source`` and the field path."""
+    if not isinstance(d, dict):
+        raise SceneValidationError(f"{source}: expected a JSON object at the top level")
+    version = d.get("version", FORMAT_VERSION)
+    if version != FORMAT_VERSION:
+        raise SceneValidationError(f"{source}: version: unsupported scene format {version!r}")
+    ws_raw = d.get("workspace", {})
+    if not isinstance(ws_raw, dict):
+        raise SceneValidationError(f"{source}: workspace: expected an object")
+    ws_vals = {k: _number(ws_raw, k, f"{source}: workspace") for k in ("width", "depth", "height") if k in ws_raw}
+    if any(v <= 0 for v in ws_vals.values()):
+        raise SceneValidationError(f"{source}: workspace: extents must be positive")
+    objs_raw = d.get("objects")
+    if not isinstance(objs_raw, list):
+        raise SceneValidationError(f"{source}: objects: expected a list")
+    objects = []
+    seen: set[int] = set()
+    for i, o in enumerate(objs_raw):
+        where = f"{source}: objects[{i}]"
+        if not isinstance(o, dict):
+            raise SceneValidationError(f"{where}: expected an object")
+        oid = o.get("id")
+        if isinstance(oid, bool) or not isinstance(oid, int) or oid <= 0:
+            raise SceneValidationError(f"{where}.id: expected a positive integer, got {oid!r}")
+        if oid in seen:
+            raise SceneValidationError(f"{where}.id: duplicate id {oid}")
+        seen.add(oid)
+        box = _numbers(o.get("box"), 6, f"{where}.box")
+        if min(box[3:]) <= 0:
+            raise SceneValidationError(f"{where}.box: sizes lx, ly, lz must be positive, got {box[3:]}")
+        grasp = None
+        if o.get("grasp") is not None:
+            g = o["grasp"]
+            gw = f"{where}.grasp"
+            if not isinstance(g, dict):
+                raise SceneValidationError(f"{gw}: expected an object")
+            pos = _numbers(g["position"], 3, f"{gw}.position") if g.get("position") is not None else None
+            grasp = Grasp(*(_number(g, k, gw) for k in ("u", "v", "angle", "width", "quality")), position=pos)
+        objects.append(
+            SceneObject(
+                id=oid,
+                instance=_string(o, "instance", where),
+                category=_string(o, "category", where),
+                color=_string(o, "color", where),
+                material=_string(o, "material", where),
+                box=box,  # type: ignore[arg-type]
+                pose=_numbers(o.get("pose", [0, 0, 0, 0]), 4, f"{where}.pose"),  # type: ignore[arg-type]
+                bbox2d=_numbers(o["bbox2d"], 4, f"{where}.bbox2d") if o.get("bbox2d") is not None else None,  # type: ignore[arg-type]
+                grasp=grasp,
+            )
+        )
+    scene_id = d.get("scene_id", "")
+    if not isinstance(scene_id, str):
+        raise SceneValidationError(f"{source}: scene_id: expected a string")
+    return SceneGraph(objects=tuple(objects), workspace=Workspace(**ws_vals), scene_id=scene_id)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def save_scene(scene: SceneGraph, path: str | os.PathLike) -> None:
+    atomic_write_text(path, json.dumps(scene_to_dict(scene), indent=1) + "\n")
+
+
+def load_scene(path: str | os.PathLike) -> SceneGraph:
+    """Read and validate a scene.json; errors name the file (and the field)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SceneValidationError(f"{path}: no such file") from None
+    except OSError as e:
+        raise SceneValidationError(f"{path}: cannot read ({e.strerror})") from None
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise SceneValidationError(f"{path}: malformed JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+    return scene_from_dict(raw, source=str(path))
