@@ -105,16 +105,21 @@ class Vocabulary:
         """Every (kind, concept) a word can name ("orange" is a colour and a category)."""
         return list(self._by_word.get(normalise(word), ()))
 
-    def resolve(self, kinds: tuple[str, ...], word: str) -> str | None:
-        """Canonical value for ``word`` as a concept value or a word of one of ``kinds``."""
+    def resolve(self, kinds: tuple[str, ...], word: str) -> tuple[str, str] | None:
+        """(kind, canonical value) that ``word`` names within ``kinds``, or None.
+
+        ``word`` may be a canonical value ("soda_can", "left") or any word, training or held-out
+        ("soda drink", "to the left of", "cyan"); kinds are tried in order.
+        """
         w = normalise(word)
         as_value = w.replace(" ", "_")
         for k in kinds:
             if as_value in self._concepts[k]:
-                return as_value
+                return k, as_value
+        for k in kinds:
             hit = self._by_kind_word.get((k, w))
             if hit is not None:
-                return hit.concept
+                return k, hit.concept
         return None
 
     def words(self, *, heldout: bool | None = None) -> list[ConceptWord]:

@@ -111,6 +111,9 @@ class SceneGraph:
         return self.hyper_relations[HYPER_RELATIONS.index(name)]
 
     @cached_property
-    def attributes(self) -> dict[str, tuple[str, ...]]:
-        """Per attribute (category, color, material, instance), the value of each object in order."""
-        return {a: tuple(getattr(o, a) for o in self.objects) for a in ("category", "color", "material", "instance")}
+    def attribute_arrays(self) -> dict[str, np.ndarray]:
+        """Per attribute (category, color, material, instance), the value of each object as an array."""
+        return {
+            a: np.array([getattr(o, a) for o in self.objects], dtype=object)
+            for a in ("category", "color", "material", "instance")
+        }
