@@ -7,7 +7,7 @@ parses and validates it. Every error names the file, the line and the field.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from importlib import resources
 from pathlib import Path
 
@@ -159,13 +159,13 @@ def parse_catalogue(path, name: str, *, require_dims: bool = True, closed_attrib
     return Catalogue(name=name, instances=tuple(instances))
 
 
-@lru_cache(maxsize=None)
+@cache
 def synhots() -> Catalogue:
     """The 58-instance SynHOTS catalogue."""
     return parse_catalogue(DATA / "synhots_catalogue.tsv", "synhots")
 
 
-@lru_cache(maxsize=None)
+@cache
 def hots() -> Catalogue:
     """The 46-instance real HOTS catalogue (no meshes or sizes: objects are observed, not rendered)."""
     return parse_catalogue(DATA / "hots_catalogue.tsv", "hots", require_dims=False, closed_attributes=False)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 from nsman.domain.catalogue import DATA, Catalogue, synhots
 
@@ -170,7 +170,7 @@ def build_vocabulary(raw: dict, catalogue: Catalogue, label: str = "vocabulary.j
     return Vocabulary(concepts)
 
 
-@lru_cache(maxsize=None)
+@cache
 def vocabulary() -> Vocabulary:
     """The SynHOTS vocabulary (Table 12) with the catalogue's instance-level names."""
     path = DATA / "vocabulary.json"

@@ -19,6 +19,8 @@ class SceneValidationError(ValueError):
 
 
 def scene_to_dict(scene: SceneGraph) -> dict[str, Any]:
+    """JSON-ready dict; floats are written unrounded so that a round trip is exact."""
+
     def obj(o: SceneObject) -> dict[str, Any]:
         d: dict[str, Any] = {
             "id": o.id,
@@ -26,19 +28,16 @@ def scene_to_dict(scene: SceneGraph) -> dict[str, Any]:
             "category": o.category,
             "color": o.color,
             "material": o.material,
-            "box": [round(v, 6) for v in o.box],
-            "pose": [round(v, 6) for v in o.pose],
+            "box": list(o.box),
+            "pose": list(o.pose),
         }
         if o.bbox2d is not None:
-            d["bbox2d"] = [round(v, 3) for v in o.bbox2d]
+            d["bbox2d"] = list(o.bbox2d)
         if o.grasp is not None:
             g = o.grasp
-            d["grasp"] = {
-                "u": round(g.u, 3), "v": round(g.v, 3), "angle": round(g.angle, 6),
-                "width": round(g.width, 6), "quality": round(g.quality, 6),
-            }
+            d["grasp"] = {"u": g.u, "v": g.v, "angle": g.angle, "width": g.width, "quality": g.quality}
             if g.position is not None:
-                d["grasp"]["position"] = [round(v, 6) for v in g.position]
+                d["grasp"]["position"] = list(g.position)
         return d
 
     ws = scene.workspace
