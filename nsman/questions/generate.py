@@ -1,0 +1,140 @@
+"""Generating a question file for a set of scenes: scene discovery, per-scene seeds, atomic output.
+
+Scenes come from a directory (every ``**/scene.json`` below it, e.g. ``data/<name>/scenes/train``) or,
+for a symbolic-only run without rendering, from the layout sampler: ``sampled:<N>`` gives N scenes
+``sampled_<split>_<k>`` drawn by :func:`nsman.scene.sample.sample_layout` (6 to 10 objects,
+scattered and crowded, 2 distractors), different per split.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import random
+import tempfile
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+
+from nsman.questions.engine import SPLITS, QuestionEngine
+from nsman.scene.graph import SceneGraph
+from nsman.scene.io import load_scene
+from nsman.scene.sample import LayoutConfig, sample_layout
+
+FIELD_ORDER = ("id", "scene_id", "split", "family", "template", "task", "question", "words", "tags", "abstract",
+               "program", "program_tokens", "program_abstract", "answer", "args", "split_kind")
+
+
+def scene_seed(seed: int, scene_id: str) -> int:
+    """A stable per-scene seed from the run seed and the scene id (independent of scene order)."""
+    return int.from_bytes(hashlib.sha256(f"{seed}:{scene_id}".encode()).digest()[:8], "little")
+
+
+def sampled_scenes(n: int, split: str = "train", seed: int = 0) -> Iterator[SceneGraph]:
+    for k in range(n):
+        sid = f"sampled_{split}_{k:06d}"
+        s = scene_seed(seed, sid)
+        cfg = LayoutConfig(n_objects=6 + s % 5, mode="crowded" if (s >> 8) % 3 == 0 else "scattered", distractors=2)
+        yield sample_layout(s % (2**32), cfg, scene_id=sid)
+
+
+def scene_paths(directory: Path | str) -> list[Path]:
+    d = Path(directory)
+    if not d.is_dir():
+        raise FileNotFoundError(f"scenes: {d} is not a directory")
+    paths = sorted(d.glob("**/scene.json"))
+    if not paths:
+        raise FileNotFoundError(f"scenes: no scene.json below {d}")
+    return paths
+
+
+def infer_split(scenes: str, split: str | None) -> str:
+    if split:
+        if split not in SPLITS:
+            raise ValueError(f"split: {split!r} is not one of {', '.join(SPLITS)}")
+        return split
+    name = Path(scenes).name
+    return name if name in SPLITS else "train"
+
+
+def _order(rec: dict) -> dict:
+    return {k: rec[k] for k in FIELD_ORDER if k in rec}
+
+
+def write_jsonl_atomic(path: Path | str, records: list[dict]) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            for r in records:
+                f.write(json.dumps(_order(r), ensure_ascii=False) + "\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def generate_questions(
+    scenes_dir: str | Path,
+    out_path: str | Path,
+    per_scene: int = 66,
+    seed: int = 0,
+    split: str | None = None,
+    progress: bool = True,
+    engine: QuestionEngine | None = None,
+) -> dict:
+    """Generate ``per_scene`` questions per scene and write them to ``out_path`` (JSON lines, atomically).
+
+    ``scenes_dir`` is a directory of scenes or ``sampled:<N>``; ``split`` (train, val, gen_test) defaults
+    to the directory's name when it is one of those, else train. Returns a summary dict.
+    """
+    scenes_dir = str(scenes_dir)
+    split = infer_split(scenes_dir, split)
+    if scenes_dir.startswith("sampled:"):
+        n = int(scenes_dir.split(":", 1)[1])
+        scenes: Iterator[SceneGraph] = sampled_scenes(n, split, seed)
+        total = n
+    else:
+        paths = scene_paths(scenes_dir)
+        scenes = (load_scene(p) for p in paths)
+        total = len(paths)
+    engine = engine or QuestionEngine()
+    records: list[dict] = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=f"questions [{split}]", unit="scene")
+    n_scenes = 0
+    short = 0
+    for scene in scenes:
+        recs = engine.generate_scene(scene, random.Random(scene_seed(seed, scene.scene_id)), per_scene, split)
+        short += per_scene - len(recs)
+        records.extend(recs)
+        n_scenes += 1
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(questions=len(records))
+    if bar is not None:
+        bar.close()
+    write_jsonl_atomic(out_path, records)
+    return {
+        "out": str(out_path), "split": split, "scenes": n_scenes, "questions": len(records),
+        "short_of_target": short, "per_family": dict(Counter(r["family"] for r in records)),
+        "disagreements": engine.stats.disagreements,
+    }
+
+
+def read_jsonl(path: Path | str) -> list[dict]:
+    out = []
+    with open(path, encoding="utf-8") as f:
+        for n, line in enumerate(f, 1):
+            if line.strip():
+                try:
+                    out.append(json.loads(line))
+                except json.JSONDecodeError as e:
+                    raise ValueError(f"{path}:{n}: malformed JSON: {e.msg}") from None
+    return out
