@@ -7,7 +7,7 @@ seed: 0
 per_scene: 66          # 6 per family x 11 families
 scenes: sampled:20
 split: null
-out: data/questions/${oc.select:split,train}.jsonl
+out: null             # null = <dataset>/questions/<split>.jsonl beside <dataset>/scenes/<split>, else data/questions/<split>.jsonl
 progress: true
 
 defaults:

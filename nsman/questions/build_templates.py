@@ -285,6 +285,11 @@ SAME_PHRASE = {
     "category": (["that is the same kind of object as", "of the same category as", "that is of the same type as"],
                  ["that are the same kind of object as", "of the same category as", "that are of the same type as"]),
 }
+SAME_PREDICATE = {  # 'How many cups ... the mug?'
+    "color": ["are the same color as", "have the same color as"],
+    "material": ["are made of the same material as", "have the same material as"],
+    "category": ["are the same kind of object as", "are of the same type as"],
+}
 OTHER_QUERY = {"color": "query_material", "material": "query_color", "category": "query_color"}
 
 
@@ -300,7 +305,7 @@ def same_relate() -> list[dict]:
                 if task in ("count", "exist"):
                     p, pl, sg = s_desc(2, (s,))
                     if task == "count":
-                        text = [f"How many {pl} {ph} the {an}?" for ph in pl_ph[:2]]
+                        text = [f"How many {pl} {ph} the {an}?" for ph in SAME_PREDICATE[attr]]
                         text.append(f"How many other {pl} {pl_ph[2]} the {an} are there?")
                     else:
                         text = [f"Is there another {sg} {ph} the {an}?" for ph in sg_ph[:2]]

@@ -201,7 +201,7 @@ def _choose_unique(w: _Walk, run, s: frozenset[int]) -> int:
             if inst in w.open_ok and v.filt(s, {"instance": inst}) == {t}:
                 chosen = {sl: None for sl in slot_names}
                 chosen[x_slot] = inst
-                if loc_slot is None or not (loc_slot in w.must):
+                if loc_slot is None or loc_slot not in w.must:
                     w.values.update(chosen)
                     w.used.add(t)
                     return t

@@ -58,6 +58,14 @@ def infer_split(scenes: str, split: str | None) -> str:
     return name if name in SPLITS else "train"
 
 
+def default_out(scenes: str, split: str) -> Path:
+    """``<dataset>/questions/<split>.jsonl`` for ``<dataset>/scenes/<split>``, else ``data/questions/<split>.jsonl``."""
+    p = Path(scenes)
+    if not scenes.startswith("sampled:") and p.parent.name == "scenes":
+        return p.parent.parent / "questions" / f"{split}.jsonl"
+    return Path("data") / "questions" / f"{split}.jsonl"
+
+
 def _order(rec: dict) -> dict:
     return {k: rec[k] for k in FIELD_ORDER if k in rec}
 
@@ -79,7 +87,7 @@ def write_jsonl_atomic(path: Path | str, records: list[dict]) -> None:
 
 def generate_questions(
     scenes_dir: str | Path,
-    out_path: str | Path,
+    out_path: str | Path | None,
     per_scene: int = 66,
     seed: int = 0,
     split: str | None = None,
@@ -89,10 +97,12 @@ def generate_questions(
     """Generate ``per_scene`` questions per scene and write them to ``out_path`` (JSON lines, atomically).
 
     ``scenes_dir`` is a directory of scenes or ``sampled:<N>``; ``split`` (train, val, gen_test) defaults
-    to the directory's name when it is one of those, else train. Returns a summary dict.
+    to the directory's name when it is one of those, else train; ``out_path`` None = :func:`default_out`.
+    Returns a summary dict.
     """
     scenes_dir = str(scenes_dir)
     split = infer_split(scenes_dir, split)
+    out_path = Path(out_path) if out_path else default_out(scenes_dir, split)
     if scenes_dir.startswith("sampled:"):
         n = int(scenes_dir.split(":", 1)[1])
         scenes: Iterator[SceneGraph] = sampled_scenes(n, split, seed)

@@ -24,7 +24,7 @@ from __future__ import annotations
 import json
 import re
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from nsman.dsl.primitives import PRIMITIVES
@@ -256,7 +256,7 @@ def load_templates(directory: Path | str | None = None) -> dict[str, list[Templa
     return {f.stem: load_family(f) for f in files}
 
 
-@lru_cache(maxsize=None)
+@cache
 def default_templates() -> dict[str, list[Template]]:
     return load_templates(TEMPLATE_DIR)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+import zlib
 from collections import Counter, defaultdict
 
 import pytest
@@ -45,9 +46,9 @@ def test_every_template_instantiates():
     scenes = list(sampled_scenes(12, "train", 7))
     eng = QuestionEngine(balancer=no_balance(), max_attempts=30)
     missing = []
-    for fam, temps in default_templates().items():
+    for temps in default_templates().values():
         for t in temps:
-            rng = random.Random(hash(t.key) % 1000)
+            rng = random.Random(zlib.crc32(t.key.encode()))
             if not any(eng.instantiate(t, s, rng, "train") is not None for s in scenes):
                 missing.append(t.key)
     assert not missing, f"templates that never instantiated on 12 sampled scenes: {missing}"

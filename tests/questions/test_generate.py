@@ -50,3 +50,10 @@ def test_benchmark_runs():
     r = subprocess.run([sys.executable, "scripts/benchmark.py", "questions", "--scenes", "2"], cwd=ROOT,
                        capture_output=True, text=True)
     assert r.returncode == 0 and "questions/s" in r.stdout, r.stderr
+
+
+def test_default_out_beside_the_dataset(tmp_path):
+    from nsman.questions.generate import default_out
+
+    assert default_out(str(tmp_path / "ds" / "scenes" / "val"), "val") == tmp_path / "ds" / "questions" / "val.jsonl"
+    assert default_out("sampled:3", "train").as_posix() == "data/questions/train.jsonl"

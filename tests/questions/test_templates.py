@@ -9,7 +9,12 @@ import pytest
 
 from nsman.questions import build_templates
 from nsman.questions.template import (
-    FAMILIES, TEMPLATE_DIR, TemplateError, default_templates, load_family, load_templates,
+    FAMILIES,
+    TEMPLATE_DIR,
+    TemplateError,
+    default_templates,
+    load_family,
+    load_templates,
 )
 
 TABLE_13 = {
