@@ -1,0 +1,88 @@
+"""The fixed RGB-D camera: pinhole intrinsics, pose, projection (OpenCV convention in meta.json).
+
+World frame = robot-base frame (DESIGN.md section 5): x right, y away from the robot, z up from the
+table top. The camera sits above and behind the robot base and looks forward-down at the table.
+``cam_to_world`` maps OpenCV camera coordinates (x right, y down, z forward) to the world frame;
+depth.png holds the z coordinate in that camera frame (millimetres).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Camera:
+    width: int = 320
+    height: int = 240
+    pos: tuple[float, float, float] = (0.0, -0.15, 1.0)
+    target: tuple[float, float, float] = (0.0, 0.35, 0.0)
+    fovy: float = 48.0  # vertical field of view, degrees (whole workspace in view at 4:3)
+
+    @property
+    def fy(self) -> float:
+        return self.height / 2 / math.tan(math.radians(self.fovy) / 2)
+
+    @property
+    def K(self) -> np.ndarray:
+        f = self.fy
+        return np.array([[f, 0, self.width / 2], [0, f, self.height / 2], [0, 0, 1.0]])
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Columns: camera x (right), y (down), z (forward) in world coordinates (OpenCV)."""
+        fwd = np.asarray(self.target, float) - np.asarray(self.pos, float)
+        fwd /= np.linalg.norm(fwd)
+        right = np.cross(fwd, [0.0, 0.0, 1.0])
+        right /= np.linalg.norm(right)
+        down = np.cross(fwd, right)
+        return np.stack([right, down, fwd], 1)
+
+    @property
+    def cam_to_world(self) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = self.rotation
+        T[:3, 3] = self.pos
+        return T
+
+    def mujoco_quat(self) -> np.ndarray:
+        """Orientation of a MuJoCo camera (looks along -z, y up) with the same view."""
+        import mujoco
+
+        R = self.rotation * np.array([1.0, -1.0, -1.0])  # x right, y up, z backward
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, R.reshape(-1))
+        return q
+
+    def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World points (N, 3) -> pixel coordinates (N, 2) and depth along the optical axis (N,)."""
+        p = (np.asarray(points, float) - np.asarray(self.pos)) @ self.rotation
+        z = p[:, 2]
+        uv = p[:, :2] / np.maximum(z[:, None], 1e-9) * self.fy + [self.width / 2, self.height / 2]
+        return uv, z
+
+    def backproject(self, depth_m: np.ndarray) -> np.ndarray:
+        """(H, W) depth in metres -> (H, W, 3) world points (what a later issue uses to rebuild boxes)."""
+        h, w = depth_m.shape
+        v, u = np.mgrid[0:h, 0:w] + 0.5
+        x = (u - self.width / 2) / self.fy * depth_m
+        y = (v - self.height / 2) / self.fy * depth_m
+        cam = np.stack([x, y, depth_m], -1)
+        return cam @ self.rotation.T + np.asarray(self.pos)
+
+    def to_meta(self) -> dict:
+        K = self.K
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2]),
+            "fovy_deg": self.fovy,
+            "position": list(map(float, self.pos)),
+            "target": list(map(float, self.target)),
+            "cam_to_world": [[round(float(v), 9) for v in row] for row in self.cam_to_world],
+            "convention": "OpenCV camera frame (x right, y down, z forward); pixel centres at (u+0.5, v+0.5); "
+                          "world = robot-base frame, z up from the table top; depth.png = camera z in mm, 0 = no return",
+        }

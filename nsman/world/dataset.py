@@ -1,0 +1,392 @@
+"""SynHOTS-style dataset generation: scenes on disk (DESIGN.md section 3), resumable and deterministic.
+
+``run(cfg)`` (called by ``scripts/generate_data.py``) writes ``data/<name>/``:
+
+- ``meta.json``: catalogue, camera intrinsics and pose, workspace, generator version, seed, config;
+- ``scenes/<split>/<scene_id>/{rgb.png, depth.png (uint16 mm), mask.png (instance ids), scene.json}``;
+- ``questions/<split>.jsonl`` through the question engine when it exposes ``generate_questions``;
+- ``README.md`` (dataset card with statistics) and ``contact_sheet.png`` / ``categories.png``.
+
+Every scene depends only on ``(seed, split, index)``, so any number of workers and any resume give
+identical files. A scene is written into a hidden temporary folder and renamed into place, so a
+killed run never leaves a half-written scene; a rerun removes stale temporaries, re-checks the
+finished scenes (an invalid one is regenerated) and renders only the missing ones.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing as mp
+import os
+import shutil
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nsman.domain.catalogue import synhots
+from nsman.scene.graph import SceneGraph, Workspace
+from nsman.scene.io import SceneValidationError, atomic_write_text, load_scene, save_scene
+
+log = logging.getLogger(__name__)
+
+GENERATOR_VERSION = "nsman.world/1"
+SPLITS = ("train", "val", "gen_test")
+SPLIT_CODE = {"train": 1, "val": 2, "gen_test": 3}
+FILES = ("rgb.png", "depth.png", "mask.png", "scene.json")
+
+
+@dataclass(frozen=True)
+class GenConfig:
+    name: str = "mini"
+    out_dir: str = "data/mini"
+    seed: int = 0
+    splits: tuple[tuple[str, int], ...] = (("train", 200), ("val", 50), ("gen_test", 50))
+    width: int = 320
+    height: int = 240
+    n_objects: tuple[int, int] = (4, 10)
+    crowded_fraction: float = 0.3
+    distractors: tuple[int, int] = (1, 3)
+    per_scene: int = 66
+    settle_time: float = 0.6
+    shadows: bool = True
+    antialias: bool = False
+    workers: int = 2
+    progress: bool = True
+    questions: bool = True
+
+    @staticmethod
+    def from_cfg(cfg: Any) -> GenConfig:
+        """From the composed Hydra config (``configs/generate.yaml`` + ``configs/data/*.yaml``)."""
+        d = cfg["data"]
+
+        def need(mapping, key, where):
+            if key not in mapping:
+                raise ValueError(f"{where}.{key}: missing from the config")
+            return mapping[key]
+
+        splits = need(d, "splits", "data")
+        for s, n in splits.items():
+            if s not in SPLITS:
+                raise ValueError(f"data.splits.{s}: unknown split (choose from {', '.join(SPLITS)})")
+            if not isinstance(n, int) or n < 0:
+                raise ValueError(f"data.splits.{s}: expected a non-negative integer, got {n!r}")
+        lo, hi = need(d, "n_objects", "data")
+        if not 1 <= lo <= hi:
+            raise ValueError(f"data.n_objects: expected [min, max] with 1 <= min <= max, got {[lo, hi]}")
+        image = need(d, "image", "data")
+        r = cfg.get("render", {}) or {}
+        return GenConfig(
+            name=str(need(d, "name", "data")),
+            out_dir=str(need(cfg, "out_dir", "")),
+            seed=int(need(d, "seed", "data")),
+            splits=tuple((str(s), int(n)) for s, n in splits.items()),
+            width=int(need(image, "width", "data.image")),
+            height=int(need(image, "height", "data.image")),
+            n_objects=(int(lo), int(hi)),
+            crowded_fraction=float(d.get("crowded_fraction", 0.3)),
+            distractors=tuple(int(v) for v in d.get("distractors", (1, 3))),  # type: ignore[arg-type]
+            per_scene=int(d.get("per_scene", 66)),
+            settle_time=float(r.get("settle_time", 0.6)),
+            shadows=bool(r.get("shadows", True)),
+            antialias=bool(r.get("antialias", False)),
+            workers=int(cfg.get("workers", 2)),
+            progress=bool(cfg.get("progress", True)),
+            questions=bool(cfg.get("questions", True)),
+        )
+
+    def identity(self) -> dict[str, Any]:
+        """What fixes the content of the files (a resume must match it)."""
+        d = asdict(self)
+        for k in ("out_dir", "workers", "progress", "questions", "splits"):
+            d.pop(k)
+        return d
+
+
+def scene_id(split: str, index: int) -> str:
+    return f"{split}_{index:06d}"
+
+
+def scene_rng(seed: int, split: str, index: int, attempt: int = 0) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, SPLIT_CODE[split], index, attempt]))
+
+
+# ----------------------------------------------------------------------------------------------
+# one scene
+
+
+_RENDERER = None
+
+
+def _renderer(cfg: GenConfig):
+    global _RENDERER
+    if _RENDERER is None:
+        from nsman.world.render import RenderConfig, SceneRenderer
+
+        _RENDERER = SceneRenderer(RenderConfig(width=cfg.width, height=cfg.height, shadows=cfg.shadows,
+                                               antialias=cfg.antialias, settle_time=cfg.settle_time))
+    return _RENDERER
+
+
+def _close_renderer() -> None:
+    global _RENDERER
+    if _RENDERER is not None:
+        _RENDERER.close()
+        _RENDERER = None
+
+
+def on_table(scene: SceneGraph, ws: Workspace) -> bool:
+    """Every settled object rests on the table top, inside the workspace, upright-ish."""
+    for o in scene.objects:
+        (x, y, z), (lx, ly, lz) = ws.metric_box(o.box)
+        if z - lz / 2 < -0.005 or abs(x) + lx / 2 > ws.width / 2 + 0.05 or y - ly / 2 < -0.05 or y + ly / 2 > ws.depth + 0.05:
+            return False
+    return True
+
+
+def make_scene(cfg: GenConfig, split: str, index: int):
+    """Sample, settle, render and annotate scene (split, index); retries (new sub-seed) if an
+    object left the table."""
+    from nsman.scene.sample import LayoutConfig, sample_layout
+
+    r = _renderer(cfg)
+    for attempt in range(10):
+        rng = scene_rng(cfg.seed, split, index, attempt)
+        n = int(rng.integers(cfg.n_objects[0], cfg.n_objects[1] + 1))
+        mode = "crowded" if rng.random() < cfg.crowded_fraction else "scattered"
+        dis = int(rng.integers(cfg.distractors[0], cfg.distractors[1] + 1))
+        layout = sample_layout(rng, LayoutConfig(n_objects=n, mode=mode, distractors=min(dis, n - 1)),
+                               r.catalogue, r.workspace, scene_id(split, index))
+        out = r.render(layout)
+        if on_table(out.scene, r.workspace):
+            return out, mode
+    raise RuntimeError(f"scene {scene_id(split, index)}: objects left the table in 10 attempts")
+
+
+def _write_png(path: Path, img: np.ndarray) -> None:
+    import cv2
+
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    ok = cv2.imwrite(str(path), img)
+    if not ok:
+        raise OSError(f"{path}: could not write PNG")
+
+
+def write_scene(out, split_dir: Path) -> Path:
+    """Write one rendered scene atomically: temp folder, then rename into place."""
+    sid = out.scene.scene_id
+    final = split_dir / sid
+    tmp = split_dir / f".{sid}.tmp-{os.getpid()}"
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    tmp.mkdir(parents=True)
+    _write_png(tmp / "rgb.png", out.rgb)
+    _write_png(tmp / "depth.png", out.depth_mm)
+    _write_png(tmp / "mask.png", out.mask)
+    save_scene(out.scene, tmp / "scene.json")
+    if final.exists():  # an invalid leftover that the caller chose to replace
+        shutil.rmtree(final)
+    os.rename(tmp, final)
+    return final
+
+
+def _work(args) -> tuple[str, int, str, float]:
+    cfg, split, index, split_dir = args
+    out, mode = make_scene(cfg, split, index)
+    write_scene(out, Path(split_dir))
+    return split, index, mode, out.max_speed
+
+
+def _init_worker() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+# ----------------------------------------------------------------------------------------------
+# validation
+
+
+def validate_scene_dir(path: str | os.PathLike, width: int | None = None, height: int | None = None) -> SceneGraph:
+    """Check a scene folder: files present, images readable with the right type/shape, mask ids
+    matching scene.json objects, 2D boxes and grasps filled. Errors name the file and field."""
+    import cv2
+
+    path = Path(path)
+    for f in FILES:
+        if not (path / f).is_file():
+            raise SceneValidationError(f"{path / f}: missing")
+    scene = load_scene(path / "scene.json")
+    rgb = cv2.imread(str(path / "rgb.png"), cv2.IMREAD_UNCHANGED)
+    depth = cv2.imread(str(path / "depth.png"), cv2.IMREAD_UNCHANGED)
+    mask = cv2.imread(str(path / "mask.png"), cv2.IMREAD_UNCHANGED)
+    if rgb is None or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise SceneValidationError(f"{path / 'rgb.png'}: expected an 8-bit RGB image")
+    h, w = rgb.shape[:2]
+    if (width and w != width) or (height and h != height):
+        raise SceneValidationError(f"{path / 'rgb.png'}: size {w}x{h}, expected {width}x{height}")
+    if depth is None or depth.dtype != np.uint16 or depth.shape != (h, w):
+        raise SceneValidationError(f"{path / 'depth.png'}: expected a {w}x{h} uint16 image (mm)")
+    if mask is None or mask.dtype != np.uint8 or mask.shape != (h, w):
+        raise SceneValidationError(f"{path / 'mask.png'}: expected a {w}x{h} uint8 instance-id image")
+    ids = set(np.unique(mask).tolist()) - {0}
+    known = {o.id for o in scene.objects}
+    if not ids <= known:
+        raise SceneValidationError(f"{path / 'mask.png'}: ids {sorted(ids - known)} are not objects of scene.json")
+    if not scene.objects:
+        raise SceneValidationError(f"{path / 'scene.json'}: objects: empty scene")
+    for i, o in enumerate(scene.objects):
+        if o.bbox2d is None:
+            raise SceneValidationError(f"{path / 'scene.json'}: objects[{i}].bbox2d: missing")
+        if o.grasp is None:
+            raise SceneValidationError(f"{path / 'scene.json'}: objects[{i}].grasp: missing")
+    return scene
+
+
+def _complete(path: Path, cfg: GenConfig) -> bool:
+    try:
+        validate_scene_dir(path, cfg.width, cfg.height)
+        return True
+    except SceneValidationError as e:
+        log.warning("regenerating %s (%s)", path.name, e)
+        return False
+
+
+# ----------------------------------------------------------------------------------------------
+# the whole dataset
+
+
+def camera_for(cfg: GenConfig):
+    from dataclasses import replace
+
+    from nsman.world.camera import Camera
+
+    return replace(Camera(), width=cfg.width, height=cfg.height)
+
+
+def write_meta(cfg: GenConfig, root: Path) -> None:
+    import mujoco
+
+    from nsman.world.assets import COLOR_RGB, MATERIAL_PARAMS
+
+    ws = Workspace()
+    meta = {
+        "name": cfg.name,
+        "generator_version": GENERATOR_VERSION,
+        "engine": f"mujoco {mujoco.__version__}",
+        "seed": cfg.seed,
+        "config": cfg.identity(),
+        "splits": dict(cfg.splits),
+        "camera": camera_for(cfg).to_meta(),
+        "workspace": {"width": ws.width, "depth": ws.depth, "height": ws.height,
+                      "frame": "robot base at the middle of the table's near edge; x right, y away, z up from the table top; "
+                               "boxes normalised by (width, depth, height)"},
+        "depth": {"unit": "mm", "dtype": "uint16", "invalid": 0},
+        "mask": {"dtype": "uint8", "background": 0, "ids": "scene.json objects[].id"},
+        "looks": {"colors_rgb": COLOR_RGB, "material_params": MATERIAL_PARAMS},
+        "catalogue": [
+            {"instance": i.name, "supercategory": i.supercategory, "category": i.category, "color": i.color,
+             "material": i.material, "shape": i.shape, "dims_m": list(i.dims)}
+            for i in synhots()
+        ],
+    }
+    path = root / "meta.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: malformed JSON ({e.msg}); delete it or choose another out_dir") from None
+        if old.get("config") != meta["config"] or old.get("generator_version") != GENERATOR_VERSION:
+            raise ValueError(
+                f"{path}: an existing dataset with a different config or generator version "
+                f"(config {old.get('config')} vs {meta['config']}); set overwrite=true or choose another out_dir"
+            )
+    atomic_write_text(path, json.dumps(meta, indent=1) + "\n")
+
+
+def pending(cfg: GenConfig, root: Path) -> list[tuple[str, int]]:
+    todo = []
+    for split, n in cfg.splits:
+        d = root / "scenes" / split
+        d.mkdir(parents=True, exist_ok=True)
+        for stale in d.glob(".*.tmp-*"):
+            shutil.rmtree(stale, ignore_errors=True)
+        for i in range(n):
+            p = d / scene_id(split, i)
+            if not (p.exists() and _complete(p, cfg)):
+                todo.append((split, i))
+    return todo
+
+
+def generate_scenes(cfg: GenConfig) -> dict[str, Any]:
+    """Render every missing scene of every split; returns timing info."""
+    root = Path(cfg.out_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    write_meta(cfg, root)
+    todo = pending(cfg, root)
+    total = sum(n for _, n in cfg.splits)
+    log.info("%s: %d of %d scenes to render (%d workers)", root, len(todo), total, cfg.workers)
+    jobs = [(cfg, s, i, str(root / "scenes" / s)) for s, i in todo]
+    t0 = time.time()
+    bar = None
+    if cfg.progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, initial=total - len(todo), desc=f"scenes {cfg.name}", unit="scene", dynamic_ncols=True)
+    try:
+        if cfg.workers <= 1 or len(jobs) <= 1:
+            for j in jobs:
+                _work(j)
+                if bar:
+                    bar.update(1)
+            _close_renderer()
+        else:
+            ctx = mp.get_context("spawn")  # no GL context may cross a fork
+            with ctx.Pool(cfg.workers, initializer=_init_worker, maxtasksperchild=None) as pool:
+                for _ in pool.imap_unordered(_work, jobs, chunksize=1):
+                    if bar:
+                        bar.update(1)
+    finally:
+        if bar:
+            bar.close()
+    dt = time.time() - t0
+    return {"rendered": len(todo), "seconds": dt}
+
+
+def generate_question_files(cfg: GenConfig, root: Path) -> list[str]:
+    """Questions through the question engine, if it is there yet (``nsman.questions.generate``)."""
+    try:
+        from nsman.questions.generate import generate_questions  # type: ignore[import-not-found]
+    except ImportError as e:
+        log.warning("questions skipped: nsman.questions.generate.generate_questions is not available (%s)", e)
+        return []
+    done = []
+    for split, n in cfg.splits:
+        if n == 0:
+            continue
+        out = root / "questions" / f"{split}.jsonl"
+        generate_questions(scenes_dir=root / "scenes" / split, out_path=out, per_scene=cfg.per_scene, seed=cfg.seed, split=split)
+        done.append(str(out))
+    return done
+
+
+def run(cfg: Any) -> dict[str, Any]:
+    """Entry point of ``scripts/generate_data.py``: scenes, questions, card."""
+    gcfg = GenConfig.from_cfg(cfg)
+    root = Path(gcfg.out_dir)
+    if cfg.get("overwrite", False) and root.exists():
+        shutil.rmtree(root)
+    t0 = time.time()
+    info = generate_scenes(gcfg)
+    qfiles = generate_question_files(gcfg, root) if gcfg.questions else []
+    from nsman.world.card import write_card
+
+    stats = write_card(gcfg, root, info)
+    info.update(total_seconds=time.time() - t0, questions=qfiles, stats=stats)
+    log.info("done: %d scenes rendered in %.1f s (%.1f s total); card %s", info["rendered"], info["seconds"],
+             info["total_seconds"], root / "README.md")
+    return info

@@ -1,0 +1,340 @@
+"""MuJoCo tabletop world: one pooled model per worker, physics settling, RGB-D + instance masks.
+
+All 58 catalogue models live in one compiled model as free bodies. Objects not in the current
+scene are parked behind the camera, out of view, with gravity compensation so they stay put;
+a scene resets the state, places its objects at the layout sampler's poses (a millimetre above the
+table), settles the physics, and re-measures everything from the settled state:
+
+- the normalised 3D box: the axis-aligned box of the object's visual mesh vertices (exact);
+- the yaw and position (pose);
+- the 2D box from the instance mask (from the projected 3D box if the object is fully occluded);
+- a top-down antipodal grasp from the object's heightmap (:mod:`nsman.world.grasp`).
+
+Relations follow from the settled boxes: they are computed by ``SceneGraph.relations``.
+Headless: set ``MUJOCO_GL=egl`` (default here) or ``osmesa``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, replace
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from nsman.domain.catalogue import Catalogue, synhots  # noqa: E402
+from nsman.scene.graph import Grasp, SceneGraph, Workspace  # noqa: E402
+from nsman.world.assets import ObjectAsset, catalogue_assets  # noqa: E402
+from nsman.world.camera import Camera  # noqa: E402
+from nsman.world.grasp import plan_topdown  # noqa: E402
+
+MUJOCO_VERSION = "4.0.1"  # the one engine for rendering and, later, the robot
+TABLE_RGB = (0.62, 0.47, 0.32)
+PARK_Y = -20.0
+
+
+def _wood_texture(size=(256, 256), seed: int = 7) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    h, w = size
+    y, x = np.mgrid[0:h, 0:w] / np.array([h, w])[:, None, None]
+    rings = 0.5 + 0.5 * np.sin(2 * np.pi * (9 * x + 0.25 * np.sin(2 * np.pi * y * 1.3)))
+    streak = rng.standard_normal(w)[None, :] * 0.03
+    img = np.asarray(TABLE_RGB) * (0.94 + 0.06 * rings[..., None] + streak[..., None]) * (1 + 0.015 * rng.standard_normal((h, w, 1)))
+    return (np.clip(img, 0, 1) * 255).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    width: int = 320
+    height: int = 240
+    shadows: bool = True
+    antialias: bool = False
+    settle_time: float = 0.6  # seconds of physics before measuring
+    timestep: float = 0.002
+    camera: Camera | None = None
+
+
+@dataclass
+class RenderedScene:
+    scene: SceneGraph
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth_mm: np.ndarray  # (H, W) uint16, 0 = no return
+    mask: np.ndarray  # (H, W) uint8 instance ids (0 background)
+    max_speed: float  # largest body speed at the end of settling (m/s), a settledness check
+
+
+def _add_texture(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> None:
+    t = spec.add_texture()
+    t.name = name
+    t.type = mujoco.mjtTexture.mjTEXTURE_2D
+    t.height, t.width = img.shape[:2]
+    t.nchannel = 3
+    t.data = np.ascontiguousarray(img).tobytes()  # row 0 = texture v 0
+
+
+def build_spec(assets: tuple[ObjectAsset, ...], workspace: Workspace, cfg: RenderConfig) -> mujoco.MjSpec:
+    camera = replace(cfg.camera or Camera(), width=cfg.width, height=cfg.height)
+    spec = mujoco.MjSpec()
+    spec.modelname = "nsman_tabletop"
+    spec.option.timestep = cfg.timestep
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.noslip_iterations = 0
+    spec.stat.extent = 2.0
+    spec.stat.center = [0.0, workspace.depth / 2, 0.0]
+    vis = spec.visual
+    vis.global_.offwidth = max(640, cfg.width)
+    vis.global_.offheight = max(480, cfg.height)
+    vis.map.znear = 0.01
+    vis.map.zfar = 30.0
+    vis.quality.shadowsize = 2048 if cfg.shadows else 0
+    vis.quality.offsamples = 4 if cfg.antialias else 0
+    vis.headlight.ambient = [0.35, 0.35, 0.35]
+    vis.headlight.diffuse = [0.35, 0.35, 0.35]
+    vis.headlight.specular = [0.15, 0.15, 0.15]
+
+    # sky, floor, table
+    sky = spec.add_texture()
+    sky.name = "sky"
+    sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
+    sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
+    sky.rgb1 = [0.75, 0.8, 0.85]
+    sky.rgb2 = [0.35, 0.38, 0.42]
+    sky.width = sky.height = 64
+    _add_texture(spec, "wood", _wood_texture())
+    m = spec.add_material()
+    m.name = "table"
+    m.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "wood"
+    m.texuniform = False
+    m.specular, m.shininess = 0.15, 0.2
+    fl = spec.add_material()
+    fl.name = "floor"
+    fl.rgba = [0.42, 0.42, 0.44, 1]
+    wb = spec.worldbody
+    g = wb.add_geom()
+    g.name = "floor"
+    g.type = mujoco.mjtGeom.mjGEOM_PLANE
+    g.size = [5, 5, 0.1]
+    g.pos = [0, 0, -0.75]
+    g.material = "floor"
+    hw, hd = workspace.width / 2 + 0.1, workspace.depth / 2 + 0.08
+    g = wb.add_geom()
+    g.name = "table"
+    g.type = mujoco.mjtGeom.mjGEOM_BOX
+    g.size = [hw, hd, 0.02]
+    g.pos = [0, workspace.depth / 2, -0.02]
+    g.material = "table"
+    g.friction = [0.9, 0.005, 0.0001]
+    lt = wb.add_light()
+    lt.name = "sun"
+    lt.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    lt.pos = [0.3, -0.4, 2.0]
+    lt.dir = [-0.25, 0.3, -1.0]
+    lt.diffuse = [0.6, 0.6, 0.58]
+    lt.specular = [0.4, 0.4, 0.4]
+    lt.castshadow = cfg.shadows
+    cam = wb.add_camera()
+    cam.name = "rgbd"
+    cam.pos = list(camera.pos)
+    cam.quat = camera.mujoco_quat()
+    cam.fovy = camera.fovy
+
+    for k, asset in enumerate(assets):
+        inst = asset.instance
+        body = wb.add_body()
+        body.name = f"obj_{inst.name}"
+        body.pos = [(k % 10) * 1.0, PARK_Y - (k // 10) * 1.0, 0.5]
+        body.gravcomp = 1.0  # compiled with gravity compensation; toggled per scene
+        body.add_freejoint()
+        body.explicitinertial = True
+        body.mass = asset.mass
+        lx, ly, lz = inst.dims
+        body.inertia = [asset.mass / 12 * (ly**2 + lz**2), asset.mass / 12 * (lx**2 + lz**2), asset.mass / 12 * (lx**2 + ly**2)]
+        body.ipos = [0, 0, 0]
+        for part in asset.parts:
+            nm = f"{inst.name}__{part.name}"
+            look = part.look
+            p = look.params()
+            mat = spec.add_material()
+            mat.name = nm
+            mat.specular, mat.shininess, mat.reflectance = p["specular"], p["shininess"], p["reflectance"]
+            if look.texture is not None:
+                _add_texture(spec, nm, look.texture)
+                mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = nm
+                mat.rgba = [1, 1, 1, p["alpha"]]
+            else:
+                mat.rgba = [*look.rgb, p["alpha"]]
+            mesh = spec.add_mesh()
+            mesh.name = nm
+            mesh.uservert = part.vertices.reshape(-1).tolist()
+            mesh.userface = part.faces.reshape(-1).tolist()
+            if part.texcoord is not None:
+                mesh.usertexcoord = part.texcoord.reshape(-1).tolist()
+                mesh.userfacetexcoord = part.faces.reshape(-1).tolist()
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+            vg = body.add_geom()
+            vg.name = f"vis_{nm}"
+            vg.type = mujoco.mjtGeom.mjGEOM_MESH
+            vg.meshname = nm
+            vg.material = nm
+            vg.contype = vg.conaffinity = 0
+            vg.group = 0
+        for j, hull in enumerate(asset.hulls):
+            nm = f"{inst.name}__hull{j}"
+            mesh = spec.add_mesh()
+            mesh.name = nm
+            mesh.uservert = np.asarray(hull, float).reshape(-1).tolist()
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_CONVEX
+            cg = body.add_geom()
+            cg.name = f"col_{nm}"
+            cg.type = mujoco.mjtGeom.mjGEOM_MESH
+            cg.meshname = nm
+            cg.group = 3
+            cg.rgba = [0.5, 0.5, 0.5, 0]
+            cg.friction = [1.0, 0.005, 0.0001]
+            if asset.rolling:
+                cg.condim = 6
+                cg.friction = [1.0, 0.02, 0.002]
+            else:
+                cg.condim = 4
+    return spec
+
+
+class SceneRenderer:
+    """One pooled MuJoCo model + offscreen renderer; call :meth:`render` per layout."""
+
+    def __init__(self, cfg: RenderConfig = RenderConfig(), catalogue: Catalogue | None = None,
+                 workspace: Workspace | None = None) -> None:
+        self.cfg = cfg
+        self.catalogue = catalogue or synhots()
+        self.workspace = workspace or Workspace()
+        self.camera = replace(cfg.camera or Camera(), width=cfg.width, height=cfg.height)
+        self.assets = catalogue_assets(self.catalogue)
+        self.index = {a.instance.name: k for k, a in enumerate(self.assets)}
+        self.model = build_spec(self.assets, self.workspace, cfg).compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"obj_{a.instance.name}") for a in self.assets])
+        self.qadr = np.array([m.jnt_qposadr[m.body_jntadr[b]] for b in self.body_ids])
+        self.dadr = np.array([m.jnt_dofadr[m.body_jntadr[b]] for b in self.body_ids])
+        # geom id -> asset index + 1 (0: not an object)
+        body_to_asset = np.zeros(m.nbody, int)
+        body_to_asset[self.body_ids] = np.arange(len(self.assets)) + 1
+        self.geom_asset = body_to_asset[m.geom_bodyid]
+        self.park_qpos = self.data.qpos.copy()
+        self.verts = [a.vertices for a in self.assets]
+        self.renderer = mujoco.Renderer(m, cfg.height, cfg.width)
+        self.cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "rgbd")
+        self.opt = mujoco.MjvOption()
+
+    def close(self) -> None:
+        if getattr(self, "renderer", None) is not None:
+            self.renderer.close()
+            self.renderer = None
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- physics ----------------------------------------------------------------------------
+
+    def _place(self, layout: SceneGraph) -> list[int]:
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = self.park_qpos
+        m.body_gravcomp[self.body_ids] = 1.0
+        active = []
+        for o in layout.objects:
+            k = self.index[o.instance]
+            active.append(k)
+            x, y, _, yaw = o.pose
+            lz = self.assets[k].instance.dims[2]
+            a = self.qadr[k]
+            d.qpos[a : a + 3] = (x, y, lz / 2 + 0.001)
+            d.qpos[a + 3 : a + 7] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
+            m.body_gravcomp[self.body_ids[k]] = 0.0
+        mujoco.mj_forward(m, d)
+        return active
+
+    def settle(self, layout: SceneGraph) -> tuple[list[int], float]:
+        active = self._place(layout)
+        n = max(1, int(round(self.cfg.settle_time / self.model.opt.timestep)))
+        mujoco.mj_step(self.model, self.data, n)
+        speed = 0.0
+        for k in active:
+            v = self.data.qvel[self.dadr[k] : self.dadr[k] + 3]
+            speed = max(speed, float(np.linalg.norm(v)))
+        return active, speed
+
+    def world_vertices(self, k: int) -> np.ndarray:
+        b = self.body_ids[k]
+        R = self.data.xmat[b].reshape(3, 3)
+        return self.verts[k] @ R.T + self.data.xpos[b]
+
+    def world_points(self, k: int) -> np.ndarray:
+        b = self.body_ids[k]
+        R = self.data.xmat[b].reshape(3, 3)
+        return self.assets[k].surface_points @ R.T + self.data.xpos[b]
+
+    # -- rendering --------------------------------------------------------------------------
+
+    def _images(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        r = self.renderer
+        r.update_scene(self.data, camera=self.cam_id, scene_option=self.opt)
+        rgb = r.render().copy()
+        r.enable_depth_rendering()
+        depth = r.render().copy()
+        r.disable_depth_rendering()
+        r.enable_segmentation_rendering()
+        seg = r.render().copy()
+        r.disable_segmentation_rendering()
+        return rgb, depth, seg
+
+    def render(self, layout: SceneGraph) -> RenderedScene:
+        """Settle ``layout`` (from :func:`nsman.scene.sample.sample_layout`) and annotate it."""
+        active, speed = self.settle(layout)
+        rgb, depth, seg = self._images()
+        ids = {k: o.id for k, o in zip(active, layout.objects)}
+        geom_obj = np.zeros(len(self.geom_asset) + 1, np.uint8)
+        for k, oid in ids.items():
+            geom_obj[:-1][self.geom_asset == k + 1] = oid
+        is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
+        gid = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0], len(self.geom_asset))
+        mask = geom_obj[gid]
+        valid = (depth > 0) & (depth < self.model.vis.map.zfar * self.model.stat.extent * 0.99)
+        depth_mm = np.where(valid, np.clip(np.round(depth * 1000.0), 0, 65535), 0).astype(np.uint16)
+
+        ws = self.workspace
+        objects = []
+        for k, o in zip(active, layout.objects):
+            v = self.world_vertices(k)
+            lo, hi = v.min(0), v.max(0)
+            box = ws.normalise_box((lo + hi) / 2, hi - lo)
+            b = self.body_ids[k]
+            R = self.data.xmat[b].reshape(3, 3)
+            yaw = math.atan2(R[1, 0], R[0, 0])
+            pos = self.data.xpos[b]
+            sel = mask == o.id
+            if sel.any():
+                vv, uu = np.nonzero(sel)
+                bbox2d = (float(uu.min()), float(vv.min()), float(uu.max() + 1), float(vv.max() + 1))
+            else:
+                uv, _ = self.camera.project(box_corners(lo, hi))
+                bbox2d = (float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()))
+            g = plan_topdown(self.world_points(k))
+            guv, _ = self.camera.project(np.array([[g.x, g.y, g.z],
+                                                   [g.x + 0.02 * math.cos(g.angle), g.y + 0.02 * math.sin(g.angle), g.z]]))
+            img_angle = math.atan2(guv[1, 1] - guv[0, 1], guv[1, 0] - guv[0, 0])
+            grasp = Grasp(float(guv[0, 0]), float(guv[0, 1]), img_angle, g.width, g.quality, (g.x, g.y, g.z))
+            objects.append(replace(o, box=box, pose=(float(pos[0]), float(pos[1]), float(pos[2]), yaw), bbox2d=bbox2d, grasp=grasp))
+        scene = SceneGraph(objects=tuple(objects), workspace=ws, scene_id=layout.scene_id)
+        return RenderedScene(scene, rgb, depth_mm, mask, speed)
+
+
+def box_corners(lo, hi) -> np.ndarray:
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
