@@ -279,7 +279,7 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
         "generator_version": GENERATOR_VERSION,
         "engine": f"mujoco {mujoco.__version__}",
         "seed": cfg.seed,
-        "config": cfg.identity(),
+        "config": json.loads(json.dumps(cfg.identity())),
         "splits": dict(cfg.splits),
         "camera": camera_for(cfg).to_meta(),
         "workspace": {"width": ws.width, "depth": ws.depth, "height": ws.height,
