@@ -462,11 +462,13 @@ def build_shape(inst: Instance, seed: int) -> tuple[list[Part], list[np.ndarray]
             prof = list(zip(r, z))
             look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=(0.95, 0.75, 0.2), spots=0.01))
         elif shape == "pear":
-            zz = np.linspace(0, 1, 18)
-            r = 0.5 * np.sin(np.pi * np.clip(zz * 1.0, 0, 1)) ** 0.6 * (1 - 0.45 * np.clip((zz - 0.35) / 0.65, 0, 1) ** 1.2)
-            r[0] = r[-1] = 0
-            prof = list(zip(r, zz * 1.45))
-            look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=(0.75, 0.75, 0.15), spots=0.03))
+            # round bulb, concave neck, small dome on top
+            bulb = [(0.5 * math.sin(a), 0.5 - 0.5 * math.cos(a)) for a in np.linspace(0, np.pi / 2, 8)]
+            neck = [(0.16 + 0.34 * (1 - t) ** 2, 0.5 + 0.8 * t) for t in np.linspace(0.1, 1, 8)]
+            dome = [(0.16 * math.cos(a), 1.3 + 0.12 * math.sin(a)) for a in np.linspace(0.3, np.pi / 2, 4)]
+            prof = bulb + neck + dome
+            prof[-1] = (0.0, prof[-1][1])
+            look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=(0.72, 0.8, 0.2), spots=0.04))
         else:
             t = np.linspace(0, 1, 16)
             phi = np.pi * t

@@ -390,3 +390,53 @@ def run(cfg: Any) -> dict[str, Any]:
     log.info("done: %d scenes rendered in %.1f s (%.1f s total); card %s", info["rendered"], info["seconds"],
              info["total_seconds"], root / "README.md")
     return info
+
+
+def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
+    """Validate every scene of a dataset folder against its meta.json; raises on the first bad one."""
+    root = Path(root)
+    meta_path = root / "meta.json"
+    try:
+        meta = json.loads(meta_path.read_text())
+    except FileNotFoundError:
+        raise SceneValidationError(f"{meta_path}: no such file") from None
+    except json.JSONDecodeError as e:
+        raise SceneValidationError(f"{meta_path}: malformed JSON at line {e.lineno}: {e.msg}") from None
+    for key in ("camera", "workspace", "catalogue", "seed", "generator_version", "splits"):
+        if key not in meta:
+            raise SceneValidationError(f"{meta_path}: {key}: missing")
+    w, h = meta["camera"]["width"], meta["camera"]["height"]
+    counts = {}
+    for split, n in meta["splits"].items():
+        d = root / "scenes" / split
+        names = sorted(p.name for p in d.iterdir()) if d.exists() else []
+        expected = [scene_id(split, i) for i in range(n)]
+        if names != expected:
+            extra, missing = sorted(set(names) - set(expected)), sorted(set(expected) - set(names))
+            raise SceneValidationError(f"{d}: expected {n} scenes; missing {missing[:5]}, unexpected {extra[:5]}")
+        for name in names:
+            validate_scene_dir(d / name, w, h)
+        counts[split] = len(names)
+    return counts
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m nsman.world.dataset validate data/mini``: check a generated dataset."""
+    import argparse
+    import sys
+
+    ap = argparse.ArgumentParser(prog="python -m nsman.world.dataset")
+    ap.add_argument("command", choices=["validate"])
+    ap.add_argument("root")
+    args = ap.parse_args(argv)
+    try:
+        counts = validate_dataset(args.root)
+    except SceneValidationError as e:
+        print(f"invalid: {e}", file=sys.stderr)
+        return 1
+    print(f"{args.root}: all scenes valid ({', '.join(f'{s} {n}' for s, n in counts.items())})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -207,6 +207,11 @@ class SceneRenderer:
 
     def __init__(self, cfg: RenderConfig = RenderConfig(), catalogue: Catalogue | None = None,
                  workspace: Workspace | None = None) -> None:
+        if mujoco.__version__ != MUJOCO_VERSION:
+            import warnings
+
+            warnings.warn(f"MuJoCo {mujoco.__version__} is not the pinned {MUJOCO_VERSION}: rendered files may differ "
+                          "from datasets generated with the pinned version", stacklevel=2)
         self.cfg = cfg
         self.catalogue = catalogue or synhots()
         self.workspace = workspace or Workspace()

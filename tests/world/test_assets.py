@@ -71,3 +71,15 @@ def test_asset_build_is_deterministic():
     a, b = build_asset(inst, seed=3), build_asset(inst, seed=3)
     np.testing.assert_array_equal(a.parts[0].look.texture, b.parts[0].look.texture)
     np.testing.assert_array_equal(a.surface_points, b.surface_points)
+
+
+def test_solid_bodies_are_watertight(assets):
+    """trimesh check of the closed surfaces (seam vertices merged): cans, tubes, fruit, vessels."""
+    trimesh = pytest.importorskip("trimesh")
+    by = {a.instance.name: a for a in assets}
+    for name in ("can_coke", "pringles_original", "apple", "pear", "orange", "bowl_blue", "mug_red", "cup_beer", "book_cv"):
+        for p in by[name].parts:
+            m = trimesh.Trimesh(p.vertices, p.faces, process=True)
+            m.merge_vertices()
+            assert m.is_watertight, f"{name}/{p.name}"
+            assert m.volume > 0, f"{name}/{p.name}"

@@ -15,7 +15,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from nsman.scene.io import SceneValidationError
-from nsman.world.dataset import GenConfig, run, scene_id, validate_scene_dir
+from nsman.world.dataset import GenConfig, run, scene_id, validate_dataset, validate_scene_dir
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -70,6 +70,7 @@ def test_tiny_dataset_is_complete_and_valid(tiny):
         for d in dirs:
             validate_scene_dir(out / "scenes" / split / d, 320, 240)
     assert (out / "README.md").is_file() and (out / "contact_sheet.png").is_file()
+    assert validate_dataset(out) == {"train": 3, "val": 1, "gen_test": 1}
 
 
 def test_rerun_skips_finished_scenes_and_reproduces_files(tiny, tmp_path):
@@ -102,6 +103,10 @@ def test_validation_names_the_bad_file(tiny, tmp_path):
     (d / "mask.png").unlink()
     with pytest.raises(SceneValidationError, match="mask.png: missing"):
         validate_scene_dir(d)
+    shutil.copytree(out, tmp_path / "ds", ignore=shutil.ignore_patterns("questions"))
+    shutil.rmtree(tmp_path / "ds" / "scenes" / "train" / "train_000001")
+    with pytest.raises(SceneValidationError, match=r"missing \['train_000001'\]"):
+        validate_dataset(tmp_path / "ds")
 
 
 def test_corrupt_scene_is_regenerated(tiny):
