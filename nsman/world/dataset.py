@@ -278,6 +278,7 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
         "name": cfg.name,
         "generator_version": GENERATOR_VERSION,
         "engine": f"mujoco {mujoco.__version__}",
+        "gl_backend": os.environ.get("MUJOCO_GL", ""),
         "seed": cfg.seed,
         "config": json.loads(json.dumps(cfg.identity())),
         "splits": dict(cfg.splits),

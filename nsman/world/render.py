@@ -230,7 +230,15 @@ class SceneRenderer:
         self.geom_asset = body_to_asset[m.geom_bodyid]
         self.park_qpos = self.data.qpos.copy()
         self.verts = [a.vertices for a in self.assets]
-        self.renderer = mujoco.Renderer(m, cfg.height, cfg.width)
+        try:
+            self.renderer = mujoco.Renderer(m, cfg.height, cfg.width)
+        except Exception as e:  # no GL context: name the switch that fixes it
+            gl = os.environ.get("MUJOCO_GL", "(unset)")
+            raise RuntimeError(
+                f"MuJoCo could not create an offscreen OpenGL context with MUJOCO_GL={gl} ({e}); headless "
+                "rendering needs MUJOCO_GL=egl (libegl1) or MUJOCO_GL=osmesa (apt-get install libosmesa6), "
+                "set before mujoco is first imported"
+            ) from e
         self.cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "rgbd")
         self.opt = mujoco.MjvOption()
 
