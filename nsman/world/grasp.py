@@ -45,12 +45,6 @@ class TopDownGrasp:
     quality: float
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Half-open index ranges of True runs in a 1-D bool array."""
-    d = np.diff(mask.view(np.int8), prepend=0, append=0)
-    return list(zip(np.nonzero(d == 1)[0].tolist(), np.nonzero(d == -1)[0].tolist()))
-
-
 def plan_topdown(points: np.ndarray, gripper: GripperSpec = GripperSpec()) -> TopDownGrasp:
     """Best top-down antipodal grasp of one object from its surface points (N, 3), world frame."""
     pts = np.asarray(points, float)
@@ -77,12 +71,19 @@ def plan_topdown(points: np.ndarray, gripper: GripperSpec = GripperSpec()) -> To
         occ[ib, ia] = True
         nb, na = occ.shape
         cols = np.arange(na)
-        for b0 in range(0, max(1, nb - pad + 1), max(1, pad // 2)):
+        starts = np.arange(0, max(1, nb - pad + 1), max(1, pad // 2))
+        cum = np.vstack([np.zeros((1, na), np.int32), np.cumsum(occ, axis=0, dtype=np.int32)])
+        prof_all = np.zeros((len(starts), na + 2), np.int8)
+        prof_all[:, 1:-1] = (cum[np.minimum(starts + pad, nb)] - cum[starts]) > 0
+        edges = np.diff(prof_all, axis=1)
+        run_rows, run_s = np.nonzero(edges == 1)
+        _, run_e = np.nonzero(edges == -1)  # row-major order: pairs with the starts
+        by_row: dict[int, list[tuple[int, int]]] = {}
+        for r_, s_, e_ in zip(run_rows.tolist(), run_s.tolist(), run_e.tolist()):
+            by_row.setdefault(r_, []).append((s_, e_))
+        for r_, runs in by_row.items():
+            b0 = int(starts[r_])
             band = occ[b0 : b0 + pad]
-            prof = band.any(0)
-            runs = _runs(prof)
-            if not runs:
-                continue
             # merge runs separated by less than a finger's thickness: a finger cannot go between them
             merged = [list(runs[0])]
             for s, e in runs[1:]:
