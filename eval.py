@@ -1,0 +1,18 @@
+"""Evaluate: ``python eval.py task=<vqa|perception|grounders> [data=mini] [split=val] [ckpt_path=...]``.
+
+Thin Hydra entry point; the work is :func:`nsman.pipelines.evaluate.run`.
+"""
+
+import hydra
+from omegaconf import DictConfig
+
+
+@hydra.main(config_path="configs", config_name="eval", version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    from nsman.pipelines.evaluate import run
+
+    run(cfg)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,15 @@
+"""Run one evaluation task: ``configs/task/<name>.yaml`` names its function with ``_target_``.
+
+A task function receives the whole composed config and prints its tables (Markdown); it returns a
+dict of the numbers it printed, so scripts reproducing the paper's tables can collect them.
+"""
+
+from __future__ import annotations
+
+from hydra.utils import get_method
+from omegaconf import DictConfig
+
+
+def run(cfg: DictConfig) -> dict:
+    fn = get_method(cfg.task._target_)
+    return fn(cfg)
