@@ -1,0 +1,118 @@
+"""Per-split caches of scene-encoder outputs: the tensors the grounders train and run on.
+
+One file per (dataset, encoder, segmentation, split):
+``data/<name>/features/<encoder>-<segmentation>/<split>.pt``. It holds, per scene, the detected
+objects' frozen visual features, their workspace-normalised 3D boxes estimated from depth, their
+grasps, and the id of the ground-truth object each detection was matched to (-1: unmatched), so
+that training labels and evaluation can be read off the ground-truth scene graph.
+
+Writers are atomic (temp file + rename); :func:`load_feature_cache` validates and names the file
+and field of any problem.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+FORMAT_VERSION = 1
+
+
+class FeatureCacheError(ValueError):
+    """A feature cache is missing or malformed; the message names the file and field."""
+
+
+@dataclass
+class SceneFeatures:
+    scene_id: str
+    object_ids: torch.Tensor  # (N,) long: matched ground-truth object id, -1 when unmatched
+    visual: torch.Tensor  # (N, D) float: frozen visual features of the object crops
+    boxes: torch.Tensor  # (N, 6) float: normalised 3D boxes (x, y, z, lx, ly, lz)
+    grasps: torch.Tensor | None = None  # (N, 5) float: u_world, v_world, angle, width, quality
+
+    def __len__(self) -> int:
+        return int(self.object_ids.shape[0])
+
+
+@dataclass
+class FeatureCache:
+    meta: dict[str, Any]  # encoder, dim, segmentation, dataset, split, crop, ...
+    scenes: dict[str, SceneFeatures] = field(default_factory=dict)
+
+    @property
+    def dim(self) -> int:
+        return int(self.meta["dim"])
+
+    def __len__(self) -> int:
+        return len(self.scenes)
+
+    def __getitem__(self, scene_id: str) -> SceneFeatures:
+        try:
+            return self.scenes[scene_id]
+        except KeyError:
+            raise KeyError(f"scene {scene_id!r} is not in the feature cache ({self.meta.get('split')})") from None
+
+
+def feature_cache_path(dataset_dir: str | Path, encoder: str, segmentation: str, split: str) -> Path:
+    return Path(dataset_dir) / "features" / f"{encoder}-{segmentation}" / f"{split}.pt"
+
+
+def save_feature_cache(cache: FeatureCache, path: str | Path) -> None:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    payload = {
+        "version": FORMAT_VERSION,
+        "meta": cache.meta,
+        "scenes": {
+            sid: {
+                "object_ids": s.object_ids.long(),
+                "visual": s.visual.to(torch.float16),
+                "boxes": s.boxes.float(),
+                "grasps": None if s.grasps is None else s.grasps.float(),
+            }
+            for sid, s in cache.scenes.items()
+        },
+    }
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def load_feature_cache(path: str | Path) -> FeatureCache:
+    path = Path(path)
+    if not path.is_file():
+        raise FeatureCacheError(f"{path}: no such feature cache (run scripts/extract_features.py first)")
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
+        raise FeatureCacheError(f"{path}: cannot read ({type(e).__name__})") from None
+    if not isinstance(raw, dict) or raw.get("version") != FORMAT_VERSION:
+        raise FeatureCacheError(f"{path}: version: expected {FORMAT_VERSION}, got {raw.get('version') if isinstance(raw, dict) else type(raw).__name__}")
+    meta = raw.get("meta")
+    if not isinstance(meta, dict) or "dim" not in meta:
+        raise FeatureCacheError(f"{path}: meta.dim: missing")
+    dim = int(meta["dim"])
+    scenes = {}
+    for sid, s in raw.get("scenes", {}).items():
+        where = f"{path}: scenes[{sid!r}]"
+        try:
+            ids, vis, boxes = s["object_ids"], s["visual"], s["boxes"]
+        except (KeyError, TypeError):
+            raise FeatureCacheError(f"{where}: needs object_ids, visual and boxes") from None
+        n = ids.shape[0]
+        if vis.shape != (n, dim):
+            raise FeatureCacheError(f"{where}.visual: shape {tuple(vis.shape)}, expected ({n}, {dim})")
+        if boxes.shape != (n, 6):
+            raise FeatureCacheError(f"{where}.boxes: shape {tuple(boxes.shape)}, expected ({n}, 6)")
+        grasps = s.get("grasps")
+        if grasps is not None and grasps.shape != (n, 5):
+            raise FeatureCacheError(f"{where}.grasps: shape {tuple(grasps.shape)}, expected ({n}, 5)")
+        scenes[sid] = SceneFeatures(sid, ids.long(), vis.float(), boxes.float(), None if grasps is None else grasps.float())
+    return FeatureCache(meta=meta, scenes=scenes)

@@ -1,0 +1,41 @@
+import pytest
+import torch
+
+from nsman.data.features import (
+    FeatureCache, FeatureCacheError, SceneFeatures, feature_cache_path, load_feature_cache, save_feature_cache,
+)
+
+
+def make_cache(dim=5):
+    scenes = {
+        f"s{i}": SceneFeatures(f"s{i}", torch.tensor([1, 2, -1]), torch.randn(3, dim), torch.rand(3, 6), torch.rand(3, 5))
+        for i in range(2)
+    }
+    return FeatureCache({"encoder": "cnn", "dim": dim, "segmentation": "gt", "split": "val"}, scenes)
+
+
+def test_round_trip(tmp_path):
+    cache = make_cache()
+    p = feature_cache_path(tmp_path, "cnn", "gt", "val")
+    save_feature_cache(cache, p)
+    back = load_feature_cache(p)
+    assert back.dim == 5 and set(back.scenes) == {"s0", "s1"}
+    assert torch.allclose(back["s0"].visual, cache.scenes["s0"].visual, atol=1e-2)  # stored as fp16
+    assert torch.equal(back["s1"].object_ids, torch.tensor([1, 2, -1]))
+    assert list(p.parent.iterdir()) == [p]
+
+
+def test_errors_name_file_and_field(tmp_path):
+    with pytest.raises(FeatureCacheError, match="no such feature cache"):
+        load_feature_cache(tmp_path / "x.pt")
+    cache = make_cache()
+    cache.scenes["s1"].boxes = torch.rand(3, 4)
+    p = tmp_path / "bad.pt"
+    save_feature_cache(cache, p)
+    with pytest.raises(FeatureCacheError, match=r"bad.pt: scenes\['s1'\]\.boxes: shape \(3, 4\)"):
+        load_feature_cache(p)
+    p.write_bytes(b"junk")
+    with pytest.raises(FeatureCacheError, match="bad.pt: cannot read"):
+        load_feature_cache(p)
+    with pytest.raises(KeyError, match="scene 'zz' is not in the feature cache"):
+        make_cache()["zz"]
