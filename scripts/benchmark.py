@@ -16,6 +16,8 @@ BENCHMARKS = {
     "executor": ("nsman.dsl.bench", "symbolic executor: executions per second over random well-typed programs"),
     "questions": ("nsman.questions.bench", "question engine: questions generated per second"),
     "render": ("nsman.world.bench", "MuJoCo renderer: scenes per second at 320x240 and 640x480"),
+    "features": ("nsman.perception.bench", "visual encoders: crops per second, fp32 and bf16"),
+    "inference": ("nsman.models.bench", "parse + execute: queries per second and p50/p95 latency"),
 }
 
 
