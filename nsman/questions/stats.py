@@ -8,6 +8,7 @@ from pathlib import Path
 from nsman.domain.vocabulary import vocabulary
 from nsman.questions.generate import read_jsonl
 from nsman.questions.template import FAMILIES, TASKS, default_templates
+from nsman.questions.text import pluralise
 
 TASK_LABEL = {"count": "VQA count", "exist": "VQA exist", "query": "VQA query", "compare_number": "VQA compare number",
               "compare_attribute": "VQA compare attribute", "ref": "REF", "grasp": "Grasp"}
@@ -110,13 +111,9 @@ def stats_markdown(path: Path | str) -> str:
         train_words = {w for c in cs.values() for w in c.words}
         held = {w for c in cs.values() for w in c.heldout}
         uw = used_words[kind]
-        # plurals count as their singular word
-        uw_train = {w for w in train_words if w in uw or any(u.startswith(w.rsplit(" ", 1)[0]) and
-                                                              u.split()[-1].startswith(w.split()[-1][:3]) and
-                                                              len(u.split()) == len(w.split()) for u in uw)}
-        uw_held = {w for w in held if w in uw or any(len(u.split()) == len(w.split()) and
-                                                     u.split()[:-1] == w.split()[:-1] and
-                                                     u.split()[-1].startswith(w.split()[-1][:3]) for u in uw)}
+        # a word counts as used in its own form or its plural (pluralise is the engine's own rule)
+        uw_train = {w for w in train_words if w in uw or pluralise(w) in uw}
+        uw_held = {w for w in held if w in uw or pluralise(w) in uw}
         lines.append(f"| {kind} | {len(used_values[kind] & set(cs))}/{len(cs)} | {len(uw_train)}/{len(train_words)} | "
                      f"{len(uw_held)}/{len(held)} |")
     lines.append("")
