@@ -1,0 +1,172 @@
+"""Depth geometry: back-projection, table-plane fit, 3D boxes and top-down heightmaps.
+
+World frame = robot-base frame (DESIGN.md section 5), metres, z up from the table top; boxes are
+normalised with :meth:`Workspace.normalise_box`. The camera pose comes from the dataset's
+meta.json (:func:`nsman.perception.images.camera_from_meta`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from nsman.scene.graph import Workspace
+from nsman.world.camera import Camera
+
+
+def world_points(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+    """(H, W) depth in metres (0 = no return) -> (H, W, 3) world points and the (H, W) valid mask."""
+    return camera.backproject(depth_m), depth_m > 0
+
+
+def fit_table_plane(points: np.ndarray, valid: np.ndarray, camera: Camera, iters: int = 64,
+                    tol: float = 0.004, seed: int = 0) -> np.ndarray:
+    """RANSAC plane (a, b, c, d) with unit normal pointing towards the camera, refined by least squares.
+
+    The table is the dominant plane of a tabletop view; heights above it are ``points @ n + d``.
+    """
+    p = points[valid].reshape(-1, 3)
+    if len(p) < 3:
+        raise ValueError("depth image has fewer than 3 valid pixels: cannot fit the table plane")
+    rng = np.random.default_rng(seed)
+    sub = p[rng.choice(len(p), size=min(len(p), 4000), replace=False)]
+    best, best_n = None, -1
+    for _ in range(iters):
+        a, b, c = sub[rng.choice(len(sub), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = np.linalg.norm(n)
+        if norm < 1e-9:
+            continue
+        n /= norm
+        d = -n @ a
+        cnt = int((np.abs(sub @ n + d) < tol).sum())
+        if cnt > best_n:
+            best, best_n = (n, d), cnt
+    n, d = best
+    inl = sub[np.abs(sub @ n + d) < tol]
+    centre = inl.mean(0)
+    _, _, vt = np.linalg.svd(inl - centre, full_matrices=False)
+    n = vt[-1]
+    d = -n @ centre
+    if n @ np.asarray(camera.pos) + d < 0:
+        n, d = -n, -d
+    return np.array([*n, d])
+
+
+def heights_above(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
+    return points @ plane[:3] + plane[3]
+
+
+def object_box(pts: np.ndarray, workspace: Workspace, lo_q: float = 2.0, hi_q: float = 98.0) -> tuple[float, ...]:
+    """Normalised 3D box of one object from its visible world points (M, 3).
+
+    The footprint is the robust (2nd-98th percentile) x/y extent of the visible surface; objects rest
+    on the table, so the box spans z in [0, top] (the camera does not see the bottom).
+    """
+    if len(pts) == 0:
+        raise ValueError("object has no valid depth pixels")
+    lo = np.percentile(pts, lo_q, axis=0)
+    hi = np.percentile(pts, hi_q, axis=0)
+    top = max(float(hi[2]), 0.005)
+    lo_, hi_ = np.array([lo[0], lo[1], 0.0]), np.array([hi[0], hi[1], top])
+    size = np.maximum(hi_ - lo_, 0.005)
+    return workspace.normalise_box((lo_ + hi_) / 2, size)
+
+
+@dataclass(frozen=True)
+class HeightmapSpec:
+    """Top-down orthographic heightmap of the workspace: cell size (m) and per-object crop (cells)."""
+
+    cell: float = 0.004
+    crop: int = 48  # per-object crop: crop x crop cells centred on the object's box (0.192 m at 4 mm)
+
+
+def scene_heightmap(points: np.ndarray, valid: np.ndarray, workspace: Workspace, spec: HeightmapSpec = HeightmapSpec(),
+                    labels: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Top-down orthographic projection: (rows along y, cols along x) max height per cell in metres.
+
+    Row 0 is y = 0 (the robot's edge), column 0 is x = -width/2. With ``labels`` (H, W) int, also
+    returns the per-cell label of the highest point (0 = table / empty). One-cell holes are filled
+    with a 3x3 max filter (perspective sampling leaves gaps on steep faces).
+    """
+    import cv2
+
+    H = int(np.ceil(workspace.depth / spec.cell))
+    W = int(np.ceil(workspace.width / spec.cell))
+    p = points[valid]
+    col = np.floor((p[:, 0] + workspace.width / 2) / spec.cell).astype(int)
+    row = np.floor(p[:, 1] / spec.cell).astype(int)
+    ok = (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    z = np.clip(p[ok, 2], 0, None).astype(np.float32)
+    flat = row[ok] * W + col[ok]
+    hm = np.zeros(H * W, np.float32)
+    np.maximum.at(hm, flat, z)
+    hm = hm.reshape(H, W)
+    lab = None
+    if labels is not None:
+        lv = labels[valid][ok]
+        order = np.argsort(z, kind="stable")  # later (higher) writes win
+        lab = np.zeros(H * W, np.int32)
+        lab[flat[order]] = lv[order]
+        lab = lab.reshape(H, W)
+    filled = cv2.dilate(hm, np.ones((3, 3), np.uint8))
+    empty = hm == 0
+    hm = np.where(empty, filled, hm)
+    if lab is not None:
+        lab_f = cv2.dilate(lab.astype(np.float32), np.ones((3, 3), np.uint8)).astype(np.int32)
+        lab = np.where(empty & (lab == 0), lab_f, lab)
+    return hm, lab
+
+
+def crop_origin(box_norm, workspace: Workspace, spec: HeightmapSpec = HeightmapSpec()) -> tuple[int, int]:
+    """Top-left (row, col) of the object's crop in the scene heightmap (may lie outside it)."""
+    (x, y, _), _ = workspace.metric_box(box_norm)
+    c = int(np.floor((x + workspace.width / 2) / spec.cell)) - spec.crop // 2
+    r = int(np.floor(y / spec.cell)) - spec.crop // 2
+    return r, c
+
+
+def object_heightmap(hm: np.ndarray, lab: np.ndarray | None, label: int | None, box_norm, workspace: Workspace,
+                     spec: HeightmapSpec = HeightmapSpec()) -> np.ndarray:
+    """(crop, crop) heightmap centred on the object's box, other objects' cells set to 0 (masked)."""
+    r0, c0 = crop_origin(box_norm, workspace, spec)
+    out = np.zeros((spec.crop, spec.crop), np.float32)
+    H, W = hm.shape
+    rs, re = max(r0, 0), min(r0 + spec.crop, H)
+    cs, ce = max(c0, 0), min(c0 + spec.crop, W)
+    if rs < re and cs < ce:
+        patch = hm[rs:re, cs:ce]
+        if lab is not None and label is not None:
+            patch = np.where(lab[rs:re, cs:ce] == label, patch, 0.0)
+        out[rs - r0 : re - r0, cs - c0 : ce - c0] = patch
+    return out
+
+
+def crop_cell_to_world(r: float, c: float, box_norm, workspace: Workspace, spec: HeightmapSpec = HeightmapSpec()):
+    """Crop cell (row, col), cell centres at +0.5, -> world (x, y) in metres."""
+    r0, c0 = crop_origin(box_norm, workspace, spec)
+    return (c0 + c + 0.5) * spec.cell - workspace.width / 2, (r0 + r + 0.5) * spec.cell
+
+
+def world_to_crop_cell(x: float, y: float, box_norm, workspace: Workspace, spec: HeightmapSpec = HeightmapSpec()):
+    r0, c0 = crop_origin(box_norm, workspace, spec)
+    return y / spec.cell - r0 - 0.5, (x + workspace.width / 2) / spec.cell - c0 - 0.5
+
+
+def pixel_to_plane(camera: Camera, uv: np.ndarray, z: float) -> np.ndarray:
+    """Image points (N, 2) (pixel-centre convention of :meth:`Camera.project`) -> world points on z = const."""
+    uv = np.atleast_2d(np.asarray(uv, float))
+    K = camera.K
+    d_cam = np.stack([(uv[:, 0] - K[0, 2]) / K[0, 0], (uv[:, 1] - K[1, 2]) / K[1, 1], np.ones(len(uv))], 1)
+    d = d_cam @ camera.rotation.T
+    o = np.asarray(camera.pos, float)
+    t = (z - o[2]) / d[:, 2]
+    return o + t[:, None] * d
+
+
+def world_grasp_angle(camera: Camera, u: float, v: float, img_angle: float, z: float) -> float:
+    """Image-plane grasp angle at (u, v) -> closing direction in the world xy-plane, in [0, pi)."""
+    p = pixel_to_plane(camera, np.array([[u, v], [u + 10 * np.cos(img_angle), v + 10 * np.sin(img_angle)]]), z)
+    d = p[1] - p[0]
+    return float(np.arctan2(d[1], d[0]) % np.pi)

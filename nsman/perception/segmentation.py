@@ -1,0 +1,187 @@
+"""Instance segmentation behind one interface: ``segmenter(rgb, depth_m, camera, gt_mask=None) -> Segmentation``.
+
+Backends (registry :data:`SEGMENTERS`, chosen by name in config):
+
+- ``gt``: the simulator's instance masks (needs ``gt_mask``; an upper bound for the rest).
+- ``depth``: no training, usable on real RGB-D: RANSAC table-plane fit, pixels standing above the
+  plane inside the workspace, split at depth discontinuities, connected components, then every
+  foreground pixel is given to its nearest component.
+- ``maskrcnn``: torchvision Mask R-CNN trained on the synthetic masks (``python train.py
+  stage=detector``), loaded from its checkpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from nsman.scene.graph import Workspace
+from nsman.world.camera import Camera
+
+
+@dataclass
+class Segmentation:
+    masks: np.ndarray  # (K, H, W) bool, one per detected object
+    scores: np.ndarray  # (K,) confidence in [0, 1]
+    gt_ids: np.ndarray | None = None  # (K,) ground-truth ids when the backend is ``gt``
+
+    def __len__(self) -> int:
+        return int(self.masks.shape[0])
+
+    def label_image(self) -> np.ndarray:
+        """(H, W) int32: k + 1 for the pixels of detection k (later, higher-scored detections win)."""
+        lab = np.zeros(self.masks.shape[1:], np.int32)
+        for k in np.argsort(self.scores, kind="stable"):
+            lab[self.masks[k]] = k + 1
+        return lab
+
+
+class GTSegmenter:
+    name = "gt"
+
+    def __init__(self, min_area: int = 1, **_):
+        self.min_area = min_area
+
+    def __call__(self, rgb, depth_m, camera, gt_mask=None) -> Segmentation:
+        if gt_mask is None:
+            raise ValueError("segmentation=gt needs the ground-truth instance mask (mask.png)")
+        ids = [i for i in np.unique(gt_mask).tolist() if i != 0 and (gt_mask == i).sum() >= self.min_area]
+        masks = np.stack([gt_mask == i for i in ids]) if ids else np.zeros((0, *gt_mask.shape), bool)
+        return Segmentation(masks, np.ones(len(ids)), np.array(ids, int))
+
+
+@dataclass
+class DepthSegmenter:
+    """Table-plane fit + connected components on the depth image (no learning)."""
+
+    name: str = "depth"
+    min_height: float = 0.003  # m above the table plane
+    jump: float = 0.012  # m: depth discontinuity between neighbouring pixels that splits objects
+    jump_rel: float = 0.012  # ... or this fraction of the depth, whichever is larger
+    min_area: int = 40  # px: smaller components are merged into their neighbours or dropped
+    margin: float = 0.05  # m outside the workspace still counted
+    enclosed: float = 0.6  # a component whose surrounding ring is mostly one other component joins it
+    overlap: float = 0.1  # ... or one whose top-down points lie this much inside a neighbour's footprint
+    workspace: Workspace = field(default_factory=Workspace)
+
+    def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None) -> Segmentation:
+        import cv2
+
+        from nsman.perception.geometry import fit_table_plane, heights_above, world_points
+
+        pts, valid = world_points(depth_m, camera)
+        plane = fit_table_plane(pts, valid, camera)
+        h = heights_above(pts, plane)
+        ws, m = self.workspace, self.margin
+        inside = (np.abs(pts[..., 0]) <= ws.width / 2 + m) & (pts[..., 1] >= -m) & (pts[..., 1] <= ws.depth + m)
+        fg = valid & inside & (h > self.min_height)
+        # depth discontinuities (either neighbour direction) separate touching objects
+        d = depth_m
+        thr = np.maximum(self.jump, self.jump_rel * d)
+        edge = np.zeros_like(fg)
+        dx = np.abs(np.diff(d, axis=1)) > thr[:, 1:]
+        dy = np.abs(np.diff(d, axis=0)) > thr[1:, :]
+        edge[:, 1:] |= dx
+        edge[:, :-1] |= dx
+        edge[1:, :] |= dy
+        edge[:-1, :] |= dy
+        core = (fg & ~edge).astype(np.uint8)
+        core = cv2.morphologyEx(core, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(core, connectivity=4)
+        keep = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= self.min_area]
+        if not keep:
+            return Segmentation(np.zeros((0, *d.shape), bool), np.zeros(0))
+        remap = np.zeros(n, np.int32)
+        remap[keep] = np.arange(1, len(keep) + 1)
+        lab = self._merge_enclosed(remap[lab], len(keep), fg, pts)
+        keep = [k for k in range(1, lab.max() + 1)]
+        # every foreground pixel joins its nearest kept component
+        _, idx = cv2.distanceTransformWithLabels((lab == 0).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
+        seed_label = np.zeros(idx.max() + 1, np.int32)
+        ys, xs = np.nonzero(lab)
+        seed_label[idx[ys, xs]] = lab[ys, xs]
+        full = np.where(fg, seed_label[idx], 0)
+        masks = np.stack([full == k for k in keep])
+        area = masks.reshape(len(masks), -1).sum(1)
+        ok = area >= self.min_area
+        masks = masks[ok]
+        # score: share of the component's pixels that stand clearly above the table
+        scores = np.array([float((h[mk] > 2 * self.min_height).mean()) for mk in masks])
+        return Segmentation(masks, scores)
+
+    def _merge_enclosed(self, lab: np.ndarray, n: int, fg: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Merge pieces of one object split by depth jumps (a cup's or mug's inside, seen through its opening,
+        jumps away from its front wall), smallest first, relabels 1..K. A piece joins a neighbour when
+        its surrounding ring is mostly that neighbour, or when their top-down footprints overlap (two
+        objects cannot share table space; one object's inside lies within its own outline)."""
+        import cv2
+
+        kernel = np.ones((9, 9), np.uint8)
+        for k in sorted(range(1, n + 1), key=lambda k: (lab == k).sum()):
+            own = (lab == k).astype(np.uint8)
+            ring = (cv2.dilate(own, kernel) > 0) & (own == 0) & ((lab > 0) | ~fg)  # edge pixels do not vote
+            vals = lab[ring]
+            if len(vals) == 0:
+                continue
+            counts = np.bincount(vals, minlength=n + 1)
+            counts[k] = 0
+            other = int(counts[1:].argmax()) + 1
+            if counts[other] >= self.enclosed * len(vals) or (
+                    counts[other] > 0 and self._footprint_overlap(pts[lab == k], pts[lab == other]) >= self.overlap):
+                lab = np.where(lab == k, other, lab)
+        ids = np.unique(lab[lab > 0])
+        if len(ids) == 0:
+            return lab
+        remap = np.zeros(n + 1, np.int32)
+        remap[ids] = np.arange(1, len(ids) + 1)
+        return remap[lab]
+
+    @staticmethod
+    def _footprint_overlap(a: np.ndarray, b: np.ndarray, grow: float = 0.01) -> float:
+        """Share of a's xy points inside b's xy convex hull grown by ``grow`` metres."""
+        import cv2
+
+        if len(a) == 0 or len(b) < 3:
+            return 0.0
+        hull = cv2.convexHull(b[:, :2].astype(np.float32))
+        sub = a[:: max(1, len(a) // 200), :2].astype(np.float32)
+        d = np.array([cv2.pointPolygonTest(hull, (float(x), float(y)), True) for x, y in sub])
+        return float((d >= -grow).mean())
+
+
+class MaskRCNNSegmenter:
+    """Mask R-CNN from a ``stage=detector`` checkpoint (:mod:`nsman.models.lit_detector`)."""
+
+    name = "maskrcnn"
+
+    def __init__(self, ckpt: str | None = None, score_threshold: float = 0.5, mask_threshold: float = 0.5, **_):
+        from pathlib import Path
+
+        if not ckpt or not Path(ckpt).is_file():
+            raise FileNotFoundError(f"{ckpt}: no Mask R-CNN checkpoint; train it with `python train.py stage=detector data=<name>`")
+        from nsman.models.base import load_module
+
+        self.module = load_module(ckpt)
+        self.score_threshold = score_threshold
+        self.mask_threshold = mask_threshold
+
+    def __call__(self, rgb, depth_m, camera, gt_mask=None) -> Segmentation:
+        import torch
+
+        x = torch.from_numpy(np.ascontiguousarray(rgb)).permute(2, 0, 1).float() / 255.0
+        with torch.no_grad():
+            out = self.module.net([x])[0]
+        keep = out["scores"] >= self.score_threshold
+        masks = (out["masks"][keep, 0] >= self.mask_threshold).numpy()
+        return Segmentation(masks.astype(bool), out["scores"][keep].numpy())
+
+
+SEGMENTERS: dict[str, Callable[..., object]] = {"gt": GTSegmenter, "depth": DepthSegmenter, "maskrcnn": MaskRCNNSegmenter}
+
+
+def make_segmenter(name: str, **kwargs):
+    if name not in SEGMENTERS:
+        raise ValueError(f"segmentation: unknown backend {name!r}; choose one of {', '.join(SEGMENTERS)}")
+    return SEGMENTERS[name](**kwargs)
