@@ -1,0 +1,122 @@
+"""Question records (``data/<name>/questions/<split>.jsonl``) for the language-parser stages.
+
+:class:`QuestionsDataModule` serves raw records (dicts, collated as lists): the tagger and the
+parser tokenise inside their own modules. Training questions are a small diverse subset,
+sampled uniformly over families and, within a family, over templates (least-used first), as the
+paper's "small diverse split of the training data, sampling uniformly from all different
+templates". Validation runs on every split in ``eval_splits`` (``val``, ``gen_test``).
+"""
+
+from __future__ import annotations
+
+import random
+from collections import defaultdict
+from pathlib import Path
+
+import lightning.pytorch as pl
+from torch.utils.data import DataLoader
+
+from nsman.questions.generate import read_jsonl
+
+REQUIRED = ("words", "tags", "abstract", "program_abstract", "args", "family", "template", "task", "answer")
+
+
+class QuestionDataError(ValueError):
+    """A question file is missing or a record lacks a field; the message names the file and record."""
+
+
+def load_questions(dataset_dir: str | Path, split: str) -> list[dict]:
+    path = Path(dataset_dir) / "questions" / f"{split}.jsonl"
+    if not path.is_file():
+        raise QuestionDataError(
+            f"{path}: no such question file; generate the dataset first (python scripts/generate_data.py data=<name>)"
+        )
+    records = read_jsonl(path)
+    for n, r in enumerate(records, 1):
+        missing = [k for k in REQUIRED if k not in r]
+        if missing:
+            raise QuestionDataError(f"{path}:{n}: record {r.get('id', '?')!r} lacks {', '.join(missing)}")
+        if len(r["words"]) != len(r["tags"]):
+            raise QuestionDataError(f"{path}:{n}: {len(r['words'])} words but {len(r['tags'])} tags")
+    return records
+
+
+def sample_uniform(records: list[dict], n: int | None, seed: int = 0) -> list[dict]:
+    """``n`` records, uniform over families, then over templates within a family (least-used first).
+
+    ``n=None`` or ``n >= len(records)`` returns all of them (shuffled).
+    """
+    rng = random.Random(seed)
+    if n is None or n >= len(records):
+        out = list(records)
+        rng.shuffle(out)
+        return out
+    pools: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
+    for r in records:
+        pools[r["family"]][r["template"]].append(r)
+    for fam in pools.values():
+        for pool in fam.values():
+            rng.shuffle(pool)
+    used: dict[str, int] = defaultdict(int)
+    families = sorted(pools)
+    out: list[dict] = []
+    while len(out) < n:
+        rng.shuffle(families)
+        for fam in families:
+            if len(out) >= n:
+                break
+            live = [t for t, pool in pools[fam].items() if pool]
+            if not live:
+                continue
+            least = min(used[t] for t in live)
+            tmpl = rng.choice(sorted(t for t in live if used[t] == least))
+            used[tmpl] += 1
+            out.append(pools[fam][tmpl].pop())
+        families = [f for f in families if any(pools[f].values())]
+    rng.shuffle(out)
+    return out
+
+
+def _as_list(batch: list[dict]) -> list[dict]:
+    return batch
+
+
+class QuestionsDataModule(pl.LightningDataModule):
+    def __init__(
+        self,
+        dataset_dir: str,
+        n_samples: int | None = None,
+        seed: int = 0,
+        batch_size: int = 32,
+        eval_batch_size: int = 256,
+        train_split: str = "train",
+        eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
+        n_eval: int | None = None,
+    ):
+        super().__init__()
+        self.dataset_dir = dataset_dir
+        self.n_samples = n_samples
+        self.seed = seed
+        self.batch_size = batch_size
+        self.eval_batch_size = eval_batch_size
+        self.train_split = train_split
+        self.eval_splits = tuple(eval_splits)
+        self.n_eval = n_eval
+        self.train_records: list[dict] = []
+        self.eval_records: dict[str, list[dict]] = {}
+
+    def setup(self, stage: str | None = None) -> None:
+        if not self.train_records:
+            self.train_records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed)
+        for split in self.eval_splits:
+            if split not in self.eval_records:
+                recs = load_questions(self.dataset_dir, split)
+                if self.n_eval is not None and self.n_eval < len(recs):
+                    recs = random.Random(self.seed).sample(recs, self.n_eval)
+                self.eval_records[split] = recs
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(self.train_records, batch_size=self.batch_size, shuffle=True, collate_fn=_as_list)
+
+    def val_dataloader(self) -> list[DataLoader]:
+        return [DataLoader(self.eval_records[s], batch_size=self.eval_batch_size, collate_fn=_as_list) for s in self.eval_splits]

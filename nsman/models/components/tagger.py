@@ -1,0 +1,90 @@
+"""Concept taggers: word -> concept tag (IOB, 13 tags), as named-entity recognition.
+
+Both taggers take pre-split lower-case words and return word-level logits ``[B, W, 13]``:
+
+- :class:`TransformerTagger` fine-tunes a pretrained model (``text_model=minilm`` offline default,
+  ``distilbert-base-uncased`` by name) for token classification over WordPiece; a word's logits are
+  those of its first sub-token (the IOB alignment of the paper: the other sub-tokens carry no label).
+- :class:`GloveGRUTagger` is the from-scratch baseline: frozen GloVe 50d vectors (zeros + a learned
+  unknown-word vector for words GloVe lacks) into a 2-layer Bi-GRU and a linear layer.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from nsman.models.components import text_models
+from nsman.models.components.tags import TAGS
+
+
+class TransformerTagger(nn.Module):
+    def __init__(self, text_model: str = text_models.MINILM, max_length: int = 128):
+        super().__init__()
+        self.text_model = text_model
+        self.max_length = max_length
+        self.tokenizer = text_models.load_tokenizer(text_model)
+        self.model = text_models.load_token_classifier(text_model, TAGS)
+
+    def encode(self, words: list[list[str]]) -> dict[str, torch.Tensor]:
+        enc = self.tokenizer(words, is_split_into_words=True, padding=True, truncation=True,
+                             max_length=self.max_length, return_tensors="pt")
+        n_words = max(len(w) for w in words)
+        first = torch.zeros(len(words), n_words, dtype=torch.long)
+        valid = torch.zeros(len(words), n_words, dtype=torch.bool)
+        for b in range(len(words)):
+            seen = set()
+            for pos, wid in enumerate(enc.word_ids(b)):
+                if wid is not None and wid not in seen:
+                    seen.add(wid)
+                    first[b, wid] = pos
+                    valid[b, wid] = True
+        return {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"], "first": first, "valid": valid}
+
+    def forward(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor]:
+        """(word logits [B, W, 13], valid word mask [B, W]); a word cut by truncation is invalid."""
+        enc = self.encode(words)
+        dev = next(self.parameters()).device
+        logits = self.model(input_ids=enc["input_ids"].to(dev), attention_mask=enc["attention_mask"].to(dev)).logits
+        first = enc["first"].to(dev)
+        word_logits = torch.gather(logits, 1, first.unsqueeze(-1).expand(-1, -1, logits.shape[-1]))
+        return word_logits, enc["valid"].to(dev)
+
+
+class GloveGRUTagger(nn.Module):
+    def __init__(self, hidden: int = 128, layers: int = 2, dropout: float = 0.1):
+        super().__init__()
+        self.glove = text_models.load_glove()
+        self.unknown = nn.Parameter(torch.zeros(self.glove.dim))
+        self.gru = nn.GRU(self.glove.dim, hidden, num_layers=layers, batch_first=True, bidirectional=True,
+                          dropout=dropout if layers > 1 else 0.0)
+        self.out = nn.Linear(2 * hidden, len(TAGS))
+
+    def forward(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor]:
+        n = max(len(w) for w in words)
+        dev = self.unknown.device
+        x = torch.zeros(len(words), n, self.glove.dim, device=dev)
+        valid = torch.zeros(len(words), n, dtype=torch.bool, device=dev)
+        for b, ws in enumerate(words):
+            vecs, known = self.glove.words_matrix(ws)
+            x[b, : len(ws)] = torch.from_numpy(vecs).to(dev)
+            unk = torch.from_numpy(~known).to(dev)
+            valid[b, : len(ws)] = True
+            if unk.any():
+                idx = torch.nonzero(unk).squeeze(-1)
+                x[b, idx] = x[b, idx] + self.unknown
+        lengths = torch.tensor([len(w) for w in words])
+        packed = nn.utils.rnn.pack_padded_sequence(x, lengths, batch_first=True, enforce_sorted=False)
+        h, _ = self.gru(packed)
+        h, _ = nn.utils.rnn.pad_packed_sequence(h, batch_first=True, total_length=n)
+        return self.out(h), valid
+
+
+# Architectures by name (``tagger.arch=transformer|gru``).
+TAGGERS: dict[str, type[nn.Module]] = {"transformer": TransformerTagger, "gru": GloveGRUTagger}
+
+
+def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int]) -> list[list[str]]:
+    """Greedy tags per word; an invalid (truncated) word is tagged ``O``."""
+    best = logits.argmax(-1).masked_fill(~valid, 0).tolist()
+    return [[TAGS[i] for i in row[:n]] for row, n in zip(best, lengths)]

@@ -1,0 +1,43 @@
+"""Question datamodule: validated reading and family/template-uniform sampling."""
+
+import json
+from collections import Counter
+
+import pytest
+
+from nsman.data.questions import QuestionDataError, QuestionsDataModule, load_questions, sample_uniform
+
+
+def _record(i, family, template):
+    return {"id": f"q{i}", "words": ["is", "it", "red", "?"], "tags": ["O", "O", "B-COL", "O"],
+            "abstract": ["is", "it", "COL", "?"], "program_abstract": ["scene"], "args": [], "family": family,
+            "template": template, "task": "exist", "answer": "yes"}
+
+
+def test_sampling_is_uniform_over_families_then_templates():
+    recs = [_record(i, "a", f"a/{i % 2}") for i in range(100)] + [_record(100 + i, "b", "b/0") for i in range(10)]
+    out = sample_uniform(recs, 20, seed=1)
+    fam = Counter(r["family"] for r in out)
+    assert fam == {"a": 10, "b": 10}
+    assert Counter(r["template"] for r in out if r["family"] == "a") == {"a/0": 5, "a/1": 5}
+    assert len({r["id"] for r in out}) == 20
+    assert sample_uniform(recs, 20, seed=1) == out  # seeded
+    assert len(sample_uniform(recs, 30, seed=0)) == 30  # b runs out: the rest come from a
+
+
+def test_datamodule_reads_splits_and_names_bad_files(tmp_path):
+    q = tmp_path / "questions"
+    q.mkdir()
+    for split in ("train", "val"):
+        (q / f"{split}.jsonl").write_text("\n".join(json.dumps(_record(i, "a", "a/0")) for i in range(5)))
+    dm = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"], batch_size=2)
+    dm.setup()
+    assert len(dm.train_records) == 3 and len(dm.eval_records["val"]) == 5
+    assert next(iter(dm.train_dataloader()))[0]["words"] == ["is", "it", "red", "?"]
+    with pytest.raises(QuestionDataError, match="gen_test.jsonl: no such question file"):
+        load_questions(tmp_path, "gen_test")
+    bad = _record(0, "a", "a/0")
+    del bad["tags"]
+    (q / "bad.jsonl").write_text(json.dumps(bad))
+    with pytest.raises(QuestionDataError, match="bad.jsonl:1: record 'q0' lacks tags"):
+        load_questions(tmp_path, "bad")
