@@ -1,0 +1,186 @@
+"""Stage ``parser``: the seq2seq program generator + tag-conditioned argument binding, from GT programs.
+
+``python train.py stage=parser parser.n_programs=300``: a small diverse split of training questions
+(uniform over families / templates), ground-truth tags and programs. Loss: cross-entropy on the
+primitive sequence plus, at each slot step, cross-entropy of the tag-restricted attention toward
+the phrase the slot takes (``args[step]``), so the attention the binder reads points at arguments.
+Metric: exact program accuracy (primitives and every bound argument span), ``val/acc`` and
+``gen_test/acc``; ``*/acc_primitives`` counts the primitive sequence alone.
+
+The input vocabulary is built from the training sample at ``setup`` and written into the stored
+run config (``module.in_vocab``), so the checkpoint rebuilds the module alone.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import nn
+from torchmetrics import MeanMetric
+
+from nsman.models.base import NSManModule
+from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
+from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
+from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
+
+
+@dataclass(frozen=True)
+class Example:
+    query: Abstracted
+    target: tuple[str, ...]  # program_abstract
+    gold_positions: dict[int, int]  # program step -> abstract position of its argument
+
+
+def example_of(record: dict) -> Example:
+    q = abstract(record["words"], record["tags"])
+    gold: dict[int, int] = {}
+    for start, end, _kind, _value, step in record["args"]:
+        p = q.position_of_span(start, end)
+        if p is not None:
+            gold[int(step)] = p
+    return Example(q, tuple(record["program_abstract"]), gold)
+
+
+@dataclass
+class ParsedAbstract:
+    """The parser's output for one abstract query: primitive tokens, bindings, or why binding failed."""
+
+    tokens: list[str]
+    bindings: list[Binding]
+    attention: np.ndarray  # [len(tokens), len(query)]
+    error: str | None = None
+
+    def spans(self, query: Abstracted) -> dict[int, tuple[int, int]]:
+        return {b.step: query.spans[b.position] for b in self.bindings}
+
+
+class LitParser(NSManModule):
+    def __init__(
+        self,
+        in_vocab: list[str] | None = None,
+        hidden: int = 256,
+        embed: int = 128,
+        dropout: float = 0.1,
+        lr: float = 2e-3,
+        attn_weight: float = 1.0,
+        word_dropout: float = 0.1,
+        max_len: int = 40,
+        eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
+        num_threads: int | None = 1,
+    ):
+        super().__init__()
+        self.save_hyperparameters()
+        if num_threads:
+            torch.set_num_threads(num_threads)
+        self.out_vocab = Vocab(program_vocabulary())
+        self.eval_splits = tuple(eval_splits)
+        self.acc = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
+        self.acc_prim = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
+        self.in_vocab: Vocab | None = None
+        self.net: Seq2Seq | None = None
+        if in_vocab is not None:
+            self._build(list(in_vocab))
+
+    # ------------------------------------------------------------------ building
+    def _build(self, tokens: list[str]) -> None:
+        self.in_vocab = Vocab(tokens)
+        h = self.hparams
+        self.net = Seq2Seq(len(self.in_vocab), len(self.out_vocab), h.hidden, h.embed, 2, h.dropout)
+
+    def setup(self, stage: str | None = None) -> None:
+        if self.net is not None:
+            return
+        records = self.trainer.datamodule.train_records
+        words = sorted({t for r in records for t in example_of(r).query.tokens} - set(CONCEPT_TAGS))
+        tokens = list(SPECIALS) + list(CONCEPT_TAGS) + words
+        self._build(tokens)
+        if self.run_config is not None:  # the checkpoint must rebuild this vocabulary
+            self.run_config = {**self.run_config, "module": {**self.run_config["module"], "in_vocab": tokens}}
+
+    # ------------------------------------------------------------------ tensors
+    def _src(self, queries: list[Abstracted], dropout: float = 0.0):
+        assert self.in_vocab is not None
+        ids = [self.in_vocab.encode(q.tokens) for q in queries]
+        if dropout > 0:
+            ids = [[UNK if q.spans[j] is None and random.random() < dropout else t for j, t in enumerate(row)]
+                   for q, row in zip(queries, ids)]
+        lengths = torch.tensor([max(len(r), 1) for r in ids])
+        src = torch.full((len(ids), int(lengths.max())), PAD, dtype=torch.long)
+        for b, row in enumerate(ids):
+            src[b, : len(row)] = torch.tensor(row if row else [UNK])
+        return src.to(self.device), lengths
+
+    def _tgt(self, targets: list[tuple[str, ...]]):
+        rows = [[START] + self.out_vocab.encode(t) + [END] for t in targets]
+        n = max(len(r) for r in rows)
+        t = torch.full((len(rows), n), PAD, dtype=torch.long)
+        for b, r in enumerate(rows):
+            t[b, : len(r)] = torch.tensor(r)
+        t = t.to(self.device)
+        return t[:, :-1], t[:, 1:]
+
+    def loss(self, examples: list[Example], word_dropout: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+        """(primitive cross-entropy, slot-attention cross-entropy) under teacher forcing."""
+        assert self.net is not None
+        src, lengths = self._src([e.query for e in examples], word_dropout)
+        tgt_in, tgt_out = self._tgt([e.target for e in examples])
+        logits, alpha = self.net(src, lengths, tgt_in)
+        ce = nn.functional.cross_entropy(logits.flatten(0, 1), tgt_out.flatten(), ignore_index=PAD)
+        attn_terms = []
+        for b, e in enumerate(examples):
+            for step, pos in e.gold_positions.items():
+                tag = slot_tag(e.target[step])
+                cands = [p for p, a in enumerate(e.query.tokens) if a == tag]
+                if pos not in cands:
+                    continue
+                a = alpha[b, step, cands]
+                attn_terms.append(-torch.log(a[cands.index(pos)] / a.sum().clamp_min(1e-12) + 1e-9))
+        attn = torch.stack(attn_terms).mean() if attn_terms else logits.new_zeros(())
+        return ce, attn
+
+    # ------------------------------------------------------------------ inference
+    @torch.no_grad()
+    def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
+        assert self.net is not None, "the parser has no vocabulary yet (train it, or load a checkpoint)"
+        out: list[ParsedAbstract] = []
+        for i in range(0, len(queries), batch_size):
+            chunk = queries[i:i + batch_size]
+            src, lengths = self._src(chunk)
+            ids, alpha = self.net.greedy(src, lengths, self.hparams.max_len)
+            ids, alpha = ids.cpu().tolist(), alpha.cpu().numpy()
+            for b, q in enumerate(chunk):
+                toks = self.out_vocab.decode(ids[b])
+                att = alpha[b, : len(toks), : len(q.tokens)]
+                try:
+                    bindings = bind(toks, q.tokens, att)
+                    out.append(ParsedAbstract(toks, bindings, att))
+                except BindingError as e:
+                    out.append(ParsedAbstract(toks, [], att, str(e)))
+        return out
+
+    # ------------------------------------------------------------------ lightning
+    def training_step(self, batch: list[dict], _):
+        ce, attn = self.loss([example_of(r) for r in batch], self.hparams.word_dropout)
+        loss = ce + self.hparams.attn_weight * attn
+        self.log("train/loss", loss, batch_size=len(batch), prog_bar=True)
+        self.log("train/attn_loss", attn, batch_size=len(batch))
+        return loss
+
+    def validation_step(self, batch: list[dict], _, dataloader_idx: int = 0):
+        split = self.eval_splits[dataloader_idx]
+        examples = [example_of(r) for r in batch]
+        parsed = self.parse_abstract([e.query for e in examples])
+        for e, p in zip(examples, parsed):
+            prim_ok = tuple(p.tokens) == e.target
+            bound = {b.step: b.position for b in p.bindings}
+            exact = prim_ok and p.error is None and bound == e.gold_positions
+            self.acc_prim[split].update(float(prim_ok))
+            self.acc[split].update(float(exact))
+        self.log(f"{split}/acc", self.acc[split], batch_size=len(batch), add_dataloader_idx=False, prog_bar=True)
+        self.log(f"{split}/acc_primitives", self.acc_prim[split], batch_size=len(batch), add_dataloader_idx=False)
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parameters(), lr=self.hparams.lr)
