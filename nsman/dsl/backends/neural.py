@@ -1,0 +1,249 @@
+"""NeuralBackend: grounding through the trained concept grounders over cached encoder features.
+
+Same interface as :class:`~nsman.dsl.backends.symbolic.SymbolicBackend`. The scene's objects are
+the detections of a :class:`~nsman.data.features.SceneFeatures` (:func:`detection_scene` builds the
+scene graph whose object ids are the matched ground-truth ids, so answers compare with ground
+truth directly). Primitive semantics follow Table 1 of the paper:
+
+- ``filter``: ``{n in V1 | sum_{m in V1} [F(m, c) - F(n, c) > gamma] = 0}``, i.e. the members within
+  gamma of the best match (Table 1 prints ``gamma + F(m,c) - F(n,c) > 0``, which with m = n excludes
+  every object; the text, "similarity difference from all other objects is not above gamma", fixes the
+  sign). An absolute floor calibrated on training objects (``Grounders.filter_floor``) also lets a
+  filter return the empty set; ``use_floor=False`` gives the pure Table-1 rule.
+- ``query``: ``argmax_c sigma(F(n1, c))`` over the memory's values of the attribute.
+- ``same``: the objects whose ``query`` value equals that of the given object (itself excluded).
+- ``relate`` / ``hyper_relate``: ``sigma(F) >= 0.5``; ``locate``: ``argmax_n F^L(n, c)``.
+
+Batching ("Program Executor"): :meth:`NeuralBackend.bind` receives the whole program, collects
+every grounding step's argument and runs one forward pass per grounder (each visual grounder, F^R,
+F^H); execution then only masks those scores by the previous steps' outputs. ``batched=False``
+runs one forward per step instead (for the benchmark). Arguments are canonical values or any
+words, embedded through the concept memory; ``bind(..., embeddings={arg: tensor})`` lets a
+parser supply precomputed argument embeddings.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+import torch
+
+from nsman.data.features import SceneFeatures
+from nsman.dsl.backends.base import UnknownConcept
+from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
+from nsman.dsl.program import Program
+from nsman.models.components.grounders import Grounders, location_scores
+from nsman.perception.relation_features import hyper_relation_features, relation_features
+from nsman.scene.graph import SceneGraph, SceneObject
+
+UNMATCHED_ID0 = 1000  # ids of unmatched detections: 1000 + row (never a ground-truth id)
+
+
+def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneGraph:
+    """The scene graph of cached detections: ids = matched ground-truth ids, boxes = estimated boxes.
+    Attributes are unknown ("?"): only a NeuralBackend grounds this scene."""
+    objs = []
+    for j, (oid, box) in enumerate(zip(feats.object_ids.tolist(), feats.boxes.tolist())):
+        oid = int(oid) if oid >= 0 else UNMATCHED_ID0 + j
+        objs.append(SceneObject(id=oid, instance="?", category="?", color="?", material="?", box=tuple(box)))
+    return SceneGraph(objects=tuple(objs), scene_id=scene_id or feats.scene_id)
+
+
+class NeuralBackend:
+    name = "neural"
+
+    def __init__(self, grounders: Grounders, features: Mapping[str, SceneFeatures] | None = None,
+                 batched: bool = True, use_floor: bool = True):
+        self.g = grounders.eval()
+        self.features = features or {}
+        self.batched, self.use_floor = batched, use_floor
+        self._towers: dict[tuple[str, int], torch.Tensor] = {}
+
+    @classmethod
+    def from_checkpoint(cls, path, features: Mapping[str, SceneFeatures] | None = None, **kw) -> NeuralBackend:
+        from nsman.models.base import load_module
+
+        return cls(load_module(path).model, features, **kw)
+
+    @property
+    def memory(self):
+        return self.g.memory
+
+    def query_tower(self, attr: str) -> tuple[list[str], torch.Tensor]:
+        """Projected embeddings of every ``query`` value of ``attr`` (recomputed when the memory changes)."""
+        key = (attr, self.memory.version)
+        keys, mat = self.g.query_matrix(attr)
+        if key not in self._towers:
+            with torch.inference_mode():
+                self._towers[key] = self.g.visual[attr].embed_concepts(mat)
+        return [v for _, v in keys], self._towers[key]
+
+    def bind(self, scene: SceneGraph, program: Program | None = None, *, features: SceneFeatures | None = None,
+             embeddings: Mapping[str, torch.Tensor] | None = None) -> NeuralGrounding:
+        feats = features if features is not None else self.features.get(scene.scene_id)
+        if feats is None:
+            raise KeyError(f"NeuralBackend: no features for scene {scene.scene_id!r}")
+        if len(feats) != len(scene):
+            raise ValueError(f"scene {scene.scene_id!r}: {len(scene)} objects but {len(feats)} feature rows")
+        return NeuralGrounding(self, feats, program if self.batched else None, embeddings or {})
+
+
+class NeuralGrounding:
+    def __init__(self, backend: NeuralBackend, feats: SceneFeatures, program: Program | None,
+                 embeddings: Mapping[str, torch.Tensor]):
+        self.b, self.g, self.mem = backend, backend.g, backend.memory
+        self.n = len(feats)
+        self.feats = feats
+        self.embeddings = embeddings
+        self._v: torch.Tensor | None = None
+        self._relf: torch.Tensor | None = None
+        # precomputed scores (batched mode): attr -> {arg: (N,) sims}; relation/hyper arg -> logits
+        self.sims: dict[str, dict[str, np.ndarray]] = {a: {} for a in ATTRIBUTES}
+        self.query_pred: dict[str, np.ndarray] = {}
+        self.rel_logits: dict[str, np.ndarray] = {}
+        self.hyp_logits: dict[str, np.ndarray] = {}
+        if program is not None:
+            self._batch(program)
+
+    # ------------------------------------------------------------------ embeddings
+    def _embed(self, kinds: tuple[str, ...], word: str) -> torch.Tensor:
+        if word is None:
+            raise UnknownConcept(str(word), kinds)
+        e = self.embeddings.get(word)
+        return e if e is not None else self.mem.embed_word(kinds, word)
+
+    def _relation_embedding(self, word: str, location: bool = False) -> torch.Tensor:
+        if location and self.mem.value_of(("relation",), word) is None:
+            # a location word ("leftmost", or an unseen one): the relation its nearest location concept names
+            rel = self.mem.nearest(("location",), word, self.embeddings.get(word))[1]
+            return self.mem.embed_word(("relation",), rel)
+        return self._embed(("relation",), word)
+
+    def _visual(self) -> torch.Tensor:
+        if self._v is None:
+            self._v = self.g.standardise(self.feats.visual.float())
+        return self._v
+
+    def _relfeats(self) -> torch.Tensor:
+        if self._relf is None:
+            self._relf = relation_features(self.feats.boxes)
+        return self._relf
+
+    # ------------------------------------------------------------------ forward passes
+    @torch.inference_mode()
+    def _batch(self, program: Program) -> None:
+        """One forward pass per grounder for every grounding step of the program."""
+        filt: dict[str, list[str]] = {a: [] for a in ATTRIBUTES}
+        need_query: set[str] = set()
+        rels: list[tuple[str, bool]] = []
+        hyps: list[str] = []
+        for s in program.steps:
+            name = s.name
+            if name.startswith("filter_"):
+                filt[name[7:]].append(s.arg)
+            elif name.startswith(("query_", "same_")):
+                need_query.add(name.split("_", 1)[1])
+            elif name == "relate":
+                rels.append((s.arg, False))
+            elif name == "locate":
+                rels.append((s.arg, True))
+            elif name == "hyper_relate":
+                hyps.append(s.arg)
+        for a in ATTRIBUTES:
+            args = list(dict.fromkeys(filt[a]))
+            if not args and a not in need_query:
+                continue
+            vis = self.g.visual[a]
+            obj = vis.embed_objects(self._visual())
+            if args:
+                e = torch.stack([self._embed(ATTRIBUTE_KINDS[a], w) for w in args])
+                sims = (obj @ vis.embed_concepts(e).T).numpy()
+                self.sims[a] = {w: sims[:, i] for i, w in enumerate(args)}
+            if a in need_query:
+                values, tower = self.b.query_tower(a)
+                self.query_pred[a] = (obj @ tower.T).argmax(1).numpy()
+        keys = list(dict.fromkeys(rels))
+        if keys:
+            e = torch.stack([self._relation_embedding(w, loc) for w, loc in keys])
+            logits = self.g.relation(self._relfeats(), e).numpy()
+            for i, (w, loc) in enumerate(keys):
+                self.rel_logits[("L:" if loc else "R:") + w] = logits[i]
+        hk = list(dict.fromkeys(hyps))
+        if hk:
+            e = torch.stack([self._embed(("hyper",), w) for w in hk])
+            logits = self.g.hyper(hyper_relation_features(r=self._relfeats()), e).numpy()
+            self.hyp_logits.update({w: logits[i] for i, w in enumerate(hk)})
+
+    @torch.inference_mode()
+    def _filter_sims(self, attr: str, concept: str) -> np.ndarray:
+        hit = self.sims[attr].get(concept)
+        if hit is not None:
+            return hit
+        vis = self.g.visual[attr]
+        e = self._embed(ATTRIBUTE_KINDS[attr], concept)[None]
+        return vis(self._visual(), e)[:, 0].numpy()
+
+    @torch.inference_mode()
+    def _query_pred(self, attr: str) -> np.ndarray:
+        hit = self.query_pred.get(attr)
+        if hit is not None:
+            return hit
+        _, tower = self.b.query_tower(attr)
+        return (self.g.visual[attr].embed_objects(self._visual()) @ tower.T).argmax(1).numpy()
+
+    @torch.inference_mode()
+    def _rel(self, word: str, location: bool) -> np.ndarray:
+        hit = self.rel_logits.get(("L:" if location else "R:") + word)
+        if hit is not None:
+            return hit
+        e = self._relation_embedding(word, location)[None]
+        return self.g.relation(self._relfeats(), e)[0].numpy()
+
+    @torch.inference_mode()
+    def _hyp(self, word: str) -> np.ndarray:
+        hit = self.hyp_logits.get(word)
+        if hit is not None:
+            return hit
+        e = self._embed(("hyper",), word)[None]
+        return self.g.hyper(hyper_relation_features(r=self._relfeats()), e)[0].numpy()
+
+    # ------------------------------------------------------------------ the Grounding interface
+    def filter(self, attr: str, mask: np.ndarray, concept: str) -> np.ndarray:
+        if not mask.any():
+            return mask.copy()
+        s = self._filter_sims(attr, concept)
+        keep = mask & (s >= s[mask].max() - self.g.gamma)
+        if self.b.use_floor:
+            keep &= s >= self.g.floor(attr)
+        return keep
+
+    def query(self, attr: str, obj: int) -> str:
+        values, _ = self.b.query_tower(attr)
+        return values[int(self._query_pred(attr)[obj])]
+
+    def same(self, attr: str, obj: int) -> np.ndarray:
+        pred = self._query_pred(attr)
+        out = pred == pred[obj]
+        out[obj] = False
+        return out
+
+    def resolve_relation(self, word: str) -> str:
+        return self.mem.nearest(("relation",), word, self.embeddings.get(word))[1]
+
+    def relate(self, relation: str, obj: int) -> np.ndarray:
+        out = self._rel(relation, False)[:, obj] >= 0.0
+        out[obj] = False
+        return out
+
+    def locate_scores(self, relation: str, mask: np.ndarray) -> np.ndarray:
+        logits = torch.from_numpy(self._rel(relation, True))
+        return location_scores(logits, torch.from_numpy(mask)).numpy()
+
+    def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
+        out = self._hyp(hyper)[:, obj_m, obj_k] >= 0.0
+        out[[obj_m, obj_k]] = False
+        return out
+
+
+__all__ = ["NeuralBackend", "NeuralGrounding", "detection_scene"]

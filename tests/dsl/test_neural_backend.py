@@ -1,0 +1,101 @@
+"""NeuralBackend: same interface as SymbolicBackend, batched grounding, unseen words, embedding hook."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from nsman.data.features import feature_cache_path, load_feature_cache
+from nsman.dsl.backends import NeuralBackend, SymbolicBackend
+from nsman.dsl.backends.neural import detection_scene
+from nsman.dsl.executor import execute
+from nsman.eval.question_types import answers_match
+from nsman.questions.generate import read_jsonl
+from nsman.scene.io import load_scene
+from tests.models.grounding_fixture import ENCODER, trained_tiny
+
+torch.set_num_threads(1)
+
+
+@pytest.fixture(scope="module")
+def setup():
+    ckpt, data, _ = trained_tiny()
+    cache = load_feature_cache(feature_cache_path(data, ENCODER, "gt", "val"))
+    scenes = {sid: load_scene(data / "scenes" / "val" / sid / "scene.json") for sid in cache.scenes}
+    return NeuralBackend.from_checkpoint(ckpt, cache.scenes), cache, scenes, read_jsonl(data / "questions" / "val.jsonl")
+
+
+def test_ground_truth_programs_mostly_agree_with_the_symbolic_backend(setup):
+    backend, cache, scenes, questions = setup
+    ok = sum(
+        answers_match(execute(q["program"], detection_scene(cache[q["scene_id"]]), backend).answer_json(), q["answer"])
+        for q in questions
+    )
+    assert ok / len(questions) >= 0.8, ok / len(questions)
+
+
+def test_batched_and_step_by_step_grounding_give_the_same_answers(setup):
+    backend, cache, _, questions = setup
+    single = NeuralBackend(backend.g, backend.features, batched=False)
+    for q in questions[:80]:
+        scene = detection_scene(cache[q["scene_id"]])
+        a, b = execute(q["program"], scene, backend), execute(q["program"], scene, single)
+        assert a.answer_json() == b.answer_json() and (a.failure is None) == (b.failure is None), q["program"]
+
+
+def test_bind_groups_grounding_steps_into_one_pass_per_grounder(setup):
+    backend, cache, _, _ = setup
+    sid = next(iter(cache.scenes))
+    prog = "scene filter_color[red] scene filter_color[blue] or scene filter_category[mug] unique relate[left] and count"
+    from nsman.dsl.program import parse_program
+
+    g = backend.bind(detection_scene(cache[sid]), parse_program(prog))
+    assert set(g.sims["color"]) == {"red", "blue"} and set(g.sims["category"]) == {"mug"}
+    assert list(g.rel_logits) == ["R:left"] and not g.hyp_logits
+
+
+def test_an_unseen_synonym_grounds_with_no_code_change(setup):
+    """'yellowish' / 'greenish' ... are in no vocabulary and never trained on: the text model embeds
+    them near their concept and the grounder returns (mostly) the objects of that colour."""
+    backend, cache, scenes, _ = setup
+    sym = SymbolicBackend()
+    hits = total = 0
+    for word, value in (("yellowish", "yellow"), ("greenish", "green"), ("reddish", "red"), ("blueish", "blue")):
+        assert backend.memory.value_of(("color",), word) is None  # really unseen
+        for sid, feats in cache.scenes.items():
+            det = detection_scene(feats)
+            pred = execute(f"scene filter_color[{word}]", det, backend).answer
+            gold = execute(f"scene filter_color[{value}]", scenes[sid], sym).answer
+            hits += pred == gold
+            total += 1
+    assert hits / total >= 0.75, hits / total
+
+
+def test_precomputed_argument_embeddings_hook(setup):
+    backend, cache, scenes, _ = setup
+    red = backend.memory.embed_word(("color",), "red")
+    for _sid, feats in list(cache.scenes.items())[:5]:
+        det = detection_scene(feats)
+        from nsman.dsl.program import parse_program
+
+        p = parse_program("scene filter_color[the span] count")
+        g = backend.bind(det, p, embeddings={"the span": red})
+        via_hook = int(g.filter("color", np.ones(g.n, bool), "the span").sum())
+        assert via_hook == execute("scene filter_color[red] count", det, backend).answer
+
+
+def test_query_and_relations_on_detections(setup):
+    backend, cache, scenes, _ = setup
+    sym = SymbolicBackend()
+    agree = total = 0
+    for sid, feats in cache.scenes.items():
+        det, gt = detection_scene(feats), scenes[sid]
+        g, s = backend.bind(det), sym.bind(gt)
+        for row, oid in enumerate(det.ids):
+            grow = gt.index_of[int(oid)]
+            agree += g.query("color", row) == s.query("color", grow)
+            gl = np.array([gt.index_of[int(i)] for i in det.ids])
+            agree += np.array_equal(g.relate("left", row), s.relate("left", grow)[gl])
+            total += 2
+    assert agree / total >= 0.85, agree / total

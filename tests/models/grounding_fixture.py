@@ -1,0 +1,98 @@
+"""A tiny dataset built by code for the grounder tests: sampled layouts, random well-typed programs
+answered by the symbolic executor, and a synthetic feature cache in the real format whose visual
+features are noisy one-hot codes of the objects' attributes (no visual encoder involved)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
+from nsman.domain.vocabulary import vocabulary
+from nsman.dsl.executor import execute
+from nsman.dsl.primitives import Type
+from nsman.dsl.sampling import random_program
+from nsman.scene.io import save_scene
+from nsman.scene.sample import LayoutConfig, sample_layout
+
+ENCODER = "synthetic"
+TASK_OF_TYPE = {Type.OBJ: "ref", Type.INT: "count", Type.BOOL: "exist", Type.ACTION: "grasp"}
+
+
+def synthetic_visual(scene, rng, noise: float = 0.1, extra: int = 8) -> torch.Tensor:
+    v = vocabulary()
+    cols = [("color", v.values("color")), ("material", v.values("material")), ("category", v.values("category"))]
+    dim = sum(len(vals) for _, vals in cols) + extra
+    out = np.zeros((len(scene), dim), dtype=np.float32)
+    for i, o in enumerate(scene.objects):
+        off = 0
+        for attr, vals in cols:
+            out[i, off + vals.index(o.attribute(attr))] = 1.0
+            off += len(vals)
+    out += noise * rng.standard_normal(out.shape).astype(np.float32)
+    return torch.from_numpy(out)
+
+
+def build_tiny_dataset(root: Path, n_train: int = 40, n_val: int = 12, programs_per_scene: int = 30, seed: int = 0) -> Path:
+    rng = np.random.default_rng(seed)
+    for split, n in (("train", n_train), ("val", n_val)):
+        cache = FeatureCache(meta={"encoder": ENCODER, "segmentation": "gt", "split": split, "dim": 0})
+        records = []
+        for i in range(n):
+            sid = f"{split}_{i:06d}"
+            scene = sample_layout(rng, LayoutConfig(n_objects=int(rng.integers(4, 9))), scene_id=sid)
+            save_scene(scene, root / "scenes" / split / sid / "scene.json")
+            vis = synthetic_visual(scene, rng)
+            boxes = torch.tensor(scene.boxes, dtype=torch.float32) + 0.003 * torch.randn(len(scene), 6)
+            cache.scenes[sid] = SceneFeatures(sid, torch.tensor(scene.ids), vis, boxes)
+            cache.meta["dim"] = int(vis.shape[1])
+            for j in range(programs_per_scene):
+                p = random_program(rng, scene)
+                res = execute(p, scene)
+                if not res.ok:
+                    continue
+                task = TASK_OF_TYPE.get(res.answer_type, "query")
+                records.append({"id": f"{sid}-{j:03d}", "scene_id": sid, "split": split, "task": task,
+                                "program": str(p), "answer": res.answer_json()})
+        save_feature_cache(cache, feature_cache_path(root, ENCODER, "gt", split))
+        qdir = root / "questions"
+        qdir.mkdir(parents=True, exist_ok=True)
+        (qdir / f"{split}.jsonl").write_text("".join(json.dumps(r) + "\n" for r in records))
+    return root
+
+
+_TRAINED: dict[str, tuple[Path, Path]] = {}
+
+
+def trained_tiny(epochs: int = 20) -> tuple[Path, Path]:
+    """Train the grounders stage once per test session on the tiny dataset; (checkpoint, dataset dir)."""
+    key = f"e{epochs}"
+    if key not in _TRAINED:
+        import tempfile
+
+        from hydra import compose, initialize_config_dir
+        from hydra.core.hydra_config import HydraConfig
+        from omegaconf import open_dict
+
+        from nsman.pipelines.train import run
+
+        root = Path(__file__).resolve().parents[2]
+        tmp = Path(tempfile.mkdtemp(prefix="nsman-grounders-"))
+        data = build_tiny_dataset(tmp / "data" / "tiny")
+        with initialize_config_dir(str(root / "configs"), version_base="1.3"):
+            cfg = compose("train", overrides=["stage=grounders", "logger=csv", "callbacks.progress=null",
+                                              f"grounders.encoder={ENCODER}", "grounders.text_model=hashing",
+                                              f"grounders.epochs={epochs}"], return_hydra_config=True)
+        HydraConfig.instance().set_config(cfg)
+        with open_dict(cfg):
+            cfg.paths.root_dir = str(tmp)
+            cfg.paths.dataset_dir = str(data)
+            cfg.paths.output_dir = str(tmp / "out")
+            cfg.trainer.enable_progress_bar = False
+            del cfg["hydra"]
+        out = run(cfg)
+        _TRAINED[key] = (Path(out["checkpoint"]), data, out["metrics"])
+    return _TRAINED[key]
