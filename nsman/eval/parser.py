@@ -1,0 +1,145 @@
+"""``python eval.py task=parser data=mini split=val|gen_test``: the language parser on ground-truth scenes.
+
+Every question is parsed (tagger -> seq2seq -> binder) and the parsed program is executed on the
+split's ground-truth scene graphs with the SymbolicBackend ("GT perception"); a question counts as
+correct when the executed answer matches the gold one. Printed: accuracy by Table-2 column and
+Overall, exact program accuracy; on ``gen_test`` also Table 4's columns (held-out kind) for the
+rows "GT perception" and "GT perception + GT tags" (tags from the record instead of the tagger).
+
+``task.backend`` (default null = SymbolicBackend) is the hook for the NeuralBackend: a config with
+``_target_`` whose instance has the :class:`nsman.dsl.Backend` interface, or a callable
+``backend_for(split) -> Backend``.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from omegaconf import DictConfig
+
+from nsman.data.questions import load_questions
+from nsman.dsl import execute
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
+from nsman.scene.io import load_scene
+
+TRAIN_HINT = {"tagger_ckpt": "python train.py stage=tagger", "parser_ckpt": "python train.py stage=parser"}
+
+
+class MissingCheckpoint(FileNotFoundError):
+    pass
+
+
+def _need(path: str, key: str, data_name: str) -> str:
+    if not Path(path).is_file():
+        raise MissingCheckpoint(f"{key}: {path} does not exist; train it first: {TRAIN_HINT[key]} data={data_name}")
+    return path
+
+
+def _pct(ok: int, n: int) -> float:
+    return 100.0 * ok / n if n else float("nan")
+
+
+def score(records: list[dict], results: list, scenes: dict[str, Any], backend=None) -> dict[str, Any]:
+    """Execute parsed programs; per-column counts, exact-program and failure counts."""
+    by_col: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    by_kind: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    exact = failed = 0
+    for rec, res in zip(records, results):
+        ok = False
+        if res.ok:
+            exact += res.program.tokens() == rec["program_tokens"] or _same_args(res, rec)
+            out = execute(res.program, scenes[rec["scene_id"]], backend, trace=False)
+            if out.ok:
+                ok = answers_match(out.answer_json(), rec["answer"])
+            else:
+                failed += 1
+        else:
+            failed += 1
+        for key in (column_of(rec["task"]), "Overall"):
+            by_col[key][0] += ok
+            by_col[key][1] += 1
+        for kind in (rec.get("split_kind") or []) + ["Overall"]:
+            by_kind[kind][0] += ok
+            by_kind[kind][1] += 1
+    n = len(records)
+    return {
+        "table2": {c: _pct(*by_col[c]) for c in (*TABLE2_COLUMNS, "Overall")},
+        "table4": {c: _pct(*by_kind[c]) for c in (*TABLE4_COLUMNS, "Overall")},
+        "exact_program": _pct(exact, n),
+        "failed": failed,
+        "n": n,
+    }
+
+
+def _same_args(res, rec: dict) -> bool:
+    """Program equal up to argument wording: same primitives and the gold argument spans."""
+    if res.program.abstract_tokens() != rec["program_abstract"]:
+        return False
+    gold = {int(step): (s, e) for s, e, _k, _v, step in rec["args"]}
+    return gold == dict(res.arg_spans)
+
+
+def _row(name: str, values: dict[str, float], cols) -> str:
+    return f"| {name} | " + " | ".join(f"{values[c]:.1f}" for c in cols) + " |"
+
+
+def _table(title: str, rows: list[tuple[str, dict[str, float]]], cols) -> str:
+    head = f"| {title} | " + " | ".join(cols) + " |\n|---|" + "---:|" * len(cols)
+    return head + "\n" + "\n".join(_row(n, v, cols) for n, v in rows)
+
+
+def make_backend(cfg: DictConfig):
+    """The NeuralBackend hook: ``task.backend`` (a ``_target_`` config) or None (SymbolicBackend)."""
+    spec = cfg.task.get("backend")
+    if not spec:
+        return None
+    from hydra.utils import instantiate
+
+    return instantiate(spec)
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    import torch
+
+    torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
+    from nsman.models.parser import Parser
+
+    split = cfg.split
+    data = cfg.data.name
+    parser_ckpt = _need(cfg.task.parser_ckpt, "parser_ckpt", data)
+    tagger_ckpt = _need(cfg.task.tagger_ckpt, "tagger_ckpt", data)
+    records = load_questions(cfg.paths.dataset_dir, split)
+    if cfg.task.get("n_questions"):
+        records = records[: int(cfg.task.n_questions)]
+    scene_dir = Path(cfg.paths.dataset_dir) / "scenes" / split
+    scenes = {sid: load_scene(scene_dir / sid / "scene.json") for sid in sorted({r["scene_id"] for r in records})}
+    parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
+    backend = make_backend(cfg)
+    words = [r["words"] for r in records]
+
+    t0 = time.perf_counter()
+    parsed = parser.parse_batch(words)
+    t_parse = time.perf_counter() - t0
+    main = score(records, parsed, scenes, backend)
+    rows2 = [("Parser, GT perception", main["table2"])]
+    out: dict[str, Any] = {"split": split, "n": main["n"], "table2": main["table2"], "exact_program": main["exact_program"],
+                           "failed": main["failed"], "parse_seconds": t_parse}
+    gt = None
+    if split == "gen_test" or cfg.task.get("gt_tags_ablation", False):
+        gt = score(records, parser.parse_batch(words, tags=[r["tags"] for r in records]), scenes, backend)
+        rows2.append(("Parser, GT perception + GT tags", gt["table2"]))
+        out["gt_tags"] = {"table2": gt["table2"], "table4": gt["table4"], "exact_program": gt["exact_program"]}
+    print(f"\n## Language parser on {data}/{split} ({main['n']} questions; programs executed on ground-truth scenes)\n")
+    print(_table("Table 2 (accuracy %)", rows2, (*TABLE2_COLUMNS, "Overall")))
+    print(f"\nexact program (primitives + argument spans): {main['exact_program']:.1f}%"
+          + (f"; with GT tags {gt['exact_program']:.1f}%" if gt else "")
+          + f"; no answer (parse or execution failure): {main['failed']}; parse time {t_parse:.1f} s")
+    if split == "gen_test":
+        rows4 = [("GT perception", main["table4"]), ("GT perception + GT tags", gt["table4"])]
+        print()
+        print(_table("Table 4 (accuracy %)", rows4, (*TABLE4_COLUMNS, "Overall")))
+        out["table4"] = main["table4"]
+    return out

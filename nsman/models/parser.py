@@ -1,0 +1,152 @@
+"""The language parser at inference: text -> words -> tags -> abstract query -> primitives -> Program.
+
+    parser = Parser.from_checkpoints("checkpoints/mini/tagger.ckpt", "checkpoints/mini/parser.ckpt")
+    r = parser.parse("Pick up the cyan mug left of the bowl.")
+    r.program   # scene filter_category[bowl] unique relate[left of] filter_color[cyan] ... grasp
+    r.error     # None, or a message for the user ("empty query: ...")
+
+Program arguments are the bound words themselves (a held-out synonym stays what the user wrote);
+the backend grounds them: the SymbolicBackend through the vocabulary, the NeuralBackend through
+their concept embeddings (:meth:`ParseResult.arg_embeddings`, the same ``embed_phrases`` the
+concept memory uses). Nothing raises on user input: a query that cannot be parsed gives a
+:class:`ParseResult` whose ``error`` says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import torch
+
+from nsman.dsl.program import Program, ProgramParseError, Step
+from nsman.models.components.seq2seq import UNK
+from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, TagError, abstract
+
+PUNCT = "?.,;!"
+
+
+def split_words(text: str) -> list[str]:
+    """Lower-case words with ``? . , ; !`` as their own tokens (the question engine's ``words``)."""
+    out: list[str] = []
+    for raw in str(text).lower().split():
+        lead: list[str] = []
+        while raw and raw[0] in PUNCT:
+            lead.append(raw[0])
+            raw = raw[1:]
+        trail: list[str] = []
+        while raw and raw[-1] in PUNCT:
+            trail.insert(0, raw[-1])
+            raw = raw[:-1]
+        out += lead + ([raw] if raw else []) + trail
+    return out
+
+
+@dataclass
+class ParseResult:
+    text: str
+    words: list[str]
+    tags: list[str] = field(default_factory=list)
+    query: Abstracted | None = None
+    tokens: list[str] = field(default_factory=list)  # primitives with tag slots
+    program: Program | None = None
+    arg_spans: dict[int, tuple[int, int]] = field(default_factory=dict)  # step -> word span
+    error: str | None = None
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and self.program is not None
+
+    def arg_embeddings(self, text_model: str = "minilm") -> dict[int, torch.Tensor]:
+        """Concept embedding of every bound argument, by program step."""
+        from nsman.models.components.text_models import embed_phrases
+
+        if self.program is None or not self.arg_spans:
+            return {}
+        steps = sorted(self.arg_spans)
+        emb = embed_phrases([self.program.steps[i].arg for i in steps], text_model=text_model)  # type: ignore[misc]
+        return dict(zip(steps, emb))
+
+
+def _unknown_message(words: list[str]) -> str:
+    shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
+    return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
+
+
+class Parser:
+    """Tagger + seq2seq + binder. ``tagger`` may be None when gold tags are always given."""
+
+    def __init__(self, tagger, parser):
+        self.tagger = tagger
+        self.parser = parser
+
+    @classmethod
+    def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
+        from nsman.models.base import load_module
+
+        return cls(load_module(tagger_ckpt) if tagger_ckpt else None, load_module(parser_ckpt))
+
+    def parse(self, text: str, tags: list[str] | None = None) -> ParseResult:
+        return self.parse_batch([text], None if tags is None else [tags])[0]
+
+    def parse_batch(self, texts: list[str] | list[list[str]], tags: list[list[str]] | None = None) -> list[ParseResult]:
+        """Parse many queries (text, or pre-split word lists) with one tagger and one decoder pass."""
+        results = [
+            ParseResult(t if isinstance(t, str) else " ".join(t), split_words(t) if isinstance(t, str) else list(t))
+            for t in texts
+        ]
+        live = [r for r in results if r.words]
+        for r in results:
+            if not r.words:
+                r.error = "empty query: say what to find or do, e.g. 'pick up the red mug'"
+        if not live:
+            return results
+        if tags is not None:
+            given = [t for r, t in zip(results, tags) if r.words]
+        elif self.tagger is None:
+            raise ValueError("this Parser has no tagger: pass gold tags")
+        else:
+            given = self.tagger.predict_tags([r.words for r in live])
+        todo: list[ParseResult] = []
+        for r, t in zip(live, given):
+            try:
+                r.tags = list(t)
+                r.query = abstract(r.words, r.tags)
+            except TagError as e:
+                r.error = f"bad tags: {e}"
+                continue
+            vocab = self.parser.in_vocab
+            plain = [w for w in r.query.tokens if w not in CONCEPT_TAGS]
+            if len(plain) == len(r.query.tokens) and all(vocab.encode([w])[0] == UNK or w in PUNCT for w in plain):
+                r.error = _unknown_message([w for w in plain if w not in PUNCT] or plain)
+                continue
+            todo.append(r)
+        if todo:
+            parsed = self.parser.parse_abstract([r.query for r in todo])
+            for r, p in zip(todo, parsed):
+                r.tokens = p.tokens
+                if p.error is not None:
+                    r.error = f"cannot parse the query: {p.error}"
+                    continue
+                if not p.tokens:
+                    r.error = "cannot parse the query: the parser produced no program"
+                    continue
+                r.arg_spans = p.spans(r.query)
+                try:
+                    r.program = _program(p.tokens, {s: " ".join(r.words[a:b]) for s, (a, b) in r.arg_spans.items()})
+                except ProgramParseError as e:
+                    r.error = f"cannot parse the query: the parser produced an invalid program ({e})"
+        return results
+
+
+def _program(tokens: list[str], args: dict[int, str]) -> Program:
+    steps = []
+    for i, tok in enumerate(tokens):
+        name = tok.split("[", 1)[0]
+        arg = args.get(i)
+        if arg is not None and ("[" in arg or "]" in arg):
+            raise ProgramParseError(f"step {i}: argument {arg!r} contains a bracket")
+        steps.append(str(Step(name, arg)))
+    from nsman.dsl.program import parse_program
+
+    return parse_program(" ".join(steps))
