@@ -51,9 +51,11 @@ def _get(cfg: Any, key: str, default=None):
     return default if v is None else v
 
 
-def _plain(cfg: Any) -> dict:
+def _plain(cfg: Any) -> dict | str:
     if cfg is None:
         return {}
+    if isinstance(cfg, str):
+        return cfg
     try:
         from omegaconf import DictConfig, OmegaConf
 
