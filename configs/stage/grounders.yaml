@@ -14,6 +14,12 @@ grounders:
   weight_decay: 0.0001
   word_augment: 0.5             # share of positives embedded by one random training word of their concept
   spatial_weight: 1.0
+  # F^H input: delta (the paper's delta r_nmk = r_nm - r_nk; b_n cancels out of it, so "closer to m than to k"
+  # is not a function of it: hyper F1 ~73% on mini) | delta_pair ([delta r_nmk ; r_nm]). With hyper_hidden > 0
+  # F^H's Theta_1^H is a GELU MLP (distance comparisons are quadratic in the boxes). See docs/grounders.md.
+  hyper_input: delta_pair
+  hyper_hidden: 128
+  min_concept_positives: 0      # >0: also calibrate a filter floor per seen concept with this many positives
   memory_negatives: true        # also use every other seen concept of the memory as a negative concept
   batch_size: 128               # positive (object, concept) pairs per attribute per step
   scenes_per_batch: 8
@@ -31,6 +37,9 @@ module:
   word_augment: ${grounders.word_augment}
   spatial_weight: ${grounders.spatial_weight}
   memory_negatives: ${grounders.memory_negatives}
+  hyper_input: ${grounders.hyper_input}
+  hyper_hidden: ${grounders.hyper_hidden}
+  min_concept_positives: ${grounders.min_concept_positives}
 datamodule:
   _target_: nsman.data.grounding.GroundingDataModule
   dataset_dir: ${paths.dataset_dir}

@@ -1,3 +1,4 @@
+# @package _global_
 # python eval.py task=grounders data=mini [split=val] [task.grounders_ckpt=...]
 # Table-3-style top-1 attribute accuracy, F1 per relation, and REF / VQA accuracy of ground-truth
 # programs on the NeuralBackend next to the SymbolicBackend (the difference is the perception error).

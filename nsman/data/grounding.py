@@ -28,7 +28,7 @@ from nsman.domain.vocabulary import Vocabulary, vocabulary
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
-from nsman.perception.relation_features import hyper_relation_features, relation_features
+from nsman.perception.relation_features import relation_features
 from nsman.questions.generate import read_jsonl
 from nsman.scene.graph import SceneGraph
 from nsman.scene.io import load_scene
@@ -45,7 +45,6 @@ class SceneTensors:
     rel: torch.Tensor  # (N, N, D) relation features
     rel_labels: torch.Tensor  # (R, N, N) bool
     rel_valid: torch.Tensor  # (N, N) bool: both matched, n != m
-    hyp: torch.Tensor  # (N, N, N, D) delta r
     hyp_labels: torch.Tensor  # (H, N, N, N) bool
     hyp_valid: torch.Tensor  # (N, N, N) bool
 
@@ -75,7 +74,7 @@ def scene_tensors(scene: SceneGraph, feats: SceneFeatures) -> SceneTensors:
     rv = okt[:, None] & okt[None, :] & ~eye
     hv = okt[:, None, None] & okt[None, :, None] & okt[None, None, :]
     hv &= ~eye[:, :, None] & ~eye[:, None, :] & ~eye[None, :, :]
-    return SceneTensors(scene.scene_id, rel, rl, rv, hyper_relation_features(r=rel), hl, hv)
+    return SceneTensors(scene.scene_id, rel, rl, rv, hl, hv)  # F^H inputs: Grounders.hyper_inputs(rel)
 
 
 def trace_positives(scene: SceneGraph, programs: list[str], backend: SymbolicBackend) -> set[tuple[int, str, str, str]]:

@@ -1,8 +1,14 @@
-"""Benchmark of the symbolic executor: ``python scripts/benchmark.py executor [--programs N] [--scenes K]``.
+"""Benchmark of the executor: ``python scripts/benchmark.py executor [--programs N] [--scenes K]``.
 
 Samples K layouts and N random well-typed programs over them, then times ``execute`` (type check,
 stack execution and full trace) on one core. Prints executions per second and the share of programs
 that reach an answer rather than a Failure.
+
+Then the NeuralBackend on the first ``--neural-programs`` programs that the symbolic backend answers
+(as every dataset question is): grounding batched at ``bind``
+(one forward pass per grounder per program, the paper's "Program Executor") against one forward per
+grounding step. Its grounders come from ``--grounders-ckpt`` (default: randomly initialised grounders
+over 1280-d features with the ``hashing`` text model: the timing does not depend on the weights).
 """
 
 from __future__ import annotations
@@ -24,6 +30,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--scenes", type=int, default=100)
     ap.add_argument("--n-objects", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--neural-programs", type=int, default=2000, help="0 skips the NeuralBackend")
+    ap.add_argument("--grounders-ckpt", default=None)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     scenes = [sample_layout(rng, LayoutConfig(n_objects=args.n_objects)) for _ in range(args.scenes)]
@@ -44,4 +52,49 @@ def main(argv: list[str]) -> int:
             f"{len(jobs) / dt:,.0f} executions/s ({dt * 1e6 / len(jobs):.1f} us each), "
             f"{ok / len(jobs):.0%} reach an answer"
         )
+    if args.neural_programs > 0:
+        answered = [(p, s) for p, s in jobs if execute(p, s, backend, trace=False).ok]  # as real questions are
+        _bench_neural(answered[: args.neural_programs], scenes, args)
     return 0
+
+
+def _bench_neural(jobs, scenes, args) -> None:
+    import torch
+
+    from nsman.data.features import SceneFeatures
+    from nsman.dsl.backends.neural import NeuralBackend, detection_scene
+
+    torch.set_num_threads(1)
+    if args.grounders_ckpt:
+        from nsman.models.base import load_module
+
+        grounders, source = load_module(args.grounders_ckpt).model, args.grounders_ckpt
+    else:
+        from nsman.models.components.concept_memory import ConceptMemory, hashing_embedder
+        from nsman.models.components.grounders import Grounders
+
+        torch.manual_seed(args.seed)
+        memory = ConceptMemory("hashing", embedder=hashing_embedder).build()
+        grounders = Grounders(1280, memory.dim, memory=memory, hyper_input="delta_pair", hyper_hidden=128)
+        source = "random init, 1280-d features"
+    dim = grounders.visual_dim
+    feats = {}
+    for s in scenes:
+        feats[s.scene_id or str(id(s))] = SceneFeatures(
+            s.scene_id, torch.tensor(s.ids), torch.randn(len(s), dim), torch.tensor(s.boxes, dtype=torch.float32)
+        )
+    dets = {id(s): detection_scene(feats[s.scene_id or str(id(s))], s.scene_id or str(id(s))) for s in scenes}
+    runs = {}
+    for batched in (True, False):
+        backend = NeuralBackend(grounders, feats, batched=batched)
+        for p, s in jobs[:50]:  # warm-up
+            execute(p, dets[id(s)], backend, trace=False)
+        t0 = time.perf_counter()
+        ok = sum(execute(p, dets[id(s)], backend, trace=False).ok for p, s in jobs)
+        runs[batched] = dt = time.perf_counter() - t0
+        print(
+            f"neural executor ({'batched: one pass per grounder' if batched else 'one step at a time'}; {source}): "
+            f"{len(jobs)} programs: {len(jobs) / dt:,.0f} programs/s ({dt * 1e3 / len(jobs):.2f} ms each), "
+            f"{ok / len(jobs):.0%} reach an answer"
+        )
+    print(f"batched / step-by-step speed-up: {runs[False] / runs[True]:.2f}x")

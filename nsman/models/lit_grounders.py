@@ -28,7 +28,8 @@ class LitGrounders(NSManModule):
     def __init__(self, visual_dim: int | None = None, text_dim: int | None = None, text_model: str = "minilm",
                  text_mode: str = "contextual", joint_dim: int = 256, spatial_dim: int = 128, gamma: float = 0.2,
                  lr: float = 1e-3, weight_decay: float = 1e-4, word_augment: float = 0.5, spatial_weight: float = 1.0,
-                 memory_negatives: bool = True):
+                 memory_negatives: bool = True, hyper_input: str = "delta", hyper_hidden: int = 0,
+                 min_concept_positives: int = 0):
         super().__init__()
         self.save_hyperparameters()
         object.__setattr__(self, "_memory", ConceptMemory(text_model, text_mode))
@@ -43,7 +44,8 @@ class LitGrounders(NSManModule):
 
     def _build(self, visual_dim: int, text_dim: int) -> None:
         h = self.hparams
-        self.model = Grounders(visual_dim, text_dim, h.joint_dim, h.spatial_dim, h.gamma, memory=self._memory)
+        self.model = Grounders(visual_dim, text_dim, h.joint_dim, h.spatial_dim, h.gamma, memory=self._memory,
+                               hyper_input=h.hyper_input, hyper_hidden=h.hyper_hidden)
         self.metrics = nn.ModuleDict()
         for a in ATTRIBUTES:
             self.metrics[f"acc_{a}"] = torchmetrics.MeanMetric()
@@ -131,7 +133,7 @@ class LitGrounders(NSManModule):
             if s.rel_valid.any():
                 ls = ls + pairs_bce(m.relation(s.rel, rel_e), s.rel_labels, s.rel_valid)
             if s.hyp_valid.any():
-                ls = ls + pairs_bce(m.hyper(s.hyp, hyp_e), s.hyp_labels, s.hyp_valid)
+                ls = ls + pairs_bce(m.hyper(m.hyper_inputs(s.rel), hyp_e), s.hyp_labels, s.hyp_valid)
         ls = ls / max(1, len(batch["scenes"]))
         self.log("train/bce_spatial", ls)
         loss = loss + self.hparams.spatial_weight * ls
@@ -166,7 +168,7 @@ class LitGrounders(NSManModule):
                 for i, r in enumerate(RELATIONS):
                     self.metrics[f"f1_{r}"].update(p[i][s.rel_valid], s.rel_labels[i][s.rel_valid].long())
             if s.hyp_valid.any():
-                p = torch.sigmoid(m.hyper(s.hyp, hyp_e))
+                p = torch.sigmoid(m.hyper(m.hyper_inputs(s.rel), hyp_e))
                 for i, h in enumerate(HYPER_RELATIONS):
                     self.metrics[f"f1_hyper_{h}"].update(p[i][s.hyp_valid], s.hyp_labels[i][s.hyp_valid].long())
         for r in RELATIONS:
@@ -182,8 +184,9 @@ class LitGrounders(NSManModule):
 
     @torch.no_grad()
     def calibrate_filter(self, split) -> None:
-        """Absolute similarity floor per attribute for ``filter``: the threshold that best separates
-        matching from non-matching (object, seen concept) pairs of the training objects (balanced accuracy)."""
+        """Absolute similarity floors for ``filter``: per attribute and (when ``min_concept_positives`` > 0)
+        per seen concept with at least that many matching training objects, the threshold that best separates matching
+        from non-matching training objects (balanced accuracy)."""
         from nsman.data.grounding import positive_matrix
 
         m = self.model
@@ -194,6 +197,18 @@ class LitGrounders(NSManModule):
             sim = m.visual[a](m.standardise(split.visual[rows]), mat)[:, seen]
             pos = positive_matrix(split, a, rows, torch.arange(len(keys)))[:, seen]
             cand = torch.linspace(-1, 1, 401)
-            tpr = torch.stack([(sim[pos] >= t).float().mean() for t in cand])
-            tnr = torch.stack([(sim[~pos] < t).float().mean() for t in cand])
-            m.filter_floor[j] = cand[int(((tpr + tnr) / 2).argmax())]
+            m.filter_floor[j] = _best_threshold(sim[pos], sim[~pos], cand)
+            floors = {}
+            for c, (k, v) in enumerate(kk for kk, sn in zip(keys, seen.tolist()) if sn):
+                if 0 < self.hparams.min_concept_positives <= pos[:, c].sum():
+                    floors[f"{k}:{v}"] = float(_best_threshold(sim[pos[:, c], c], sim[~pos[:, c], c], cand))
+            m.concept_floor[a] = floors
+
+
+def _best_threshold(pos: torch.Tensor, neg: torch.Tensor, cand: torch.Tensor) -> torch.Tensor:
+    """The candidate threshold with the best balanced accuracy (ties: the middle of the best run)."""
+    tpr = (pos[None, :] >= cand[:, None]).float().mean(1)
+    tnr = (neg[None, :] < cand[:, None]).float().mean(1) if len(neg) else torch.ones_like(cand)
+    score = (tpr + tnr) / 2
+    best = torch.nonzero(score == score.max()).flatten()
+    return cand[best[len(best) // 2]]

@@ -34,7 +34,7 @@ from nsman.dsl.backends.base import UnknownConcept
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.dsl.program import Program
 from nsman.models.components.grounders import Grounders, location_scores
-from nsman.perception.relation_features import hyper_relation_features, relation_features
+from nsman.perception.relation_features import relation_features
 from nsman.scene.graph import SceneGraph, SceneObject
 
 UNMATCHED_ID0 = 1000  # ids of unmatched detections: 1000 + row (never a ground-truth id)
@@ -172,7 +172,7 @@ class NeuralGrounding:
         hk = list(dict.fromkeys(hyps))
         if hk:
             e = torch.stack([self._embed(("hyper",), w) for w in hk])
-            logits = self.g.hyper(hyper_relation_features(r=self._relfeats()), e).numpy()
+            logits = self.g.hyper(self.g.hyper_inputs(self._relfeats()), e).numpy()
             self.hyp_logits.update({w: logits[i] for i, w in enumerate(hk)})
 
     @torch.inference_mode()
@@ -206,7 +206,7 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         e = self._embed(("hyper",), word)[None]
-        return self.g.hyper(hyper_relation_features(r=self._relfeats()), e)[0].numpy()
+        return self.g.hyper(self.g.hyper_inputs(self._relfeats()), e)[0].numpy()
 
     # ------------------------------------------------------------------ the Grounding interface
     def filter(self, attr: str, mask: np.ndarray, concept: str) -> np.ndarray:
@@ -215,7 +215,7 @@ class NeuralGrounding:
         s = self._filter_sims(attr, concept)
         keep = mask & (s >= s[mask].max() - self.g.gamma)
         if self.b.use_floor:
-            keep &= s >= self.g.floor(attr)
+            keep &= s >= self.g.floor(attr, None if concept in self.embeddings else concept)
         return keep
 
     def query(self, attr: str, obj: int) -> str:

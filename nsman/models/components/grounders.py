@@ -24,6 +24,9 @@ from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.models.components.concept_memory import ConceptMemory
 
 RELATION_DIM = 12 + len(RELATIONS)  # r_nm = [b_n ; b_m ; zeta(b_n, b_m)]
+# F^H inputs: "delta" = delta r_nmk = r_nm - r_nk (the paper; b_n cancels out of it, so "n is closer
+# to m than to k" is not a function of it), "delta_pair" = [delta r_nmk ; r_nm].
+HYPER_INPUTS = ("delta", "delta_pair")
 # The concept kinds ``query_<attr>`` chooses among (open instance names are filter-only).
 QUERY_KINDS = {a: (a,) for a in ATTRIBUTES}
 
@@ -50,9 +53,11 @@ class VisualGrounder(nn.Module):
 class SpatialGrounder(nn.Module):
     """F^R / F^H: a logit per (pair or triple feature, concept)."""
 
-    def __init__(self, feature_dim: int, text_dim: int, joint_dim: int = 128):
+    def __init__(self, feature_dim: int, text_dim: int, joint_dim: int = 128, hidden: int = 0):
         super().__init__()
-        self.feat = nn.Linear(feature_dim, joint_dim)
+        # hidden > 0 replaces the linear Theta_1 by a GELU MLP (an option for F^H, see Grounders)
+        self.feat = (nn.Sequential(nn.Linear(feature_dim, hidden), nn.GELU(), nn.Linear(hidden, joint_dim))
+                     if hidden else nn.Linear(feature_dim, joint_dim))
         self.txt = nn.Linear(text_dim, joint_dim)
         self.out = nn.Linear(joint_dim, 1)
 
@@ -73,24 +78,48 @@ def location_scores(rel_logits: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
 
 class Grounders(nn.Module):
     def __init__(self, visual_dim: int, text_dim: int, joint_dim: int = 256, spatial_dim: int = 128,
-                 gamma: float = 0.2, memory: ConceptMemory | None = None):
+                 gamma: float = 0.2, memory: ConceptMemory | None = None, hyper_input: str = "delta",
+                 hyper_hidden: int = 0):
         super().__init__()
-        self.visual_dim, self.text_dim, self.gamma = visual_dim, text_dim, gamma
+        if hyper_input not in HYPER_INPUTS:
+            raise ValueError(f"hyper_input must be one of {', '.join(HYPER_INPUTS)}, got {hyper_input!r}")
+        self.visual_dim, self.text_dim, self.gamma, self.hyper_input = visual_dim, text_dim, gamma, hyper_input
         self.visual = nn.ModuleDict({a: VisualGrounder(visual_dim, text_dim, joint_dim) for a in ATTRIBUTES})
         self.relation = SpatialGrounder(RELATION_DIM, text_dim, spatial_dim)
-        self.hyper = SpatialGrounder(RELATION_DIM, text_dim, spatial_dim)
+        hdim = RELATION_DIM * (2 if hyper_input == "delta_pair" else 1)
+        self.hyper = SpatialGrounder(hdim, text_dim, spatial_dim, hyper_hidden)
         self.memory = memory if memory is not None else ConceptMemory()
         self.register_buffer("v_mean", torch.zeros(visual_dim))
         self.register_buffer("v_std", torch.ones(visual_dim))
         # Absolute similarity floor per attribute for ``filter`` (calibrated on training objects;
         # -inf leaves the pure Table-1 margin rule).
         self.register_buffer("filter_floor", torch.full((len(ATTRIBUTES),), float("-inf")))
+        self.concept_floor: dict[str, dict[str, float]] = {}  # attr -> "kind:value" -> floor
+
+    def hyper_inputs(self, rel: torch.Tensor) -> torch.Tensor:
+        """F^H's input from (N, N, D) relation features: delta r_nmk (paper), or [delta r_nmk ; r_nm]."""
+        delta = rel[:, :, None, :] - rel[:, None, :, :]
+        if self.hyper_input == "delta":
+            return delta
+        return torch.cat([delta, rel[:, :, None, :].expand_as(delta)], dim=-1)
 
     def standardise(self, v: torch.Tensor) -> torch.Tensor:
         return (v - self.v_mean) / self.v_std
 
-    def floor(self, attr: str) -> float:
+    def floor(self, attr: str, concept: str | None = None) -> float:
+        """The filter's similarity floor: the concept's own (calibrated for seen concepts) when the
+        word names one, else the attribute's (any other word, e.g. an unseen synonym)."""
+        if concept is not None and self.concept_floor.get(attr):
+            hit = self.memory.value_of(ATTRIBUTE_KINDS[attr], concept)
+            if hit is not None and f"{hit[0]}:{hit[1]}" in self.concept_floor[attr]:
+                return self.concept_floor[attr][f"{hit[0]}:{hit[1]}"]
         return float(self.filter_floor[ATTRIBUTES.index(attr)])
+
+    def get_extra_state(self) -> dict:
+        return {"concept_floor": self.concept_floor}
+
+    def set_extra_state(self, state: dict) -> None:
+        self.concept_floor = dict((state or {}).get("concept_floor", {}))
 
     def concept_matrix(self, attr: str) -> tuple[list[tuple[str, str]], torch.Tensor]:
         """Every concept a ``filter_<attr>`` argument may name (category: categories + instances)."""
