@@ -7,7 +7,8 @@ detector:
   backbone: resnet18       # resnet18 (CPU) | resnet50 (paper, maskrcnn_resnet50_fpn)
   min_size: 240
   max_size: 320
-  lr: 0.01
+  lr: 3.0e-4               # AdamW, from scratch
+  threads: 2
   batch_size: 2
   limit_train: null
   limit_val: 10
@@ -23,9 +24,10 @@ datamodule:
   batch_size: ${detector.batch_size}
   limit_train: ${detector.limit_train}
   limit_val: ${detector.limit_val}
+  threads: ${detector.threads}
 trainer:
   max_epochs: 2
   gradient_clip_val: 5.0
-  precision: bf16-mixed
+  precision: 32-true        # measured: bf16 autocast is not faster for Mask R-CNN here (~4.5 s/step either way)
 monitor: val/recall
 monitor_mode: max

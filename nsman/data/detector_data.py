@@ -44,9 +44,11 @@ def _collate(batch):
 
 class DetectorDataModule(pl.LightningDataModule):
     def __init__(self, dataset_dir: str, batch_size: int = 2, limit_train: int | None = None, limit_val: int | None = 10,
-                 num_workers: int = 0):
+                 num_workers: int = 0, threads: int | None = None):
         super().__init__()
         self.save_hyperparameters()
+        if threads:
+            torch.set_num_threads(int(threads))  # CPU machines shared by several jobs
 
     def setup(self, stage=None):
         hp = self.hparams
