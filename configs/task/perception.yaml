@@ -6,7 +6,7 @@ task:
   segmentation: [depth, maskrcnn]          # backends to score (gt boxes are always reported)
   segmentation_params:
     depth: {}
-    maskrcnn: {ckpt: "${paths.ckpt_dir}/detector.ckpt", score_threshold: 0.5}
+    maskrcnn: {ckpt: "${task.detector_ckpt}", score_threshold: 0.5}
   detector_ckpt: ${paths.ckpt_dir}/detector.ckpt   # python train.py stage=detector
   grasp_ckpt: ${paths.ckpt_dir}/grasp.ckpt         # python train.py stage=grasp
   heightmap: {cell: 0.004, crop: 48}

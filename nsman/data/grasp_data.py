@@ -15,7 +15,14 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, TensorDataset
 
-from nsman.perception.geometry import HeightmapSpec, object_box, object_heightmap, scene_heightmap, world_points, world_to_crop_cell
+from nsman.perception.geometry import (
+    HeightmapSpec,
+    object_box,
+    object_heightmap,
+    scene_heightmap,
+    world_points,
+    world_to_crop_cell,
+)
 from nsman.perception.grasping import WIDTH_SCALE
 from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
 from nsman.scene.io import load_scene

@@ -27,7 +27,6 @@ from nsman.perception.grasping import rectangle_match
 from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import SceneEncoder
-from nsman.perception.segmentation import GTSegmenter
 from nsman.scene.io import load_scene
 
 

@@ -17,8 +17,8 @@ Every encoder runs under ``torch.no_grad``, channels-last, with bf16 autocast on
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import torch

@@ -40,14 +40,14 @@ class AnalyticGrasps:
 class GRConvNetGrasps:
     name = "grconvnet"
 
-    def __init__(self, ckpt: str | None = None, spec: HeightmapSpec = HeightmapSpec()):
+    def __init__(self, ckpt: str | None = None, spec: HeightmapSpec | None = None):
         if not ckpt or not Path(ckpt).is_file():
             raise FileNotFoundError(f"{ckpt}: no GR-ConvNet checkpoint; train it with `python train.py stage=grasp data=<name>` "
                                     "(or use grasp=analytic)")
         from nsman.models.base import load_module
 
         self.module = load_module(ckpt)
-        self.spec = spec
+        self.spec = spec = spec or HeightmapSpec()
         crop = getattr(self.module.hparams, "crop", spec.crop)
         if crop != spec.crop:
             raise ValueError(f"{ckpt}: trained on {crop}-cell crops, the encoder uses {spec.crop}")

@@ -17,7 +17,7 @@ Config (a dict or DictConfig; every key optional)::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np

@@ -12,8 +12,8 @@ Backends (registry :data:`SEGMENTERS`, chosen by name in config):
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
