@@ -1,0 +1,16 @@
+# @package _global_
+# The whole model: python eval.py data=mini split=val|gen_test [task.parser_ckpt=...] [task.n_questions=N]
+# Full neural pipeline (parsed programs on the NeuralBackend over cached detections), Table 2 by
+# column; on gen_test also Table 4 with the ablations "GT perception" and "GT perception + GT tags".
+task:
+  name: vqa
+  _target_: nsman.eval.vqa.run
+  tagger_ckpt: ${paths.ckpt_dir}/tagger.ckpt
+  parser_ckpt: ${paths.ckpt_dir}/reinforce.ckpt     # python train.py stage=reinforce; or ${paths.ckpt_dir}/parser.ckpt
+  grounders_ckpt: ${paths.ckpt_dir}/grounders.ckpt
+  encoder: null             # null: the encoder / segmentation the grounders were trained on
+  segmentation: null
+  use_floor: true           # NeuralBackend filter with the calibrated similarity floor
+  gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
+  n_questions: null         # evaluate the first N questions only (null: all)
+  num_threads: 1

@@ -1,0 +1,155 @@
+"""``python eval.py data=mini split=val|gen_test`` (task ``vqa``, eval.yaml's default): the whole NS-MAN model.
+
+Full neural pipeline: every question is parsed (tagger -> seq2seq -> binder) and its program runs on
+the NeuralBackend over the split's cached detections (:class:`nsman.models.nsman.NSMAN`); REF /
+Grasp answers are object ids, and a detection's id is the ground-truth id it was matched to
+(``detection_scene``), so they compare with the gold answer directly. Printed (Markdown):
+
+- ``split=val``: Table 2 (Count, Exist, Compare Number, Compare Attribute, Query, REF, Overall) for
+  the full pipeline and, below it, the same parsed programs on ground-truth scenes ("GT perception");
+- ``split=gen_test``: also Table 4 (held-out category, colour, material, open, Overall) with the two
+  ablations "GT perception" (SymbolicBackend on the GT scene graphs, parsed programs) and
+  "GT perception + GT tags" (the record's tags instead of the tagger's), scored by
+  :func:`nsman.eval.parser.score` (the parser evaluation's own code).
+
+Returns the numbers as a dict.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import torch
+from omegaconf import DictConfig
+
+from nsman.data.features import feature_cache_path, load_feature_cache
+from nsman.data.questions import load_questions
+from nsman.eval.parser import _table, score
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
+from nsman.scene.io import load_scene
+
+TRAIN_HINT = {
+    "tagger_ckpt": "python train.py stage=tagger",
+    "parser_ckpt": "python train.py stage=reinforce (or task.parser_ckpt=<ckpt_dir>/parser.ckpt for the supervised parser)",
+    "grounders_ckpt": "python train.py stage=grounders",
+}
+
+
+class MissingInput(FileNotFoundError):
+    pass
+
+
+def need(path: str, key: str, data_name: str) -> str:
+    if not Path(path).is_file():
+        raise MissingInput(f"{key}: {path} does not exist; train it first: {TRAIN_HINT[key]} data={data_name}")
+    return path
+
+
+def tally(records: list[dict], correct: list[bool]) -> dict[str, dict[str, float]]:
+    """Accuracy (%) per Table-2 column and per Table-4 held-out kind (``split_kind``), with Overall."""
+    by_col: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    by_kind: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for rec, ok in zip(records, correct):
+        for key in (column_of(rec["task"]), "Overall"):
+            by_col[key][0] += bool(ok)
+            by_col[key][1] += 1
+        for kind in (rec.get("split_kind") or []) + ["Overall"]:
+            by_kind[kind][0] += bool(ok)
+            by_kind[kind][1] += 1
+
+    def pct(c):
+        return 100.0 * c[0] / c[1] if c[1] else float("nan")
+
+    return {"table2": {c: pct(by_col[c]) for c in (*TABLE2_COLUMNS, "Overall")},
+            "table4": {c: pct(by_kind[c]) for c in (*TABLE4_COLUMNS, "Overall")}}
+
+
+def full_pipeline(model, records: list[dict], parsed: list, cache) -> tuple[list[bool], int]:
+    """Execute parsed programs on the NeuralBackend over cached detections: (correct per record, failures)."""
+    correct, failed = [], 0
+    for rec, p in zip(records, parsed):
+        ok = False
+        if p.ok:
+            feats = cache.scenes.get(rec["scene_id"])
+            out, _, err = model.execute(p.program, feats if feats is not None else rec["scene_id"], trace=False)
+            if out is not None and out.ok:
+                ok = answers_match(out.answer_json(), rec["answer"])
+            else:
+                failed += 1
+        else:
+            failed += 1
+        correct.append(ok)
+    return correct, failed
+
+
+def build_model(cfg: DictConfig, split: str):
+    """(NSMAN over the split's feature cache, the cache) from the checkpoints named in ``task``."""
+    from nsman.dsl.backends.neural import NeuralBackend
+    from nsman.models.base import load_module
+    from nsman.models.nsman import NSMAN
+    from nsman.models.parser import Parser
+
+    t, data = cfg.task, cfg.data.name
+    grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data))
+    trained = (grounders.run_config or {}).get("grounders", {})
+    encoder = t.get("encoder") or trained.get("encoder", "efficientnet_lite0")
+    segmentation = t.get("segmentation") or trained.get("segmentation", "gt")
+    path = feature_cache_path(cfg.paths.dataset_dir, encoder, segmentation, split)
+    if not path.is_file():
+        raise MissingInput(f"{path} does not exist; extract it first: python scripts/extract_features.py "
+                           f"data={data} encoder={encoder} segmentation={segmentation}")
+    cache = load_feature_cache(path)
+    parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
+    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)))
+    return NSMAN(parser, backend, cache.scenes), cache, f"{encoder}-{segmentation}"
+
+
+def run(cfg: DictConfig) -> dict[str, Any]:
+    torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
+    split, data = cfg.split, cfg.data.name
+    try:
+        model, cache, feats_name = build_model(cfg, split)
+    except MissingInput as e:
+        print(f"error: {e}")
+        raise SystemExit(2) from None
+    records = load_questions(cfg.paths.dataset_dir, split)
+    if cfg.task.get("n_questions"):
+        records = records[: int(cfg.task.n_questions)]
+    words = [r["words"] for r in records]
+
+    t0 = time.perf_counter()
+    parsed = model.parser.parse_batch(words)
+    t_parse = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    correct, failed = full_pipeline(model, records, parsed, cache)
+    t_exec = time.perf_counter() - t0
+    main = tally(records, correct)
+
+    scene_dir = Path(cfg.paths.dataset_dir) / "scenes" / split
+    gt_scenes = {sid: load_scene(scene_dir / sid / "scene.json") for sid in sorted({r["scene_id"] for r in records})}
+    gt = score(records, parsed, gt_scenes, None)  # GT perception: parsed programs, SymbolicBackend
+    out: dict[str, Any] = {"split": split, "n": len(records), "table2": main["table2"], "failed": failed,
+                           "gt_perception": {"table2": gt["table2"], "table4": gt["table4"]},
+                           "parse_seconds": t_parse, "execute_seconds": t_exec}
+    rows2 = [("NS-MAN (full neural)", main["table2"]), ("GT perception", gt["table2"])]
+    gt_tags = None
+    if split == "gen_test" or cfg.task.get("gt_tags_ablation", False):
+        gt_tags = score(records, model.parser.parse_batch(words, tags=[r["tags"] for r in records]), gt_scenes, None)
+        rows2.append(("GT perception + GT tags", gt_tags["table2"]))
+        out["gt_perception_gt_tags"] = {"table2": gt_tags["table2"], "table4": gt_tags["table4"]}
+
+    print(f"\n## NS-MAN on {data}/{split} ({len(records)} questions; {feats_name} detections, "
+          f"parser {Path(cfg.task.parser_ckpt).name})\n")
+    print(_table("Table 2 (accuracy %)", rows2, (*TABLE2_COLUMNS, "Overall")))
+    print(f"\nfull pipeline: no answer (parse or execution failure) for {failed} of {len(records)}; "
+          f"parse {t_parse:.1f} s, execute {t_exec:.1f} s")
+    if split == "gen_test":
+        out["table4"] = main["table4"]
+        rows4 = [("NS-MAN (full neural)", main["table4"]), ("GT perception", gt["table4"]),
+                 ("GT perception + GT tags", gt_tags["table4"])]
+        print()
+        print(_table("Table 4 (accuracy %)", rows4, (*TABLE4_COLUMNS, "Overall")))
+    return out

@@ -1,0 +1,252 @@
+"""The NS-MAN model: language parser + program executor over grounded perception, one call.
+
+    model = NSMAN.from_checkpoints("checkpoints/mini/tagger.ckpt", "checkpoints/mini/parser.ckpt",
+                                   "checkpoints/mini/grounders.ckpt", features=cache.scenes)
+    r = model.answer(cache["val_000000"], "Pick up the cyan mug left of the bowl.")
+    r.ok, r.kind           # True, "action"    (kind: answer | object | action | failure)
+    r.answer               # {"action": "grasp", "targets": [4], "relation": None}  (answer_json)
+    print(r.format())      # question, tags, program, every executed step
+
+A scene is given as
+
+- :class:`~nsman.data.features.SceneFeatures` (a feature-cache row: the detections the grounders see;
+  object ids = matched ground-truth ids, see :func:`~nsman.dsl.backends.neural.detection_scene`),
+- a :class:`~nsman.perception.scene_encoder.PerceivedScene` (``SceneEncoder.encode`` on RGB-D: its
+  features travel with it; ids 1..N in detection order),
+- a :class:`~nsman.scene.graph.SceneGraph` or a scene id: its features are looked up in ``features``
+  (or, with a symbolic backend, the graph itself is grounded: "GT perception").
+
+Nothing raises on user input: an empty query, a query of unknown words, a program the executor
+rejects (ill-typed, unknown concept, ambiguous ``unique``, ...) and a scene without features give a
+:class:`Result` whose ``kind`` is ``"failure"`` and whose ``message`` says why.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from nsman.data.features import SceneFeatures
+from nsman.dsl.executor import ActionRequest, ExecutionResult, Failure, execute
+from nsman.dsl.primitives import Type
+from nsman.dsl.program import Program
+from nsman.scene.graph import SceneGraph
+
+SceneLike = SceneFeatures | SceneGraph | str
+PUNCT = "?.,;!"
+
+
+def unknown_message(words: list[str]) -> str:
+    shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
+    return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
+
+
+@dataclass
+class Result:
+    """What :meth:`NSMAN.answer` returns: the parse, the execution, the answer or why there is none."""
+
+    text: str
+    words: list[str] = field(default_factory=list)
+    tags: list[str] = field(default_factory=list)
+    program: Program | None = None
+    execution: ExecutionResult | None = None
+    error: str | None = None  # parse / scene error (user-facing); execution failures are in execution.failure
+    scene: SceneGraph | None = None
+
+    @property
+    def failure(self) -> Failure | None:
+        return None if self.execution is None else self.execution.failure
+
+    @property
+    def ok(self) -> bool:
+        return self.error is None and self.execution is not None and self.execution.ok
+
+    @property
+    def kind(self) -> str:
+        """``answer`` (yes/no, number, concept), ``object`` (an object id / ids), ``action`` or ``failure``."""
+        if not self.ok:
+            return "failure"
+        t = self.execution.answer_type
+        if t is Type.ACTION:
+            return "action"
+        if t in (Type.OBJ, Type.OBJSET):
+            return "object"
+        return "answer"
+
+    @property
+    def answer(self) -> Any:
+        """The canonical JSON answer (``ExecutionResult.answer_json``), or None on failure."""
+        return self.execution.answer_json() if self.ok else None
+
+    @property
+    def action(self) -> ActionRequest | None:
+        return self.execution.answer if self.kind == "action" else None
+
+    @property
+    def trace(self) -> list:
+        return [] if self.execution is None else self.execution.trace
+
+    @property
+    def message(self) -> str:
+        """One line for the user: the answer, or why there is none."""
+        if self.error is not None:
+            return self.error
+        if self.execution is not None and self.execution.failure is not None:
+            f = self.execution.failure
+            what = "the program is ill-typed" if f.kind == "type" else "I cannot carry this out"
+            return f"{what}: {f}"
+        if self.execution is None:
+            return "no answer"
+        return f"{self.kind}: {self.answer}"
+
+    def format(self) -> str:
+        """The full trace: question, tags, program, each executed step, answer or failure."""
+        lines = [f"question: {self.text}"]
+        if self.words:
+            lines.append("tags:     " + " ".join(f"{w}/{t}" if t != "O" else w for w, t in zip(self.words, self.tags))
+                         if self.tags else "words:    " + " ".join(self.words))
+        if self.program is not None:
+            lines.append(f"program:  {self.program}")
+        if self.execution is not None:
+            lines.append(self.execution.format_trace(self.scene))
+        elif self.error is not None:
+            lines.append(f"FAILED {self.error}")
+        return "\n".join(lines)
+
+
+class NSMAN:
+    """Tagger + seq2seq + binder (:class:`~nsman.models.parser.Parser`) and a grounding backend.
+
+    ``backend`` is a :class:`~nsman.dsl.backends.neural.NeuralBackend` (the full neural pipeline) or
+    any Backend (``SymbolicBackend`` for GT perception); ``features`` maps scene ids to the cached
+    detections the neural backend grounds.
+    """
+
+    def __init__(self, parser, backend, features: Mapping[str, SceneFeatures] | None = None):
+        self.parser = parser
+        self.backend = backend
+        self.features: Mapping[str, SceneFeatures] = features if features is not None else getattr(backend, "features", {})
+        self._scenes: dict[str, SceneGraph] = {}
+
+    @classmethod
+    def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path, grounders_ckpt: str | Path,
+                         features: Mapping[str, SceneFeatures] | None = None, **backend_kw) -> NSMAN:
+        """``parser_ckpt`` may be the ``parser`` or the ``reinforce`` stage's checkpoint."""
+        from nsman.dsl.backends.neural import NeuralBackend
+        from nsman.models.parser import Parser
+
+        parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
+        backend = NeuralBackend.from_checkpoint(grounders_ckpt, features, **backend_kw)
+        return cls(parser, backend, features)
+
+    @property
+    def neural(self) -> bool:
+        return getattr(self.backend, "name", "") == "neural"
+
+    # ------------------------------------------------------------------ scenes
+    def _resolve(self, scene: SceneLike) -> tuple[SceneGraph | None, SceneFeatures | None, str | None]:
+        """(scene graph the executor runs on, features for the neural backend, or an error message)."""
+        if isinstance(scene, SceneFeatures):
+            return self._detections(scene), scene, None
+        visual = getattr(scene, "visual", None)
+        if isinstance(scene, SceneGraph) and visual is not None:  # a PerceivedScene: features travel with it
+            feats = SceneFeatures(scene.scene_id, torch.tensor(list(scene.ids), dtype=torch.long), visual.float(),
+                                  torch.tensor([o.box for o in scene.objects], dtype=torch.float32).reshape(-1, 6))
+            return scene, feats, None
+        sid = scene if isinstance(scene, str) else getattr(scene, "scene_id", None)
+        if not self.neural:
+            if isinstance(scene, SceneGraph):
+                return scene, None, None
+            return None, None, f"scene {sid!r}: a symbolic backend needs a SceneGraph, not a scene id"
+        feats = self.features.get(sid) if sid is not None else None
+        if feats is None:
+            return None, None, (f"scene {sid!r} has no cached features; run scripts/extract_features.py for its split "
+                                "or pass its SceneFeatures / a PerceivedScene")
+        return self._detections(feats), feats, None
+
+    def _detections(self, feats: SceneFeatures) -> SceneGraph:
+        from nsman.dsl.backends.neural import detection_scene
+
+        hit = self._scenes.get(feats.scene_id)
+        if hit is None or len(hit) != len(feats):
+            hit = self._scenes[feats.scene_id] = detection_scene(feats)
+        return hit
+
+    def known_words(self) -> set[str]:
+        """Words the model has seen: the parser's input vocabulary and every concept word (held-out ones too)."""
+        if not hasattr(self, "_known"):
+            from nsman.domain.vocabulary import vocabulary
+
+            vocab = getattr(self.parser.parser, "in_vocab", None)
+            known = set(vocab.tokens) if vocab is not None else set()
+            for cw in vocabulary().words():
+                known.update(str(cw.word).lower().split())
+            self._known = known
+        return self._known
+
+    def unknown_words(self, words: list[str]) -> bool:
+        """True when not one word of the query (punctuation aside) is known: nothing to parse."""
+        plain = [w for w in words if w not in PUNCT]
+        known = self.known_words()
+        return bool(plain) and not any(w in known for w in plain)
+
+    # ------------------------------------------------------------------ answering
+    def execute(self, program: Program, scene: SceneLike, trace: bool = True) -> tuple[ExecutionResult | None, SceneGraph | None, str | None]:
+        """Run an already-parsed program on a scene (never raises on a bad program or scene)."""
+        graph, feats, err = self._resolve(scene)
+        if err is not None:
+            return None, graph, err
+        try:
+            if self.neural:
+                grounding_backend = _Bound(self.backend, feats)
+                out = execute(program, graph, grounding_backend, trace=trace)
+            else:
+                out = execute(program, graph, self.backend, trace=trace)
+        except (KeyError, ValueError, RuntimeError) as e:  # scene / feature mismatch: say so, no traceback
+            return None, graph, f"cannot execute on scene {graph.scene_id!r}: {e}"
+        return out, graph, None
+
+    def answer(self, scene: SceneLike, text: str | list[str], tags: list[str] | None = None, trace: bool = True) -> Result:
+        return self.answer_batch([scene], [text], None if tags is None else [tags], trace=trace)[0]
+
+    def answer_batch(self, scenes: Sequence[SceneLike], texts: Sequence[str | list[str]],
+                     tags: Sequence[list[str]] | None = None, trace: bool = True) -> list[Result]:
+        """Parse every query in one tagger + decoder pass, then execute each program on its scene
+        (the NeuralBackend runs one forward pass per grounder per program)."""
+        if len(scenes) != len(texts):
+            raise ValueError(f"answer_batch: {len(scenes)} scenes but {len(texts)} queries")
+        texts = [t if isinstance(t, str | list) else str(t) for t in texts]
+        try:
+            parsed = self.parser.parse_batch(list(texts), None if tags is None else [list(t) for t in tags])
+        except Exception as e:  # noqa: BLE001 - a user query never gives a traceback
+            return [Result(t if isinstance(t, str) else " ".join(t), error=f"cannot parse the query: {type(e).__name__}: {e}")
+                    for t in texts]
+        out = []
+        for scene, p in zip(scenes, parsed):
+            r = Result(p.text, p.words, list(p.tags), p.program, error=p.error)
+            if r.error is None and p.words and self.unknown_words(p.words):
+                r.program, r.error = None, unknown_message(p.words)
+            if r.error is None and r.program is not None:
+                r.execution, r.scene, err = self.execute(p.program, scene, trace=trace)
+                r.error = err
+            out.append(r)
+        return out
+
+
+class _Bound:
+    """A NeuralBackend with one scene's features pinned (so a SceneFeatures outside the cache works)."""
+
+    name = "neural"
+
+    def __init__(self, backend, feats: SceneFeatures):
+        self.backend, self.feats = backend, feats
+
+    def bind(self, scene, program=None):
+        return self.backend.bind(scene, program, features=self.feats)
+
+
+__all__ = ["NSMAN", "Result"]
