@@ -13,6 +13,7 @@ parser:
   epochs: 60
   batch_size: 32
   n_eval: null               # evaluate on this many questions per split (null: all)
+  sample_by: template        # template: every template once before any twice | family: uniform over families first
   num_threads: 1
 
 module:
@@ -34,6 +35,7 @@ datamodule:
   batch_size: ${parser.batch_size}
   eval_splits: [val, gen_test]
   n_eval: ${parser.n_eval}
+  sample_by: ${parser.sample_by}
 
 trainer:
   max_epochs: ${parser.epochs}

@@ -11,6 +11,7 @@ tagger:
   epochs: 8
   batch_size: 16
   n_eval: null               # evaluate on this many questions per split (null: all)
+  sample_by: template        # template: every template once before any twice | family: uniform over families first
   num_threads: 1
 
 module:
@@ -30,6 +31,7 @@ datamodule:
   batch_size: ${tagger.batch_size}
   eval_splits: [val, gen_test]
   n_eval: ${tagger.n_eval}
+  sample_by: ${tagger.sample_by}
 
 trainer:
   max_epochs: ${tagger.epochs}

@@ -41,11 +41,14 @@ def load_questions(dataset_dir: str | Path, split: str) -> list[dict]:
     return records
 
 
-def sample_uniform(records: list[dict], n: int | None, seed: int = 0) -> list[dict]:
-    """``n`` records, uniform over families, then over templates within a family (least-used first).
+def sample_uniform(records: list[dict], n: int | None, seed: int = 0, by: str = "template") -> list[dict]:
+    """``n`` records sampled uniformly over templates (``by="template"``: every template once before
+    any twice) or over families, then over templates within a family (``by="family"``).
 
     ``n=None`` or ``n >= len(records)`` returns all of them (shuffled).
     """
+    if by not in ("template", "family"):
+        raise ValueError(f"by must be 'template' or 'family', got {by!r}")
     rng = random.Random(seed)
     if n is None or n >= len(records):
         out = list(records)
@@ -53,7 +56,7 @@ def sample_uniform(records: list[dict], n: int | None, seed: int = 0) -> list[di
         return out
     pools: dict[str, dict[str, list[dict]]] = defaultdict(lambda: defaultdict(list))
     for r in records:
-        pools[r["family"]][r["template"]].append(r)
+        pools[r["template" if by == "template" else "family"]][r["template"]].append(r)
     for fam in pools.values():
         for pool in fam.values():
             rng.shuffle(pool)
@@ -92,6 +95,7 @@ class QuestionsDataModule(pl.LightningDataModule):
         train_split: str = "train",
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         n_eval: int | None = None,
+        sample_by: str = "template",
     ):
         super().__init__()
         self.dataset_dir = dataset_dir
@@ -102,12 +106,13 @@ class QuestionsDataModule(pl.LightningDataModule):
         self.train_split = train_split
         self.eval_splits = tuple(eval_splits)
         self.n_eval = n_eval
+        self.sample_by = sample_by
         self.train_records: list[dict] = []
         self.eval_records: dict[str, list[dict]] = {}
 
     def setup(self, stage: str | None = None) -> None:
         if not self.train_records:
-            self.train_records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed)
+            self.train_records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed, self.sample_by)
         for split in self.eval_splits:
             if split not in self.eval_records:
                 recs = load_questions(self.dataset_dir, split)

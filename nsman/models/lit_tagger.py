@@ -13,7 +13,6 @@ from nsman.models.base import NSManModule
 from nsman.models.components.tagger import TAGGERS, decode
 from nsman.models.components.tags import TAGS, EntityF1, tag_ids
 
-
 DEFAULT_LR = {"transformer": 1e-4, "gru": 3e-3}
 
 

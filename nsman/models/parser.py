@@ -5,7 +5,8 @@
     r.program   # scene filter_category[bowl] unique relate[left of] filter_color[cyan] ... grasp
     r.error     # None, or a message for the user ("empty query: ...")
 
-Program arguments are the bound words themselves (a held-out synonym stays what the user wrote);
+Program arguments are the bound words themselves (a held-out synonym stays what the user wrote; a
+plural category phrase is put back in its singular lexicon form, see :func:`singular`);
 the backend grounds them: the SymbolicBackend through the vocabulary, the NeuralBackend through
 their concept embeddings (:meth:`ParseResult.arg_embeddings`, the same ``embed_phrases`` the
 concept memory uses). Nothing raises on user input: a query that cannot be parsed gives a
@@ -15,13 +16,14 @@ concept memory uses). Nothing raises on user input: a query that cannot be parse
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cache
 from pathlib import Path
 
 import torch
 
 from nsman.dsl.program import Program, ProgramParseError, Step
-from nsman.models.components.seq2seq import UNK
-from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, TagError, abstract
+from nsman.models.components.arg_binder import slot_tag
+from nsman.models.components.tags import Abstracted, TagError, abstract
 
 PUNCT = "?.,;!"
 
@@ -68,6 +70,38 @@ class ParseResult:
         return dict(zip(steps, emb))
 
 
+@cache
+def _singular_of() -> dict[str, str]:
+    """Plural -> singular for every category / open-name phrase of the vocabulary lexicon.
+
+    The question engine writes plurals (``books``, ``soda drinks``) with
+    :func:`nsman.questions.text.pluralise`; the vocabulary lists singular words. This inverts the
+    engine's own rule on the lexicon (training and held-out word forms alike: it is morphology, it
+    says nothing about what a word means), so ``filter_category[books]`` becomes ``[book]``.
+    """
+    from nsman.domain.vocabulary import vocabulary
+    from nsman.questions.text import pluralise
+
+    out: dict[str, str] = {}
+    for cw in vocabulary().words():
+        if cw.kind in ("category", "open"):
+            pl = pluralise(cw.word)
+            if pl != cw.word:
+                out.setdefault(pl, cw.word)
+    return out
+
+
+def singular(phrase: str, tag: str | None) -> str:
+    """The singular lexicon form of a CAT phrase, else the phrase as written."""
+    if tag != "CAT":
+        return phrase
+    from nsman.domain.vocabulary import vocabulary
+
+    if vocabulary().resolve(("category", "open"), phrase) is not None:
+        return phrase
+    return _singular_of().get(phrase, phrase)
+
+
 def _unknown_message(words: list[str]) -> str:
     shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
     return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
@@ -76,15 +110,26 @@ def _unknown_message(words: list[str]) -> str:
 class Parser:
     """Tagger + seq2seq + binder. ``tagger`` may be None when gold tags are always given."""
 
-    def __init__(self, tagger, parser):
+    def __init__(self, tagger, parser, singularise: bool = True):
         self.tagger = tagger
         self.parser = parser
+        self.singularise = singularise
+        self._known: frozenset[str] | None = None
 
     @classmethod
     def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
         from nsman.models.base import load_module
 
         return cls(load_module(tagger_ckpt) if tagger_ckpt else None, load_module(parser_ckpt))
+
+    def known_words(self) -> frozenset[str]:
+        """Words the parser has met: its input vocabulary and the training concept words."""
+        if self._known is None:
+            from nsman.domain.vocabulary import vocabulary
+
+            lexicon = {w for cw in vocabulary().words(heldout=False) for w in cw.word.split()}
+            self._known = frozenset(set(self.parser.in_vocab.tokens) | lexicon)
+        return self._known
 
     def parse(self, text: str, tags: list[str] | None = None) -> ParseResult:
         return self.parse_batch([text], None if tags is None else [tags])[0]
@@ -95,14 +140,18 @@ class Parser:
             ParseResult(t if isinstance(t, str) else " ".join(t), split_words(t) if isinstance(t, str) else list(t))
             for t in texts
         ]
-        live = [r for r in results if r.words]
+        known = self.known_words()
         for r in results:
-            if not r.words:
+            content = [w for w in r.words if w not in PUNCT]
+            if not content:
                 r.error = "empty query: say what to find or do, e.g. 'pick up the red mug'"
+            elif not any(w in known for w in content):
+                r.error = _unknown_message(content)
+        live = [r for r in results if r.error is None]
         if not live:
             return results
         if tags is not None:
-            given = [t for r, t in zip(results, tags) if r.words]
+            given = [t for r, t in zip(results, tags) if r.error is None]
         elif self.tagger is None:
             raise ValueError("this Parser has no tagger: pass gold tags")
         else:
@@ -114,11 +163,6 @@ class Parser:
                 r.query = abstract(r.words, r.tags)
             except TagError as e:
                 r.error = f"bad tags: {e}"
-                continue
-            vocab = self.parser.in_vocab
-            plain = [w for w in r.query.tokens if w not in CONCEPT_TAGS]
-            if len(plain) == len(r.query.tokens) and all(vocab.encode([w])[0] == UNK or w in PUNCT for w in plain):
-                r.error = _unknown_message([w for w in plain if w not in PUNCT] or plain)
                 continue
             todo.append(r)
         if todo:
@@ -133,7 +177,10 @@ class Parser:
                     continue
                 r.arg_spans = p.spans(r.query)
                 try:
-                    r.program = _program(p.tokens, {s: " ".join(r.words[a:b]) for s, (a, b) in r.arg_spans.items()})
+                    args = {s: " ".join(r.words[a:b]) for s, (a, b) in r.arg_spans.items()}
+                    if self.singularise:
+                        args = {s: singular(w, slot_tag(p.tokens[s])) for s, w in args.items()}
+                    r.program = _program(p.tokens, args)
                 except ProgramParseError as e:
                     r.error = f"cannot parse the query: the parser produced an invalid program ({e})"
         return results

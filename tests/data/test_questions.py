@@ -16,13 +16,15 @@ def _record(i, family, template):
 
 def test_sampling_is_uniform_over_families_then_templates():
     recs = [_record(i, "a", f"a/{i % 2}") for i in range(100)] + [_record(100 + i, "b", "b/0") for i in range(10)]
-    out = sample_uniform(recs, 20, seed=1)
+    out = sample_uniform(recs, 20, seed=1, by="family")
     fam = Counter(r["family"] for r in out)
     assert fam == {"a": 10, "b": 10}
     assert Counter(r["template"] for r in out if r["family"] == "a") == {"a/0": 5, "a/1": 5}
     assert len({r["id"] for r in out}) == 20
-    assert sample_uniform(recs, 20, seed=1) == out  # seeded
-    assert len(sample_uniform(recs, 30, seed=0)) == 30  # b runs out: the rest come from a
+    assert sample_uniform(recs, 20, seed=1, by="family") == out  # seeded
+    assert len(sample_uniform(recs, 30, seed=0, by="family")) == 30  # b runs out: the rest come from a
+    by_t = Counter(r["template"] for r in sample_uniform(recs, 6, seed=0))  # default: uniform over templates
+    assert by_t == {"a/0": 2, "a/1": 2, "b/0": 2}
 
 
 def test_datamodule_reads_splits_and_names_bad_files(tmp_path):

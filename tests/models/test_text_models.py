@@ -4,7 +4,12 @@ import pytest
 import torch
 
 from nsman.models.components.text_models import (
-    DISTILBERT, TextModelError, embed_phrases, load_glove, load_tokenizer, phrase_embedder,
+    DISTILBERT,
+    TextModelError,
+    embed_phrases,
+    load_glove,
+    load_tokenizer,
+    phrase_embedder,
 )
 
 

@@ -1,0 +1,94 @@
+"""The language-parser stages end to end on a tiny generated dataset: tagger (GRU + GloVe), seq2seq
+parser, self-describing checkpoints, ``Parser`` inference messages and ``eval.py task=parser``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from nsman.dsl import execute
+from nsman.models.base import load_module
+from nsman.models.lit_parser import LitParser, example_of
+from nsman.models.parser import Parser, split_words
+from nsman.pipelines.evaluate import run as run_eval
+from nsman.pipelines.train import run as run_train
+from nsman.scene.io import load_scene
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _compose(name: str, root: Path, dataset: Path, *overrides: str):
+    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose(name, overrides=["logger=none", "callbacks.progress=null", *overrides], return_hydra_config=True) \
+            if name == "train" else compose(name, overrides=list(overrides), return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        cfg.paths.root_dir = str(root)
+        cfg.paths.output_dir = str(root / "out")
+        cfg.paths.dataset_dir = str(dataset)
+        del cfg["hydra"]
+    return cfg
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_dataset, tmp_path_factory):
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("run")
+    tag = run_train(_compose("train", root, tiny_dataset, "stage=tagger", "tagger.arch=gru", "tagger.n_samples=200",
+                             "tagger.epochs=8", "tagger.batch_size=16"))
+    par = run_train(_compose("train", root, tiny_dataset, "stage=parser", "parser.n_programs=300", "parser.epochs=15",
+                             "parser.hidden=96", "parser.embed=48"))
+    return root, tag, par
+
+
+def test_stages_train_and_checkpoints_rebuild_alone(trained, tiny_dataset):
+    root, tag, par = trained
+    assert tag["metrics"]["val/f1"] > 0.85, tag["metrics"]
+    assert 0.0 <= tag["metrics"]["gen_test/f1"] <= 1.0
+    assert par["metrics"]["val/acc"] > 0.3, par["metrics"]  # 300 programs of a tiny dataset, 15 epochs
+    assert Path(tag["checkpoint"]) == root / "checkpoints" / "mini" / "tagger.ckpt"
+    parser = load_module(par["checkpoint"])
+    assert isinstance(parser, LitParser) and parser.in_vocab is not None and "COL" in parser.in_vocab.tokens
+    assert parser.net.encoder.bidirectional and parser.net.encoder.num_layers == 2 and parser.net.decoder.num_layers == 2
+
+
+def test_parser_binds_words_and_gives_clear_messages(trained, tiny_dataset):
+    root, tag, par = trained
+    p = Parser.from_checkpoints(tag["checkpoint"], par["checkpoint"])
+    from nsman.data.questions import load_questions
+
+    recs = load_questions(tiny_dataset, "val")[:40]
+    results = p.parse_batch([r["words"] for r in recs], tags=[r["tags"] for r in recs])
+    right = 0
+    for r, res in zip(recs, results):
+        if res.ok and res.program.abstract_tokens() == r["program_abstract"]:
+            scene = load_scene(tiny_dataset / "scenes" / "val" / r["scene_id"] / "scene.json")
+            assert execute(res.program, scene).answer_json() == r["answer"] or dict(res.arg_spans) != {
+                s: (a, b) for a, b, _k, _v, s in r["args"]}
+            right += 1
+    assert right > 5
+    assert p.parse("").error.startswith("empty query")
+    assert "don't know any of these words" in p.parse("florp zibber quux").error
+    assert split_words("Pick up the coca-cola, please!") == ["pick", "up", "the", "coca-cola", ",", "please", "!"]
+    ok = [r for r in results if r.ok and r.arg_spans]
+    emb = ok[0].arg_embeddings("glove")
+    assert set(emb) == set(ok[0].arg_spans) and next(iter(emb.values())).shape == (50,)
+    assert example_of(recs[0]).target == tuple(recs[0]["program_abstract"])
+
+
+def test_eval_task_parser_prints_table2_and_table4(trained, tiny_dataset, capsys):
+    root, _, _ = trained
+    out = run_eval(_compose("eval", root, tiny_dataset, "task=parser", "split=gen_test"))
+    text = capsys.readouterr().out
+    assert "| Parser, GT perception |" in text and "| GT perception + GT tags |" in text and "REF" in text
+    assert set(out["table2"]) >= {"Count", "Exist", "Compare Number", "Compare Attribute", "Query", "REF", "Overall"}
+    assert set(out["table4"]) == {"category", "color", "material", "open", "Overall"}
+    assert 0 <= out["table2"]["Overall"] <= 100 and out["gt_tags"]["table4"]["Overall"] >= 0
+    missing = _compose("eval", root, tiny_dataset, "task=parser", "task.parser_ckpt=/nonexistent/parser.ckpt")
+    with pytest.raises(FileNotFoundError, match="train it first: python train.py stage=parser"):
+        run_eval(missing)
