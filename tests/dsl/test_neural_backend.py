@@ -99,3 +99,26 @@ def test_query_and_relations_on_detections(setup):
             agree += np.array_equal(g.relate("left", row), s.relate("left", grow)[gl])
             total += 2
     assert agree / total >= 0.85, agree / total
+
+
+@pytest.mark.slow
+def test_heldout_vocabulary_words_ground_through_minilm():
+    """With the real text model (MiniLM), the vocabulary's held-out colour / material / category words,
+    never seen in training, ground to (mostly) the objects of their concept."""
+    from nsman.domain.vocabulary import vocabulary
+
+    ckpt, data, _ = trained_tiny(text_model="minilm")
+    cache = load_feature_cache(feature_cache_path(data, ENCODER, "gt", "val"))
+    scenes = {sid: load_scene(data / "scenes" / "val" / sid / "scene.json") for sid in cache.scenes}
+    backend, sym = NeuralBackend.from_checkpoint(ckpt, cache.scenes), SymbolicBackend()
+    rates = []
+    for kind in ("color", "material", "category"):
+        for c in vocabulary().concepts(kind).values():
+            for w in c.heldout:
+                if w.replace(" ", "_") == c.value:  # 'soda can' spells the value soda_can itself
+                    continue
+                assert backend.memory.value_of((kind,), w) is None
+                hits = [execute(f"scene filter_{kind}[{w}]", detection_scene(cache[s]), backend).answer
+                        == execute(f"scene filter_{kind}[{c.value}]", scenes[s], sym).answer for s in cache.scenes]
+                rates.append(sum(hits) / len(hits))
+    assert np.mean(rates) >= 0.6, rates

@@ -67,9 +67,9 @@ def build_tiny_dataset(root: Path, n_train: int = 40, n_val: int = 12, programs_
 _TRAINED: dict[str, tuple[Path, Path]] = {}
 
 
-def trained_tiny(epochs: int = 20) -> tuple[Path, Path]:
-    """Train the grounders stage once per test session on the tiny dataset; (checkpoint, dataset dir)."""
-    key = f"e{epochs}"
+def trained_tiny(epochs: int = 20, text_model: str = "hashing") -> tuple[Path, Path, dict]:
+    """Train the grounders stage once per test session on the tiny dataset; (checkpoint, dataset dir, metrics)."""
+    key = f"e{epochs}-{text_model}"
     if key not in _TRAINED:
         import tempfile
 
@@ -84,7 +84,7 @@ def trained_tiny(epochs: int = 20) -> tuple[Path, Path]:
         data = build_tiny_dataset(tmp / "data" / "tiny")
         with initialize_config_dir(str(root / "configs"), version_base="1.3"):
             cfg = compose("train", overrides=["stage=grounders", "logger=csv", "callbacks.progress=null",
-                                              f"grounders.encoder={ENCODER}", "grounders.text_model=hashing",
+                                              f"grounders.encoder={ENCODER}", f"grounders.text_model={text_model}",
                                               f"grounders.epochs={epochs}"], return_hydra_config=True)
         HydraConfig.instance().set_config(cfg)
         with open_dict(cfg):
