@@ -1,51 +1,172 @@
-"""The main job, at mini scale: ``make demo``.
+"""The main job, at mini scale: ``make demo`` = ``python scripts/demo.py [--force] [--jobs 2] [--no-gen-test]``.
 
-For now (foundation): sample a tabletop scene, print its objects and relations, run a few programs
-on the SymbolicBackend and print their traces, including failures explained step by step. Later
-stages grow this into generate -> train -> evaluate.
+Generate the mini dataset (the generator resumes: existing scenes are kept), extract the scene
+encoder's features, train every curriculum stage (grounders, tagger from 500 tagged questions,
+parser from 300 programs, REINFORCE on question-answer pairs), evaluate the whole model, and print
+the Table-2 row and one question's full trace (question, tags, program, every step).
+
+Each step runs the entry point a user runs (``python scripts/generate_data.py``, ``python train.py
+stage=...``, ``python eval.py ...``) as a subprocess, with its log in ``outputs/demo/<step>.log``.
+A step whose output already exists is skipped unless ``--force``. Independent steps run side by
+side (``--jobs``, default 2: the tagger trains while features are extracted and the grounders and
+the parser train). A failed step stops the demo with its log's tail and the command to rerun it.
 """
 
 from __future__ import annotations
 
+import argparse
+import os
+import subprocess
 import sys
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-from nsman.domain.spatial import RELATIONS  # noqa: E402
-from nsman.dsl import execute  # noqa: E402
-from nsman.scene.sample import LayoutConfig, sample_layout  # noqa: E402
+DATA = "mini"
+ENCODER = "efficientnet_lite0"
+SEGMENTATION = "depth"
+SPLITS = ("train", "val", "gen_test")
 
 
-def main() -> int:
-    scene = sample_layout(0, LayoutConfig(n_objects=8, mode="scattered", distractors=3), scene_id="demo_000000")
-    print(f"Scene {scene.scene_id}: {len(scene)} objects (boxes normalised to the workspace, robot-base frame)\n")
-    print(f"{'id':>3}  {'instance':<22}{'category':<11}{'colour':<8}{'material':<10}  x      y      lx     ly")
-    for o in scene.objects:
-        x, y, _, lx, ly, _ = o.box
-        print(f"{o.id:>3}  {o.instance:<22}{o.category:<11}{o.color:<8}{o.material:<10}  {x:+.2f}  {y:.2f}   {lx:.2f}   {ly:.2f}")
-    print("\nrelation pairs: " + ", ".join(f"{r} {int(scene.relation(r).sum())}" for r in RELATIONS))
+@dataclass
+class Step:
+    name: str
+    argv: list[str]
+    outputs: list[Path]  # the step is done when all exist
+    deps: list[str] = field(default_factory=list)
+    show: bool = False  # print the step's stdout tables
 
-    cats = [o.category for o in scene.objects]
-    colours = [o.color for o in scene.objects]
-    o1, o2 = [o for o in scene.objects if cats.count(o.category) == 1][:2]
-    lone_colour = next(o.color for o in scene.objects if colours.count(o.color) == 1)
-    twin = next(o.category for o in scene.objects if cats.count(o.category) > 1)
-    programs = [
-        ("How many objects are there?", "scene count"),
-        (f"What colour is the {o1.category}?", f"scene filter_category[{o1.category}] unique query_color"),
-        (f"Is there anything left of the {o2.color} {o2.category}?",
-         f"scene filter_category[{o2.category}] filter_color[{o2.color}] unique relate[left] exist"),
-        ("What is the leftmost object?", "scene locate[leftmost] query_category"),
-        (f"How many things are closer to the {o1.category} than to the {o2.category}?",
-         f"scene filter_category[{o1.category}] unique scene filter_category[{o2.category}] unique hyper_relate[closer] count"),
-        (f"Grasp the {lone_colour} thing.", f"scene filter_color[{lone_colour}] unique grasp"),
-        (f"Grasp the {twin}.  (ill-posed: the executor explains why)", f"scene filter_category[{twin}] unique grasp"),
+
+def steps(data: str, gen_test: bool) -> list[Step]:
+    ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
+    py = [sys.executable]
+    feats = [ds / "features" / f"{ENCODER}-{SEGMENTATION}" / f"{s}.pt" for s in SPLITS]
+    quiet = ["callbacks.progress=null"]
+    out = [
+        Step("generate", py + ["scripts/generate_data.py", f"data={data}"],
+             [ds / "meta.json"] + [ds / "questions" / f"{s}.jsonl" for s in SPLITS]),
+        Step("features", py + ["scripts/extract_features.py", f"data={data}", f"encoder={ENCODER}",
+                               f"segmentation={SEGMENTATION}", "progress=false"], feats, ["generate"]),
+        Step("tagger", py + ["train.py", "stage=tagger", f"data={data}", "tagger.n_samples=500"] + quiet,
+             [ck / "tagger.ckpt"], ["generate"]),
+        Step("grounders", py + ["train.py", "stage=grounders", f"data={data}", f"grounders.encoder={ENCODER}",
+                                f"grounders.segmentation={SEGMENTATION}"] + quiet, [ck / "grounders.ckpt"], ["features"]),
+        Step("parser", py + ["train.py", "stage=parser", f"data={data}", "parser.n_programs=300"] + quiet,
+             [ck / "parser.ckpt"], ["generate"]),
+        Step("reinforce", py + ["train.py", "stage=reinforce", f"data={data}"] + quiet, [ck / "reinforce.ckpt"],
+             ["tagger", "grounders", "parser"]),
+        Step("eval val", py + ["eval.py", f"data={data}", "split=val"], [], ["reinforce"], show=True),
     ]
-    for question, text in programs:
-        print(f"\n> {question}\n  program: {text}")
-        result = execute(text, scene)
-        print("  " + result.format_trace(scene).replace("\n", "\n  "))
+    if gen_test:
+        out.append(Step("eval gen_test", py + ["eval.py", f"data={data}", "split=gen_test"], [], ["reinforce"], show=True))
+    return out
+
+
+def _tables(text: str) -> str:
+    """The Markdown an eval prints (from its first heading on), without library noise."""
+    lines = text.splitlines()
+    start = next((i for i, ln in enumerate(lines) if ln.startswith("## ")), len(lines))
+    keep = [ln for ln in lines[start:] if ln.startswith(("#", "|", "full pipeline", "exact")) or not ln.strip()]
+    return "\n".join(keep).strip()
+
+
+def run_steps(todo: list[Step], jobs: int, force: bool, log_dir: Path) -> dict[str, float]:
+    log_dir.mkdir(parents=True, exist_ok=True)
+    done: dict[str, float] = {}
+    pending = list(todo)
+    running: dict[str, tuple[subprocess.Popen, float, Path, Step]] = {}
+    env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1"), "PYTHONUNBUFFERED": "1"}
+    env.setdefault("MUJOCO_GL", "egl")
+    t_all = time.perf_counter()
+    while pending or running:
+        for s in list(pending):
+            if len(running) >= jobs:
+                break
+            if any(d not in done for d in s.deps):
+                continue
+            pending.remove(s)
+            if s.outputs and all(p.exists() for p in s.outputs) and not force:
+                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
+                      f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
+                done[s.name] = 0.0
+                continue
+            log = log_dir / f"{s.name.replace(' ', '_')}.log"
+            print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
+                  f"  (log {log.relative_to(ROOT)})", flush=True)
+            f = open(log, "w")  # noqa: SIM115 - closed when the process ends
+            proc = subprocess.Popen(s.argv, cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
+            running[s.name] = (proc, time.perf_counter(), log, s)
+        if not running and pending:
+            missing = {d for s in pending for d in s.deps if d not in done}
+            raise SystemExit(f"demo: cannot schedule {', '.join(s.name for s in pending)} (waiting on {missing})")
+        time.sleep(0.5)
+        for name, (proc, t0, log, s) in list(running.items()):
+            rc = proc.poll()
+            if rc is None:
+                continue
+            dt = time.perf_counter() - t0
+            del running[name]
+            text = log.read_text(errors="replace")
+            if rc != 0:
+                for other, *_ in running.values():
+                    other.terminate()
+                tail = "\n".join(text.splitlines()[-25:])
+                raise SystemExit(f"\ndemo: step '{name}' failed (exit {rc}) after {dt:.0f} s; last lines of {log}:\n{tail}\n\n"
+                                 f"rerun it alone: {' '.join(s.argv)}")
+            done[name] = dt
+            summary = [ln for ln in text.splitlines() if ln.startswith(("final metrics", "REINFORCE:", "done:"))]
+            print(f"[{time.perf_counter() - t_all:6.0f} s] {name}: done in {dt:.0f} s"
+                  + ("".join(f"\n    {ln}" for ln in summary[-3:]) if summary else ""), flush=True)
+            if s.show:
+                print("\n" + _tables(text) + "\n", flush=True)
+    return done
+
+
+def show_trace(data: str) -> None:
+    """One val question through the whole model: question, tags, program, every step, answer."""
+    import torch
+
+    torch.set_num_threads(1)
+    from nsman.data.features import feature_cache_path, load_feature_cache
+    from nsman.data.questions import load_questions
+    from nsman.models.nsman import NSMAN
+    from nsman.scene.io import load_scene
+
+    ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
+    cache = load_feature_cache(feature_cache_path(ds, ENCODER, SEGMENTATION, "val"))
+    model = NSMAN.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt", ck / "grounders.ckpt", cache.scenes)
+    records = load_questions(ds, "val")
+    rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in cache.scenes), records[0])
+    result = model.answer(cache[rec["scene_id"]], rec["question"])
+    gt = load_scene(ds / "scenes" / "val" / rec["scene_id"] / "scene.json")
+    result.scene = gt  # name the (matched) objects by their ground-truth instance in the trace
+    print(f"## One question, end to end (scene {rec['scene_id']}, detections {ENCODER}-{SEGMENTATION})\n")
+    print(result.format())
+    print(f"gold answer: {rec['answer']}; {'correct' if result.ok and result.answer == rec['answer'] else 'wrong'}")
+    print("\nA query the model cannot carry out is answered with a message, not a traceback:")
+    for q in ("", "florp zindle?"):
+        print(f"  {q!r:<18} -> {model.answer(cache[rec['scene_id']], q).message}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--force", action="store_true", help="rerun every step even when its output exists")
+    ap.add_argument("--jobs", type=int, default=2, help="steps run side by side (default 2)")
+    ap.add_argument("--no-gen-test", action="store_true", help="skip the gen_test evaluation (Table 4)")
+    ap.add_argument("--data", default=DATA)
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    print(f"NS-MAN demo on data={args.data}: generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
+    times = run_steps(steps(args.data, not args.no_gen_test), max(1, args.jobs), args.force, ROOT / "outputs" / "demo")
+    print()
+    show_trace(args.data)
+    total = time.perf_counter() - t0
+    print("\n## Wall time per step (s; 0 = skipped)\n")
+    print("| " + " | ".join(times) + " | total |\n|" + "---:|" * (len(times) + 1))
+    print("| " + " | ".join(f"{v:.0f}" for v in times.values()) + f" | {total:.0f} |")
     return 0
 
 

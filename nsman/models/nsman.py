@@ -228,7 +228,7 @@ class NSMAN:
         out = []
         for scene, p in zip(scenes, parsed):
             r = Result(p.text, p.words, list(p.tags), p.program, error=p.error)
-            if r.error is None and p.words and self.unknown_words(p.words):
+            if p.words and self.unknown_words(p.words):
                 r.program, r.error = None, unknown_message(p.words)
             if r.error is None and r.program is not None:
                 r.execution, r.scene, err = self.execute(p.program, scene, trace=trace)

@@ -1,0 +1,259 @@
+"""Stage ``reinforce``: the parser fine-tuned end to end with REINFORCE on question-answer pairs only.
+
+``python train.py stage=reinforce``: starts from the ``parser`` stage's checkpoint (``reinforce.parser_ckpt``);
+the concept tagger (``reinforce.tagger_ckpt``) tags every question once at setup, the concept grounders
+(``reinforce.grounders_ckpt``) are frozen. For each question the seq2seq decoder *samples* a primitive
+sequence, the tag-conditioned binder binds its slots, the program runs on the NeuralBackend over the
+question's cached detections, and the reward is 1 when the executed answer matches the gold answer,
+else 0 (no gold program is read). Loss, with a moving-average baseline ``b <- 0.9 b + 0.1 mean(r)``::
+
+    L = - mean_q (r_q - b) * sum_tau log pi(y_tau | y_<tau, q)
+
+Metric: ``val/acc`` (greedy decoding, answer accuracy with the full neural pipeline);
+``val/acc_before`` is the same before the first update.
+
+The checkpoint carries the parser's own module config (``module.parser_module``) and its weights, so
+``load_module`` rebuilds it with no other file, and it is a drop-in parser checkpoint:
+``Parser.from_checkpoints(tagger_ckpt, "checkpoints/mini/reinforce.ckpt")`` (it exposes ``in_vocab`` and
+``parse_abstract``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import nn
+from torchmetrics import MeanMetric
+
+from nsman.models.base import NSManModule, load_module
+from nsman.models.components.arg_binder import bind
+from nsman.models.components.tags import Abstracted, TagError, abstract
+from nsman.models.lit_parser import ParsedAbstract
+
+
+class LitReinforce(NSManModule):
+    def __init__(
+        self,
+        parser_ckpt: str | None = None,
+        tagger_ckpt: str | None = None,
+        grounders_ckpt: str | None = None,
+        dataset_dir: str | None = None,
+        parser_module: Any = None,  # the parser's module config (written into the checkpoint), or a LitParser
+        lr: float = 1e-4,
+        baseline_decay: float = 0.9,
+        samples_per_question: int = 1,
+        max_len: int = 40,
+        use_gold_tags: bool = False,
+        use_floor: bool = True,
+        keep_best: bool = True,
+        train_split: str = "train",
+        eval_split: str = "val",
+        num_threads: int | None = 1,
+    ):
+        super().__init__()
+        self.save_hyperparameters(ignore=["parser_module"])
+        if num_threads:
+            torch.set_num_threads(num_threads)
+        if isinstance(parser_module, nn.Module):
+            self.parser = parser_module
+        elif parser_module is not None:
+            from hydra.utils import instantiate
+            from omegaconf import OmegaConf
+
+            self.parser = instantiate(OmegaConf.create(dict(parser_module)))
+        elif parser_ckpt is not None:
+            if not Path(parser_ckpt).is_file():
+                raise FileNotFoundError(f"reinforce.parser_ckpt: {parser_ckpt} does not exist; train it first: "
+                                        "python train.py stage=parser")
+            self.parser = load_module(parser_ckpt)
+        else:
+            raise ValueError("LitReinforce needs parser_ckpt (the parser stage's checkpoint) or parser_module")
+        self._parser_module = dict(self.parser.run_config["module"]) if self.parser.run_config else None
+        self.baseline: float | None = None  # moving average of the reward (set from the first batch)
+        self.acc = MeanMetric()
+        self.reward = MeanMetric()
+        self._queries: dict[str, Abstracted | None] = {}
+        self._frozen: dict[str, Any] = {}  # tagger, grounders backend, feature caches (not parameters)
+
+    # ------------------------------------------------------------------ a drop-in parser checkpoint
+    @property
+    def in_vocab(self):
+        return self.parser.in_vocab
+
+    @property
+    def out_vocab(self):
+        return self.parser.out_vocab
+
+    def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
+        return self.parser.parse_abstract(queries, batch_size)
+
+    def attach_run_config(self, cfg: dict[str, Any]) -> None:
+        if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
+            cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
+        super().attach_run_config(cfg)
+
+    # ------------------------------------------------------------------ frozen parts, prepared once
+    def setup(self, stage: str | None = None) -> None:
+        if self._frozen or self.trainer is None or stage not in ("fit", "validate", None):
+            return
+        from nsman.data.features import feature_cache_path, load_feature_cache
+        from nsman.dsl.backends.neural import NeuralBackend
+
+        h = self.hparams
+        if not h.grounders_ckpt or not Path(h.grounders_ckpt).is_file():
+            raise FileNotFoundError(f"reinforce.grounders_ckpt: {h.grounders_ckpt} does not exist; train it first: "
+                                    "python train.py stage=grounders")
+        grounders = load_module(h.grounders_ckpt)
+        for p in grounders.parameters():
+            p.requires_grad_(False)
+        trained = (grounders.run_config or {}).get("grounders", {})
+        enc, seg = trained.get("encoder", "efficientnet_lite0"), trained.get("segmentation", "gt")
+        feats = {}
+        for split in (h.train_split, h.eval_split):
+            path = feature_cache_path(h.dataset_dir, enc, seg, split)
+            if not path.is_file():
+                raise FileNotFoundError(f"{path} does not exist; extract it first: python scripts/extract_features.py "
+                                        f"encoder={enc} segmentation={seg}")
+            feats.update(load_feature_cache(path).scenes)
+        self._frozen = {"grounders": grounders, "features": feats,
+                        "backend": NeuralBackend(grounders.model, feats, use_floor=bool(h.use_floor))}
+        dm = self.trainer.datamodule
+        records = list(dm.train_records) + [r for rs in dm.eval_records.values() for r in rs]
+        self._tag(records)
+
+    def _tag(self, records: list[dict]) -> None:
+        todo = [r for r in records if r["id"] not in self._queries]
+        if not todo:
+            return
+        if self.hparams.use_gold_tags:
+            tags = [r["tags"] for r in todo]
+        else:
+            if not self.hparams.tagger_ckpt or not Path(self.hparams.tagger_ckpt).is_file():
+                raise FileNotFoundError(f"reinforce.tagger_ckpt: {self.hparams.tagger_ckpt} does not exist; train it "
+                                        "first: python train.py stage=tagger (or reinforce.use_gold_tags=true)")
+            tagger = self._frozen.get("tagger") or load_module(self.hparams.tagger_ckpt)
+            self._frozen["tagger"] = tagger
+            tags = tagger.predict_tags([r["words"] for r in todo])
+        for r, t in zip(todo, tags):
+            try:
+                self._queries[r["id"]] = abstract(r["words"], list(t))
+            except TagError:
+                self._queries[r["id"]] = None
+
+    # ------------------------------------------------------------------ programs -> rewards
+    def _program(self, rec: dict, query: Abstracted, tokens: list[str], attention) -> Any:
+        from nsman.models.parser import _program
+
+        bindings = bind(tokens, query.tokens, attention)
+        spans = {b.step: query.spans[b.position] for b in bindings}
+        return _program(tokens, {s: " ".join(rec["words"][a:b]) for s, (a, b) in spans.items()})
+
+    def _correct(self, rec: dict, program) -> bool:
+        from nsman.dsl.backends.neural import detection_scene
+        from nsman.dsl.executor import execute
+        from nsman.eval.question_types import answers_match
+
+        feats = self._frozen["features"].get(rec["scene_id"])
+        if feats is None or program is None:
+            return False
+        scene = self._frozen.setdefault("scenes", {}).get(rec["scene_id"])
+        if scene is None:
+            scene = self._frozen["scenes"][rec["scene_id"]] = detection_scene(feats)
+        out = execute(program, scene, self._frozen["backend"], trace=False)
+        return out.ok and answers_match(out.answer_json(), rec["answer"])
+
+    def rewards(self, records: list[dict], queries: list[Abstracted], ids: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
+        """1 per sampled program whose executed answer is the gold answer, else 0 (batched over questions)."""
+        vocab = self.parser.out_vocab
+        ids_l, att = ids.cpu().tolist(), alpha.detach().cpu().numpy()
+        out = []
+        for b, (rec, q) in enumerate(zip(records, queries)):
+            toks = vocab.decode(ids_l[b])
+            try:
+                prog = self._program(rec, q, toks, att[b, : len(toks), : len(q.tokens)]) if toks else None
+            except ValueError:  # BindingError, ProgramParseError: no program, no reward
+                prog = None
+            out.append(float(self._correct(rec, prog)))
+        return torch.tensor(out)
+
+    # ------------------------------------------------------------------ lightning
+    def on_train_epoch_start(self) -> None:
+        self.parser.eval()  # no dropout: the sampled policy is the one greedy decoding evaluates
+
+    def training_step(self, batch: list[dict], _):
+        k = int(self.hparams.samples_per_question)
+        pairs = [(r, self._queries.get(r["id"])) for r in batch for _ in range(k)]
+        pairs = [(r, q) for r, q in pairs if q is not None]
+        if not pairs:
+            return None
+        recs, queries = [p[0] for p in pairs], [p[1] for p in pairs]
+        src, lengths = self.parser._src(queries)
+        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len))
+        r = self.rewards(recs, queries, ids, alpha).to(logps.device)
+        if self.baseline is None:
+            self.baseline = float(r.mean())
+        adv = r - self.baseline
+        loss = -(adv * logps.sum(1)).mean()
+        d = float(self.hparams.baseline_decay)
+        self.baseline = d * self.baseline + (1 - d) * float(r.mean())
+        self.reward.update(r.mean())
+        self.log("train/loss", loss, batch_size=len(recs))
+        self.log("train/reward", self.reward, batch_size=len(recs), prog_bar=True)
+        self.log("train/baseline", self.baseline, batch_size=len(recs))
+        return loss
+
+    @torch.no_grad()
+    def accuracy(self, records: list[dict]) -> list[bool]:
+        """Greedy parse + full neural execution: correct per record."""
+        queries = [self._queries.get(r["id"]) for r in records]
+        live = [i for i, q in enumerate(queries) if q is not None]
+        parsed = self.parser.parse_abstract([queries[i] for i in live]) if live else []
+        ok = [False] * len(records)
+        for i, p in zip(live, parsed):
+            if p.error is not None or not p.tokens:
+                continue
+            rec, q = records[i], queries[i]
+            try:
+                spans = p.spans(q)
+                from nsman.models.parser import _program
+
+                prog = _program(p.tokens, {s: " ".join(rec["words"][a:b]) for s, (a, b) in spans.items()})
+            except ValueError:
+                continue
+            ok[i] = self._correct(rec, prog)
+        return ok
+
+    def on_fit_start(self) -> None:
+        recs = [r for rs in self.trainer.datamodule.eval_records.values() for r in rs]
+        was = self.parser.training
+        self.parser.eval()
+        ok = self.accuracy(recs)
+        self.parser.train(was)
+        self.acc_before = sum(ok) / max(len(ok), 1)
+        self._best = (self.acc_before, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
+        print(f"REINFORCE: {self.hparams.eval_split} accuracy before fine-tuning {100 * self.acc_before:.1f}% "
+              f"({len(ok)} questions)")
+
+    def validation_step(self, batch: list[dict], _, dataloader_idx: int = 0):
+        for ok in self.accuracy(batch):
+            self.acc.update(float(ok))
+        self.log("val/acc", self.acc, batch_size=len(batch), prog_bar=True, add_dataloader_idx=False)
+        if hasattr(self, "acc_before"):
+            self.log("val/acc_before", float(self.acc_before), batch_size=len(batch), add_dataloader_idx=False)
+
+    def on_validation_epoch_end(self) -> None:
+        acc = float(self.acc.compute())
+        if getattr(self, "_best", None) is not None and acc > self._best[0]:
+            self._best = (acc, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
+
+    def on_fit_end(self) -> None:
+        best = getattr(self, "_best", None)
+        if self.hparams.keep_best and best is not None:
+            self.parser.load_state_dict(best[1])
+            print(f"REINFORCE: keeping the weights of the best {self.hparams.eval_split} accuracy {100 * best[0]:.1f}% "
+                  f"(before fine-tuning {100 * self.acc_before:.1f}%)")
+
+    def configure_optimizers(self):
+        return torch.optim.Adam(self.parser.parameters(), lr=self.hparams.lr)

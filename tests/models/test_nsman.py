@@ -1,0 +1,125 @@
+"""NSMAN.answer / answer_batch: results by kind (answer, object, action), traces, and clear failure
+messages (empty query, unknown words, a program the executor rejects, a scene without features).
+
+The parser is a stub that returns fixed programs (the language parser has its own tests), so these
+run in well under a second; the neural path uses a small untrained-but-real NeuralBackend over a
+synthetic feature cache built by code."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from nsman.data.features import SceneFeatures
+from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.dsl.program import parse_program
+from nsman.models.components.seq2seq import SPECIALS, Vocab
+from nsman.models.nsman import NSMAN, Result
+from nsman.models.parser import ParseResult, split_words
+from nsman.scene.sample import LayoutConfig, sample_layout
+
+
+class StubParser:
+    """``parse_batch`` with the real Parser's contract: a ParseResult per text, errors as messages."""
+
+    def __init__(self, programs: dict[str, str]):
+        self.programs = programs
+        self.parser = type("P", (), {"in_vocab": Vocab(list(SPECIALS) + ["how", "many", "things", "the", "pick", "up"])})()
+
+    def parse_batch(self, texts, tags=None):
+        out = []
+        for t in texts:
+            words = split_words(t) if isinstance(t, str) else list(t)
+            r = ParseResult(t if isinstance(t, str) else " ".join(t), words, ["O"] * len(words))
+            if not words:
+                r.error = "empty query: say what to find or do"
+            elif t in self.programs:
+                r.program = parse_program(self.programs[t])
+            else:
+                r.error = "cannot parse the query: stub"
+            out.append(r)
+        return out
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return sample_layout(0, LayoutConfig(n_objects=6, mode="scattered"), scene_id="t_000000")
+
+
+def _programs(scene):
+    lone = next(o for o in scene.objects if [p.category for p in scene.objects].count(o.category) == 1)
+    twin = [o.category for o in scene.objects]
+    twin = next((c for c in twin if twin.count(c) > 1), None)
+    progs = {
+        "How many things are there?": "scene count",
+        f"the {lone.category}": f"scene filter_category[{lone.category}] unique",
+        f"pick up the {lone.category}": f"scene filter_category[{lone.category}] unique grasp",
+        "how many the colour": "scene count query_color",  # ill-typed: query_color of an Int
+    }
+    if twin:
+        progs[f"pick up the {twin}"] = f"scene filter_category[{twin}] unique grasp"
+    return progs, lone, twin
+
+
+def test_answers_by_kind_with_traces(scene):
+    progs, lone, _ = _programs(scene)
+    model = NSMAN(StubParser(progs), SymbolicBackend())
+    texts = ["How many things are there?", f"the {lone.category}", f"pick up the {lone.category}"]
+    res = model.answer_batch([scene] * 3, texts)
+    assert [r.kind for r in res] == ["answer", "object", "action"]
+    assert res[0].answer == len(scene) and res[0].ok
+    assert res[1].answer == lone.id
+    assert res[2].action.action == "grasp" and res[2].action.targets == (lone.id,)
+    assert len(res[0].trace) == 2 and [t.step.name for t in res[2].trace] == ["scene", "filter_category", "unique", "grasp"]
+    text = res[2].format()
+    assert "question:" in text and "program:" in text and "step  3  grasp" in text and "answer:" in text
+    single = model.answer(scene, "How many things are there?")
+    assert isinstance(single, Result) and single.answer == len(scene)
+
+
+def test_failures_are_messages_not_tracebacks(scene):
+    progs, _, twin = _programs(scene)
+    model = NSMAN(StubParser(progs), SymbolicBackend())
+    empty = model.answer(scene, "")
+    assert empty.kind == "failure" and empty.answer is None and "empty query" in empty.message
+    unknown = model.answer(scene, "florp zindle wub?")
+    assert unknown.kind == "failure" and "don't know any of these words" in unknown.message and "'florp'" in unknown.message
+    bad = model.answer(scene, "how many the colour")
+    assert bad.kind == "failure" and bad.failure.kind == "type" and "ill-typed" in bad.message and "query_color" in bad.message
+    if twin:
+        amb = model.answer(scene, f"pick up the {twin}")
+        assert amb.kind == "failure" and "unique" in amb.message and "FAILED" in amb.format()
+    no_graph = model.answer("t_000000", "How many things are there?")
+    assert no_graph.kind == "failure" and "SceneGraph" in no_graph.message
+
+
+VISUAL_DIM = 12
+
+
+@pytest.fixture(scope="module")
+def neural_backend():
+    """A real NeuralBackend over a tiny Grounders (hashing text model, untrained)."""
+    from nsman.dsl.backends.neural import NeuralBackend
+    from nsman.models.lit_grounders import LitGrounders
+
+    torch.manual_seed(0)
+    probe = LitGrounders(text_model="hashing")
+    module = LitGrounders(visual_dim=VISUAL_DIM, text_dim=probe.memory.dim, text_model="hashing", joint_dim=16, spatial_dim=16)
+    return NeuralBackend(module.model, {})
+
+
+def test_neural_path_on_features_and_missing_features(scene, neural_backend):
+    progs, lone, _ = _programs(scene)
+    rng = np.random.default_rng(0)
+    feats = SceneFeatures(scene.scene_id, torch.tensor(scene.ids),
+                          torch.from_numpy(rng.standard_normal((len(scene), VISUAL_DIM)).astype("float32")),
+                          torch.tensor(scene.boxes, dtype=torch.float32))
+    model = NSMAN(StubParser(progs), neural_backend, {scene.scene_id: feats})
+    r = model.answer(feats, "How many things are there?")
+    assert r.ok and r.answer == len(scene)  # `scene count` needs no grounding
+    assert model.answer(scene.scene_id, "How many things are there?").answer == len(scene)  # looked up by id
+    obj = model.answer(feats, f"the {lone.category}")  # grounded by the (untrained) grounders: any outcome, no traceback
+    assert obj.kind in ("object", "failure") and obj.message
+    missing = model.answer("val_999999", "How many things are there?")
+    assert missing.kind == "failure" and "no cached features" in missing.message and "extract_features" in missing.message
