@@ -177,13 +177,22 @@ class Parser:
                     continue
                 r.arg_spans = p.spans(r.query)
                 try:
-                    args = {s: " ".join(r.words[a:b]) for s, (a, b) in r.arg_spans.items()}
-                    if self.singularise:
-                        args = {s: singular(w, slot_tag(p.tokens[s])) for s, w in args.items()}
-                    r.program = _program(p.tokens, args)
+                    r.program = build_program(p.tokens, r.words, r.arg_spans, self.singularise)
                 except ProgramParseError as e:
                     r.error = f"cannot parse the query: the parser produced an invalid program ({e})"
         return results
+
+
+def build_program(tokens: list[str], words: list[str], arg_spans: dict[int, tuple[int, int]],
+                  singularise: bool = True) -> Program:
+    """The Program of decoded primitive ``tokens`` whose slot steps take their bound word spans.
+
+    Raises :class:`ProgramParseError` for an invalid sequence (e.g. a slot left unbound).
+    """
+    args = {s: " ".join(words[a:b]) for s, (a, b) in arg_spans.items()}
+    if singularise:
+        args = {s: singular(w, slot_tag(tokens[s])) for s, w in args.items()}
+    return _program(tokens, args)
 
 
 def _program(tokens: list[str], args: dict[int, str]) -> Program:

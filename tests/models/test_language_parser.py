@@ -92,3 +92,16 @@ def test_eval_task_parser_prints_table2_and_table4(trained, tiny_dataset, capsys
     missing = _compose("eval", root, tiny_dataset, "task=parser", "task.parser_ckpt=/nonexistent/parser.ckpt")
     with pytest.raises(FileNotFoundError, match="train it first: python train.py stage=parser"):
         run_eval(missing)
+
+
+def test_inference_benchmark_prints_rates(trained, tiny_dataset, capsys):
+    from nsman.models.bench import main
+
+    root, tag, par = trained
+    assert main(["--data-dir", str(tiny_dataset), "--n", "24", "--batch", "8", "--tagger-ckpt", tag["checkpoint"],
+                 "--parser-ckpt", par["checkpoint"]]) == 0
+    text = capsys.readouterr().out
+    assert "| batched (8) |" in text and "| one at a time |" in text and "queries/s" in text
+    assert main(["--data-dir", str(tiny_dataset), "--parser-ckpt", "/nonexistent.ckpt", "--tagger-ckpt",
+                 tag["checkpoint"]]) == 2
+    assert "train it first: python train.py stage=parser" in capsys.readouterr().out

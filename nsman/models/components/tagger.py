@@ -25,6 +25,7 @@ class TransformerTagger(nn.Module):
         self.max_length = max_length
         self.tokenizer = text_models.load_tokenizer(text_model)
         self.model = text_models.load_token_classifier(text_model, TAGS)
+        self.model.train()  # from_pretrained returns eval mode; Lightning keeps submodule modes (dropout on)
 
     def encode(self, words: list[list[str]]) -> dict[str, torch.Tensor]:
         enc = self.tokenizer(words, is_split_into_words=True, padding=True, truncation=True,
