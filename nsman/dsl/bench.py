@@ -32,6 +32,10 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--neural-programs", type=int, default=2000, help="0 skips the NeuralBackend")
     ap.add_argument("--grounders-ckpt", default=None)
+    ap.add_argument("--dataset", default=None, help="also time the ground-truth programs of DATASET/questions/val.jsonl "
+                    "on its cached features (needs --grounders-ckpt)")
+    ap.add_argument("--encoder", default="efficientnet_lite0")
+    ap.add_argument("--segmentation", default="gt")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     scenes = [sample_layout(rng, LayoutConfig(n_objects=args.n_objects)) for _ in range(args.scenes)]
@@ -55,6 +59,8 @@ def main(argv: list[str]) -> int:
     if args.neural_programs > 0:
         answered = [(p, s) for p, s in jobs if execute(p, s, backend, trace=False).ok]  # as real questions are
         _bench_neural(answered[: args.neural_programs], scenes, args)
+    if args.dataset and args.grounders_ckpt:
+        _bench_dataset(args)
     return 0
 
 
@@ -98,3 +104,37 @@ def _bench_neural(jobs, scenes, args) -> None:
             f"{ok / len(jobs):.0%} reach an answer"
         )
     print(f"batched / step-by-step speed-up: {runs[False] / runs[True]:.2f}x")
+
+
+def _bench_dataset(args) -> None:
+    """NeuralBackend on a dataset's ground-truth val programs over its cached detections."""
+    from pathlib import Path
+
+    import torch
+
+    from nsman.data.features import feature_cache_path, load_feature_cache
+    from nsman.dsl.backends.neural import NeuralBackend, detection_scene
+    from nsman.dsl.program import parse_program
+    from nsman.models.base import load_module
+    from nsman.questions.generate import read_jsonl
+
+    torch.set_num_threads(1)
+    root = Path(args.dataset)
+    cache = load_feature_cache(feature_cache_path(root, args.encoder, args.segmentation, "val"))
+    grounders = load_module(args.grounders_ckpt).model
+    dets = {sid: detection_scene(f) for sid, f in cache.scenes.items()}
+    qs = [q for q in read_jsonl(root / "questions" / "val.jsonl") if q["scene_id"] in dets][: args.neural_programs]
+    jobs = [(parse_program(q["program"]), dets[q["scene_id"]]) for q in qs]
+    runs = {}
+    for batched in (True, False):
+        backend = NeuralBackend(grounders, cache.scenes, batched=batched)
+        for p, s in jobs[:50]:
+            execute(p, s, backend, trace=False)
+        t0 = time.perf_counter()
+        for p, s in jobs:
+            execute(p, s, backend, trace=False)
+        runs[batched] = dt = time.perf_counter() - t0
+        print(f"neural executor on {root.name}/val ground-truth programs ({args.encoder}-{args.segmentation} features, "
+              f"{'batched' if batched else 'one step at a time'}): {len(jobs)} programs: {len(jobs) / dt:,.0f} programs/s "
+              f"({dt * 1e3 / len(jobs):.2f} ms each)")
+    print(f"batched / step-by-step speed-up on dataset programs: {runs[False] / runs[True]:.2f}x")
