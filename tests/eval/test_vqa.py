@@ -1,0 +1,135 @@
+"""``eval.py task=vqa``: accuracy by Table-2 column / Table-4 kind, clear errors for missing inputs, and
+(slow) the whole curriculum on a tiny generated dataset: grounders, tagger, parser, REINFORCE, then
+the full-pipeline evaluation with both gen-test ablations."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.core.hydra_config import HydraConfig
+from omegaconf import open_dict
+
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS
+from nsman.eval.vqa import tally
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _compose(name: str, root: Path, dataset: Path, *overrides: str):
+    extra = ["logger=none", "callbacks.progress=null"] if name == "train" else []
+    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose(name, overrides=[*extra, *overrides], return_hydra_config=True)
+    HydraConfig.instance().set_config(cfg)
+    with open_dict(cfg):
+        cfg.paths.root_dir = str(root)
+        cfg.paths.output_dir = str(root / "out")
+        cfg.paths.dataset_dir = str(dataset)
+        if name == "train":
+            cfg.trainer.enable_progress_bar = False
+        del cfg["hydra"]
+    return cfg
+
+
+def test_tally_counts_columns_and_heldout_kinds():
+    recs = [
+        {"task": "count", "split_kind": []},
+        {"task": "count", "split_kind": ["color"]},
+        {"task": "grasp", "split_kind": ["color", "open"]},
+        {"task": "ref", "split_kind": []},
+    ]
+    t = tally(recs, [True, False, True, False])
+    assert t["table2"]["Count"] == 50.0 and t["table2"]["REF"] == 50.0 and t["table2"]["Overall"] == 50.0
+    assert np.isnan(t["table2"]["Exist"])
+    assert t["table4"]["color"] == 50.0 and t["table4"]["open"] == 100.0 and np.isnan(t["table4"]["material"])
+    assert set(t["table2"]) == {*TABLE2_COLUMNS, "Overall"} and set(t["table4"]) == {*TABLE4_COLUMNS, "Overall"}
+
+
+def test_missing_checkpoint_is_a_clear_message(tmp_path, capsys):
+    from nsman.pipelines.evaluate import run
+
+    cfg = _compose("eval", tmp_path, tmp_path / "data" / "mini", "task=vqa")
+    with pytest.raises(SystemExit) as e:
+        run(cfg)
+    assert e.value.code == 2
+    out = capsys.readouterr().out
+    assert "grounders_ckpt" in out and "python train.py stage=grounders" in out
+
+
+# ---------------------------------------------------------------------- the whole curriculum, tiny
+def _tiny_dataset(root: Path) -> Path:
+    from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
+    from nsman.questions.generate import generate_questions, sampled_scenes
+    from nsman.scene.io import save_scene
+    from tests.models.grounding_fixture import synthetic_visual
+
+    rng = np.random.default_rng(0)
+    for split, n in {"train": 10, "val": 3, "gen_test": 3}.items():
+        cache = FeatureCache(meta={"encoder": "synthetic", "segmentation": "gt", "split": split, "dim": 0})
+        for scene in sampled_scenes(n, split, seed=0):
+            save_scene(scene, root / "scenes" / split / scene.scene_id / "scene.json")
+            vis = synthetic_visual(scene, rng)
+            cache.scenes[scene.scene_id] = SceneFeatures(scene.scene_id, torch.tensor(scene.ids), vis,
+                                                         torch.tensor(scene.boxes, dtype=torch.float32))
+            cache.meta["dim"] = int(vis.shape[1])
+        save_feature_cache(cache, feature_cache_path(root, "synthetic", "gt", split))
+        generate_questions(root / "scenes" / split, root / "questions" / f"{split}.jsonl", per_scene=66, seed=0, split=split)
+    return root
+
+
+@pytest.fixture(scope="module")
+def curriculum(tmp_path_factory):
+    from nsman.pipelines.train import run as train
+
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("run")
+    data = _tiny_dataset(root / "data" / "tiny")
+    out = {}
+    out["grounders"] = train(_compose("train", root, data, "stage=grounders", "grounders.encoder=synthetic",
+                                      "grounders.text_model=hashing", "grounders.epochs=10"))
+    out["tagger"] = train(_compose("train", root, data, "stage=tagger", "tagger.arch=gru", "tagger.n_samples=200",
+                                   "tagger.epochs=8"))
+    out["parser"] = train(_compose("train", root, data, "stage=parser", "parser.n_programs=300", "parser.epochs=15",
+                                   "parser.hidden=96", "parser.embed=48"))
+    out["reinforce"] = train(_compose("train", root, data, "stage=reinforce", "reinforce.n_questions=64",
+                                      "reinforce.n_eval=40", "reinforce.epochs=1", "reinforce.batch_size=16"))
+    return root, data, out
+
+
+@pytest.mark.slow
+def test_reinforce_stage_writes_a_drop_in_parser_checkpoint(curriculum):
+    from nsman.models.base import load_module
+    from nsman.models.lit_reinforce import LitReinforce
+    from nsman.models.parser import Parser
+
+    root, _, out = curriculum
+    m = out["reinforce"]["metrics"]
+    assert 0.0 <= m["val/acc"] <= 1.0 and "val/acc_before" in m and m["val/acc"] >= m["val/acc_before"]  # keep_best
+    ckpt = Path(out["reinforce"]["checkpoint"])
+    assert ckpt == root / "checkpoints" / "mini" / "reinforce.ckpt"
+    module = load_module(ckpt)  # rebuilt alone: the parser's config travels inside
+    assert isinstance(module, LitReinforce) and "parser_module" in module.run_config["module"]
+    parsed = Parser(None, module).parse("How many red things are there?", tags=["O", "O", "B-COL", "O", "O", "O", "O"])
+    assert parsed.program is not None or parsed.error
+
+
+@pytest.mark.slow
+def test_eval_vqa_full_pipeline_and_ablations(curriculum, capsys):
+    from nsman.pipelines.evaluate import run
+
+    root, data, _ = curriculum
+    val = run(_compose("eval", root, data, "task=vqa", "split=val"))
+    text = capsys.readouterr().out
+    assert "| NS-MAN (full neural) |" in text and "| GT perception |" in text and "Compare Attribute" in text
+    assert 0.0 <= val["table2"]["Overall"] <= 100.0 and val["n"] > 0
+    gen = run(_compose("eval", root, data, "task=vqa", "split=gen_test"))
+    text = capsys.readouterr().out
+    assert "Table 4" in text and "| GT perception + GT tags |" in text
+    assert set(gen["table4"]) == {*TABLE4_COLUMNS, "Overall"}
+    assert 0.0 <= gen["gt_perception_gt_tags"]["table4"]["Overall"] <= 100.0
+    # GT perception runs the same parsed programs on ground truth: on synthetic one-hot features the
+    # grounders cannot beat the symbolic backend
+    assert gen["gt_perception"]["table2"]["Overall"] >= gen["table2"]["Overall"] - 10.0
