@@ -132,6 +132,7 @@ def show_trace(data: str) -> None:
     torch.set_num_threads(1)
     from nsman.data.features import feature_cache_path, load_feature_cache
     from nsman.data.questions import load_questions
+    from nsman.eval.question_types import answers_match
     from nsman.models.nsman import NSMAN
     from nsman.scene.io import load_scene
 
@@ -145,7 +146,7 @@ def show_trace(data: str) -> None:
     result.scene = gt  # name the (matched) objects by their ground-truth instance in the trace
     print(f"## One question, end to end (scene {rec['scene_id']}, detections {ENCODER}-{SEGMENTATION})\n")
     print(result.format())
-    print(f"gold answer: {rec['answer']}; {'correct' if result.ok and result.answer == rec['answer'] else 'wrong'}")
+    print(f"gold answer: {rec['answer']}; {'correct' if answers_match(result.answer, rec['answer']) else 'wrong'}")
     print("\nA query the model cannot carry out is answered with a message, not a traceback:")
     for q in ("", "florp zindle?"):
         print(f"  {q!r:<18} -> {model.answer(cache[rec['scene_id']], q).message}")

@@ -1,0 +1,98 @@
+"""LitReinforce without a trainer: rewards from executed sampled programs, the moving-average baseline,
+the policy-gradient sign, and the checkpoint config that rebuilds it with no parser file."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from nsman.data.features import SceneFeatures
+from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.models.components.seq2seq import SPECIALS
+from nsman.models.components.tags import CONCEPT_TAGS, abstract
+from nsman.models.lit_parser import LitParser
+from nsman.models.lit_reinforce import LitReinforce
+
+WORDS = ["how", "many", "things", "are", "there", "?"]
+
+
+@pytest.fixture()
+def module():
+    torch.manual_seed(0)
+    parser = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS) + WORDS, hidden=32, embed=16)
+    m = LitReinforce(parser_module=parser, lr=1e-2, samples_per_question=1)
+    n = 5
+    feats = SceneFeatures("s0", torch.arange(1, n + 1), torch.zeros(n, 4), torch.rand(n, 6))
+    m._frozen = {"features": {"s0": feats}, "backend": SymbolicBackend()}  # `scene count` grounds nothing
+    rec = {"id": "q0", "scene_id": "s0", "words": WORDS, "tags": ["O"] * 6, "answer": n, "task": "count"}
+    m._queries = {"q0": abstract(WORDS, ["O"] * 6)}
+    return m, rec
+
+
+def _ids(m, tokens: list[str]) -> torch.Tensor:
+    return torch.tensor([m.out_vocab.encode(tokens) + [2]])  # <END> = 2
+
+
+def test_reward_is_one_only_for_the_right_executed_answer(module):
+    m, rec = module
+    q = m._queries["q0"]
+    att = torch.full((1, 4, len(q.tokens)), 1.0 / len(q.tokens))
+    assert m.rewards([rec], [q], _ids(m, ["scene", "count"]), att).tolist() == [1.0]
+    assert m.rewards([rec], [q], _ids(m, ["scene", "exist"]), att).tolist() == [0.0]  # "yes" != 5
+    assert m.rewards([rec], [q], _ids(m, ["scene", "filter_color[COL]", "count"]), att).tolist() == [0.0]  # no COL word
+    assert m.rewards([rec], [q], _ids(m, ["count"]), att).tolist() == [0.0]  # ill-typed: a Failure, no reward
+
+
+def test_baseline_moves_with_decay_and_gradient_favours_rewarded_samples(module, monkeypatch):
+    m, rec = module
+    rewards = iter([torch.tensor([1.0]), torch.tensor([0.0])])
+    monkeypatch.setattr(m, "rewards", lambda *a: next(rewards))
+    monkeypatch.setattr(m, "log", lambda *a, **k: None)
+    loss = m.training_step([rec], 0)
+    assert m.baseline == pytest.approx(1.0)  # initialised from the first batch
+    assert loss.item() == pytest.approx(0.0, abs=1e-6)  # r - b = 0: no update
+    m.training_step([rec], 1)
+    assert m.baseline == pytest.approx(0.9 * 1.0 + 0.1 * 0.0)
+    # a rewarded sample (r > b): one gradient step on its loss raises its log-probability
+    m.baseline = 0.0
+    seen = []
+    monkeypatch.setattr(m, "rewards", lambda recs, qs, ids, alpha: (seen.append(ids), torch.tensor([1.0]))[1])
+    m.parser.net.eval()
+    loss = m.training_step([rec], 2)
+    q, ids = m._queries["q0"], seen[0]
+    before = _seq_logp(m, q, ids)
+    assert loss.item() == pytest.approx(-before, rel=1e-4)  # -(r - b) * sum log pi
+    loss.backward()
+    with torch.no_grad():
+        for p in m.parser.parameters():
+            if p.grad is not None:
+                p -= 0.05 * p.grad
+    assert _seq_logp(m, q, ids) > before
+
+
+def _seq_logp(m, q, ids: torch.Tensor) -> float:
+    """Teacher-forced log-probability of a sampled sequence (up to and including <END>)."""
+    row = ids[0].tolist()
+    row = row[: row.index(2) + 1] if 2 in row else row
+    src, lengths = m.parser._src([q])
+    tgt_in = torch.tensor([[1] + row[:-1]])
+    with torch.no_grad():
+        logits, _ = m.parser.net(src, lengths, tgt_in)
+        logits[:, :, 0] = float("-inf")
+        logits[:, :, 1] = float("-inf")
+        lp = logits.log_softmax(-1)[0, torch.arange(len(row)), torch.tensor(row)]
+    return float(lp.sum())
+
+
+def test_checkpoint_config_carries_the_parser(module):
+    m, _ = module
+    m.parser.attach_run_config({"module": {"_target_": "nsman.models.lit_parser.LitParser", "in_vocab": m.in_vocab.tokens,
+                                           "hidden": 32, "embed": 16}})
+    again = LitReinforce(parser_module=m.parser)
+    again.attach_run_config({"module": {"_target_": "nsman.models.lit_reinforce.LitReinforce"}})
+    inner = again.run_config["module"]["parser_module"]
+    assert inner["in_vocab"] == m.in_vocab.tokens
+    rebuilt = LitReinforce(parser_module=inner)  # no parser file needed
+    rebuilt.load_state_dict(again.state_dict())
+    assert rebuilt.in_vocab.tokens == m.in_vocab.tokens
+    assert all(k.startswith("parser.") for k in rebuilt.state_dict())  # grounders are not in the checkpoint
