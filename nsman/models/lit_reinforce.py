@@ -144,11 +144,10 @@ class LitReinforce(NSManModule):
 
     # ------------------------------------------------------------------ programs -> rewards
     def _program(self, rec: dict, query: Abstracted, tokens: list[str], attention) -> Any:
-        from nsman.models.parser import _program
+        from nsman.models.parser import build_program
 
         bindings = bind(tokens, query.tokens, attention)
-        spans = {b.step: query.spans[b.position] for b in bindings}
-        return _program(tokens, {s: " ".join(rec["words"][a:b]) for s, (a, b) in spans.items()})
+        return build_program(tokens, rec["words"], {b.step: query.spans[b.position] for b in bindings})
 
     def _correct(self, rec: dict, program) -> bool:
         from nsman.dsl.backends.neural import detection_scene
@@ -216,10 +215,9 @@ class LitReinforce(NSManModule):
                 continue
             rec, q = records[i], queries[i]
             try:
-                spans = p.spans(q)
-                from nsman.models.parser import _program
+                from nsman.models.parser import build_program
 
-                prog = _program(p.tokens, {s: " ".join(rec["words"][a:b]) for s, (a, b) in spans.items()})
+                prog = build_program(p.tokens, rec["words"], p.spans(q))
             except ValueError:
                 continue
             ok[i] = self._correct(rec, prog)
