@@ -22,7 +22,7 @@ test-all: setup
 	$(PY) -m pytest -q
 
 demo: setup
-	$(PY) scripts/demo.py
+	$(PY) scripts/demo.py $(DEMO_ARGS)   # e.g. make demo DEMO_ARGS="--force --jobs 2"
 
 lint: setup
 	$(PY) -m ruff check nsman scripts tests
