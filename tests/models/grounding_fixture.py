@@ -18,6 +18,7 @@ from nsman.dsl.sampling import random_program
 from nsman.scene.io import save_scene
 from nsman.scene.sample import LayoutConfig, sample_layout
 
+torch.set_num_threads(1)  # the CPU is shared: one thread per test process is faster and fairer
 ENCODER = "synthetic"
 TASK_OF_TYPE = {Type.OBJ: "ref", Type.INT: "count", Type.BOOL: "exist", Type.ACTION: "grasp"}
 
