@@ -6,6 +6,7 @@ tagger:
   n_samples: 500             # tagged training questions, uniform over families / templates
   arch: transformer          # transformer (pretrained token classifier) | gru (GloVe + Bi-GRU baseline)
   text_model: minilm         # minilm (offline, shipped) | distilbert-base-uncased (local HF cache only) | a model dir
+  freeze_embeddings: false   # transformer only: keep the pretrained (word-piece) embedding layer fixed
   hidden: 128                # GRU baseline only
   lr: null                   # null: 1e-4 transformer, 3e-3 gru
   epochs: 8
@@ -19,6 +20,7 @@ module:
   arch: ${tagger.arch}
   text_model: ${tagger.text_model}
   hidden: ${tagger.hidden}
+  freeze_embeddings: ${tagger.freeze_embeddings}
   lr: ${tagger.lr}
   eval_splits: [val, gen_test]
   num_threads: ${tagger.num_threads}

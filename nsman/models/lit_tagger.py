@@ -26,6 +26,7 @@ class LitTagger(NSManModule):
         weight_decay: float = 0.01,
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         num_threads: int | None = 1,
+        freeze_embeddings: bool = False,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -33,7 +34,8 @@ class LitTagger(NSManModule):
             torch.set_num_threads(num_threads)
         if arch not in TAGGERS:
             raise ValueError(f"tagger.arch={arch!r}: choose one of {', '.join(TAGGERS)}")
-        kwargs = {"text_model": text_model} if arch == "transformer" else {"hidden": hidden}
+        kwargs = ({"text_model": text_model, "freeze_embeddings": freeze_embeddings} if arch == "transformer"
+                  else {"hidden": hidden})
         self.net = TAGGERS[arch](**kwargs)
         self.tags = list(TAGS)  # stored in hparams too (labels of the head)
         self.eval_splits = tuple(eval_splits)

@@ -19,13 +19,16 @@ from nsman.models.components.tags import TAGS
 
 
 class TransformerTagger(nn.Module):
-    def __init__(self, text_model: str = text_models.MINILM, max_length: int = 128):
+    def __init__(self, text_model: str = text_models.MINILM, max_length: int = 128, freeze_embeddings: bool = False):
         super().__init__()
         self.text_model = text_model
         self.max_length = max_length
         self.tokenizer = text_models.load_tokenizer(text_model)
         self.model = text_models.load_token_classifier(text_model, TAGS)
         self.model.train()  # from_pretrained returns eval mode; Lightning keeps submodule modes (dropout on)
+        if freeze_embeddings:  # keep the pretrained word-piece space (unseen concept words stay near their kin)
+            for p in self.model.base_model.embeddings.parameters():
+                p.requires_grad_(False)
 
     def encode(self, words: list[list[str]]) -> dict[str, torch.Tensor]:
         enc = self.tokenizer(words, is_split_into_words=True, padding=True, truncation=True,
