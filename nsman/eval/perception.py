@@ -65,7 +65,7 @@ def run(cfg: Any) -> dict:
             backends[name] = SceneEncoder({**base, "segmentation": {"name": name, **params}}, workspace=ws)
         except FileNotFoundError as e:
             notes.append(f"segmentation {name}: skipped ({e})")
-    gt_enc = SceneEncoder({**base, "segmentation": {"name": "gt"}}, workspace=ws)
+    gt_enc = SceneEncoder({**base, "segmentation": {"name": "gt", "min_area": min_area}}, workspace=ws)
     grconv = None
     if t.get("grasp_ckpt") and Path(t.grasp_ckpt).is_file():
         grconv = SceneEncoder({"encoder": {"name": "none"}, "segmentation": {"name": "gt"},
