@@ -24,6 +24,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_VERBOSITY", "error")  # no weight-loading reports between the tables
+os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 
 DATA = "mini"
 ENCODER = "efficientnet_lite0"

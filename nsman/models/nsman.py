@@ -41,6 +41,7 @@ PUNCT = "?.,;!"
 
 
 def unknown_message(words: list[str]) -> str:
+    words = [w for w in words if w not in PUNCT] or words
     shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
     return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
 
