@@ -7,7 +7,8 @@ the Table-2 row and one question's full trace (question, tags, program, every st
 
 Each step runs the entry point a user runs (``python scripts/generate_data.py``, ``python train.py
 stage=...``, ``python eval.py ...``) as a subprocess, with its log in ``outputs/demo/<step>.log``.
-A step whose output already exists is skipped unless ``--force``. Independent steps run side by
+A step whose output already exists is skipped unless ``--force`` (every step) or ``--rerun STEP``
+(that step and every step after it). Independent steps run side by
 side (``--jobs``, default 2: the tagger trains while features are extracted and the grounders and
 the parser train). A failed step stops the demo with its log's tail and the command to rerun it.
 """
@@ -76,7 +77,24 @@ def _tables(text: str) -> str:
     return "\n".join(keep).strip()
 
 
-def run_steps(todo: list[Step], jobs: int, force: bool, log_dir: Path) -> dict[str, float]:
+def downstream(todo: list[Step], names: list[str]) -> set[str]:
+    """The named steps and every step that depends on them, transitively."""
+    known = {s.name.split()[0] for s in todo} | {s.name for s in todo}
+    bad = [n for n in names if n not in known]
+    if bad:
+        raise SystemExit(f"demo: unknown step(s) {', '.join(bad)}; steps: {', '.join(s.name for s in todo)}")
+    out = {s.name for s in todo if s.name in names or s.name.split()[0] in names}
+    changed = True
+    while changed:
+        changed = False
+        for s in todo:
+            if s.name not in out and any(d in out for d in s.deps):
+                out.add(s.name)
+                changed = True
+    return out
+
+
+def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path) -> dict[str, float]:
     log_dir.mkdir(parents=True, exist_ok=True)
     done: dict[str, float] = {}
     pending = list(todo)
@@ -91,7 +109,8 @@ def run_steps(todo: list[Step], jobs: int, force: bool, log_dir: Path) -> dict[s
             if any(d not in done for d in s.deps):
                 continue
             pending.remove(s)
-            if s.outputs and all(p.exists() for p in s.outputs) and not force:
+            forced = force if isinstance(force, bool) else s.name in force
+            if s.outputs and all(p.exists() for p in s.outputs) and not forced:
                 print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
                       f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
                 done[s.name] = 0.0
@@ -158,13 +177,17 @@ def show_trace(data: str) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--force", action="store_true", help="rerun every step even when its output exists")
+    ap.add_argument("--rerun", nargs="+", default=[], metavar="STEP",
+                    help="rerun these steps and every step after them (e.g. --rerun reinforce)")
     ap.add_argument("--jobs", type=int, default=2, help="steps run side by side (default 2)")
     ap.add_argument("--no-gen-test", action="store_true", help="skip the gen_test evaluation (Table 4)")
     ap.add_argument("--data", default=DATA)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     print(f"NS-MAN demo on data={args.data}: generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
-    times = run_steps(steps(args.data, not args.no_gen_test), max(1, args.jobs), args.force, ROOT / "outputs" / "demo")
+    todo = steps(args.data, not args.no_gen_test)
+    force = True if args.force else downstream(todo, args.rerun)
+    times = run_steps(todo, max(1, args.jobs), force, ROOT / "outputs" / "demo")
     print()
     show_trace(args.data)
     total = time.perf_counter() - t0
