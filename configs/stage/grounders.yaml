@@ -4,7 +4,7 @@
 stage_name: grounders
 grounders:
   encoder: efficientnet_lite0   # feature cache: data/<name>/features/<encoder>-<segmentation>/<split>.pt
-  segmentation: gt
+  segmentation: depth           # depth (RGB-D alone, the default of scripts/extract_features.py) | gt | maskrcnn
   text_model: minilm            # minilm | distilbert-base-uncased (local cache only) | glove | hashing (tests)
   text_mode: contextual         # contextual | static (see text_models.embed_phrases)
   D_j: 256                      # joint embedding dimension of the visual grounders

@@ -88,7 +88,7 @@ def curriculum(tmp_path_factory):
     root = tmp_path_factory.mktemp("run")
     data = _tiny_dataset(root / "data" / "tiny")
     out = {}
-    out["grounders"] = train(_compose("train", root, data, "stage=grounders", "grounders.encoder=synthetic",
+    out["grounders"] = train(_compose("train", root, data, "stage=grounders", "grounders.encoder=synthetic", "grounders.segmentation=gt",
                                       "grounders.text_model=hashing", "grounders.epochs=10"))
     out["tagger"] = train(_compose("train", root, data, "stage=tagger", "tagger.arch=gru", "tagger.n_samples=200",
                                    "tagger.epochs=8"))

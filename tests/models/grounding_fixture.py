@@ -85,7 +85,8 @@ def trained_tiny(epochs: int = 20, text_model: str = "hashing") -> tuple[Path, P
         data = build_tiny_dataset(tmp / "data" / "tiny")
         with initialize_config_dir(str(root / "configs"), version_base="1.3"):
             cfg = compose("train", overrides=["stage=grounders", "logger=csv", "callbacks.progress=null",
-                                              f"grounders.encoder={ENCODER}", f"grounders.text_model={text_model}",
+                                              f"grounders.encoder={ENCODER}", "grounders.segmentation=gt",
+                                              f"grounders.text_model={text_model}",
                                               f"grounders.epochs={epochs}"], return_hydra_config=True)
         HydraConfig.instance().set_config(cfg)
         with open_dict(cfg):
