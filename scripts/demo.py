@@ -154,19 +154,26 @@ def show_trace(data: str) -> None:
     torch.set_num_threads(1)
     from nsman.data.features import feature_cache_path, load_feature_cache
     from nsman.data.questions import load_questions
+    from nsman.dsl.backends.neural import NeuralBackend
     from nsman.eval.question_types import answers_match
+    from nsman.models.base import load_module
     from nsman.models.nsman import NSMAN
+    from nsman.models.parser import Parser
     from nsman.scene.io import load_scene
 
     ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
-    cache = load_feature_cache(feature_cache_path(ds, ENCODER, SEGMENTATION, "val"))
-    model = NSMAN.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt", ck / "grounders.ckpt", cache.scenes)
+    grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
+    trained = (grounders.run_config or {}).get("grounders", {})
+    enc, seg = trained.get("encoder", ENCODER), trained.get("segmentation", SEGMENTATION)
+    cache = load_feature_cache(feature_cache_path(ds, enc, seg, "val"))
+    model = NSMAN(Parser.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt"),
+                  NeuralBackend(grounders.model, cache.scenes), cache.scenes)
     records = load_questions(ds, "val")
     rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in cache.scenes), records[0])
     result = model.answer(cache[rec["scene_id"]], rec["question"])
     gt = load_scene(ds / "scenes" / "val" / rec["scene_id"] / "scene.json")
     result.scene = gt  # name the (matched) objects by their ground-truth instance in the trace
-    print(f"## One question, end to end (scene {rec['scene_id']}, detections {ENCODER}-{SEGMENTATION})\n")
+    print(f"## One question, end to end (scene {rec['scene_id']}, detections {enc}-{seg})\n")
     print(result.format())
     print(f"gold answer: {rec['answer']}; {'correct' if answers_match(result.answer, rec['answer']) else 'wrong'}")
     print("\nA query the model cannot carry out is answered with a message, not a traceback:")
