@@ -23,19 +23,14 @@ from omegaconf import DictConfig
 from nsman.data.questions import load_questions
 from nsman.dsl import execute
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
+from nsman.models.base import require_file
 from nsman.scene.io import load_scene
 
 TRAIN_HINT = {"tagger_ckpt": "python train.py stage=tagger", "parser_ckpt": "python train.py stage=parser"}
 
 
-class MissingCheckpoint(FileNotFoundError):
-    pass
-
-
 def _need(path: str, key: str, data_name: str) -> str:
-    if not Path(path).is_file():
-        raise MissingCheckpoint(f"{key}: {path} does not exist; train it first: {TRAIN_HINT[key]} data={data_name}")
-    return path
+    return require_file(path, key, f"train it first: {TRAIN_HINT[key]} data={data_name}")
 
 
 def _pct(ok: int, n: int) -> float:

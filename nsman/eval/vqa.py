@@ -29,6 +29,7 @@ from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.data.questions import load_questions
 from nsman.eval.parser import _table, score
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
+from nsman.models.base import MissingInput, require_file
 from nsman.scene.io import load_scene
 
 TRAIN_HINT = {
@@ -38,14 +39,8 @@ TRAIN_HINT = {
 }
 
 
-class MissingInput(FileNotFoundError):
-    pass
-
-
 def need(path: str, key: str, data_name: str) -> str:
-    if not Path(path).is_file():
-        raise MissingInput(f"{key}: {path} does not exist; train it first: {TRAIN_HINT[key]} data={data_name}")
-    return path
+    return require_file(path, key, f"train it first: {TRAIN_HINT[key]} data={data_name}")
 
 
 def tally(records: list[dict], correct: list[bool]) -> dict[str, dict[str, float]]:
@@ -98,9 +93,8 @@ def build_model(cfg: DictConfig, split: str):
     encoder = t.get("encoder") or trained.get("encoder", "efficientnet_lite0")
     segmentation = t.get("segmentation") or trained.get("segmentation", "gt")
     path = feature_cache_path(cfg.paths.dataset_dir, encoder, segmentation, split)
-    if not path.is_file():
-        raise MissingInput(f"{path} does not exist; extract it first: python scripts/extract_features.py "
-                           f"data={data} encoder={encoder} segmentation={segmentation}")
+    require_file(path, None, f"extract it first: python scripts/extract_features.py "
+                 f"data={data} encoder={encoder} segmentation={segmentation}")
     cache = load_feature_cache(path)
     parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
     backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)))

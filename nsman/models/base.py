@@ -22,6 +22,25 @@ class CheckpointError(RuntimeError):
     """A checkpoint is missing, unreadable or not an NS-MAN checkpoint; the message names the file."""
 
 
+class MissingInput(FileNotFoundError):
+    """A checkpoint or feature cache that a step needs does not exist; the message says what makes it."""
+
+
+def user_input_errors() -> tuple[type[Exception], ...]:
+    """Errors that mean "a file the user must make or fix": entry points print them in one line, no traceback."""
+    from nsman.data.features import FeatureCacheError
+    from nsman.scene.io import SceneValidationError
+
+    return (MissingInput, CheckpointError, FeatureCacheError, SceneValidationError)
+
+
+def require_file(path: str | Path | None, key: str | None, make: str) -> str:
+    """``path`` when it is a file; else MissingInput "<key>: <path> does not exist; <make>"."""
+    if not path or not Path(path).is_file():
+        raise MissingInput(f"{key + ': ' if key else ''}{path} does not exist; {make}")
+    return str(path)
+
+
 class NSManModule(pl.LightningModule):
     run_config: dict[str, Any] | None = None
 

@@ -20,14 +20,13 @@ The checkpoint carries the parser's own module config (``module.parser_module``)
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from nsman.models.base import NSManModule, load_module
+from nsman.models.base import NSManModule, load_module, require_file
 from nsman.models.components.arg_binder import bind
 from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.lit_parser import ParsedAbstract
@@ -64,10 +63,8 @@ class LitReinforce(NSManModule):
 
             self.parser = instantiate(OmegaConf.create(dict(parser_module)))
         elif parser_ckpt is not None:
-            if not Path(parser_ckpt).is_file():
-                raise FileNotFoundError(f"reinforce.parser_ckpt: {parser_ckpt} does not exist; train it first: "
-                                        "python train.py stage=parser")
-            self.parser = load_module(parser_ckpt)
+            self.parser = load_module(require_file(parser_ckpt, "reinforce.parser_ckpt",
+                                                   "train it first: python train.py stage=parser"))
         else:
             raise ValueError("LitReinforce needs parser_ckpt (the parser stage's checkpoint) or parser_module")
         self._parser_module = dict(self.parser.run_config["module"]) if self.parser.run_config else None
@@ -102,10 +99,8 @@ class LitReinforce(NSManModule):
         from nsman.dsl.backends.neural import NeuralBackend
 
         h = self.hparams
-        if not h.grounders_ckpt or not Path(h.grounders_ckpt).is_file():
-            raise FileNotFoundError(f"reinforce.grounders_ckpt: {h.grounders_ckpt} does not exist; train it first: "
-                                    "python train.py stage=grounders")
-        grounders = load_module(h.grounders_ckpt)
+        grounders = load_module(require_file(h.grounders_ckpt, "reinforce.grounders_ckpt",
+                                             "train it first: python train.py stage=grounders"))
         for p in grounders.parameters():
             p.requires_grad_(False)
         trained = (grounders.run_config or {}).get("grounders", {})
@@ -113,9 +108,7 @@ class LitReinforce(NSManModule):
         feats = {}
         for split in (h.train_split, h.eval_split):
             path = feature_cache_path(h.dataset_dir, enc, seg, split)
-            if not path.is_file():
-                raise FileNotFoundError(f"{path} does not exist; extract it first: python scripts/extract_features.py "
-                                        f"encoder={enc} segmentation={seg}")
+            require_file(path, None, f"extract it first: python scripts/extract_features.py encoder={enc} segmentation={seg}")
             feats.update(load_feature_cache(path).scenes)
         self._frozen = {"grounders": grounders, "features": feats,
                         "backend": NeuralBackend(grounders.model, feats, use_floor=bool(h.use_floor))}
@@ -130,10 +123,9 @@ class LitReinforce(NSManModule):
         if self.hparams.use_gold_tags:
             tags = [r["tags"] for r in todo]
         else:
-            if not self.hparams.tagger_ckpt or not Path(self.hparams.tagger_ckpt).is_file():
-                raise FileNotFoundError(f"reinforce.tagger_ckpt: {self.hparams.tagger_ckpt} does not exist; train it "
-                                        "first: python train.py stage=tagger (or reinforce.use_gold_tags=true)")
-            tagger = self._frozen.get("tagger") or load_module(self.hparams.tagger_ckpt)
+            ckpt = require_file(self.hparams.tagger_ckpt, "reinforce.tagger_ckpt",
+                                "train it first: python train.py stage=tagger (or reinforce.use_gold_tags=true)")
+            tagger = self._frozen.get("tagger") or load_module(ckpt)
             self._frozen["tagger"] = tagger
             tags = tagger.predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):

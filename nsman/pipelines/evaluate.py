@@ -6,10 +6,18 @@ dict of the numbers it printed, so scripts reproducing the paper's tables can co
 
 from __future__ import annotations
 
+import sys
+
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
 
 def run(cfg: DictConfig) -> dict:
+    from nsman.models.base import user_input_errors
+
     fn = get_method(cfg.task._target_)
-    return fn(cfg)
+    try:
+        return fn(cfg)
+    except user_input_errors() as e:  # a missing checkpoint or cache: say which and how to make it
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None

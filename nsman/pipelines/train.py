@@ -9,6 +9,7 @@ path later stages name in their config (``init_from`` or a stage-specific ``*_ck
 from __future__ import annotations
 
 import logging
+import sys
 from pathlib import Path
 
 import lightning.pytorch as pl
@@ -25,7 +26,21 @@ def _instantiate_group(cfg: DictConfig | None) -> list:
 
 
 def run(cfg: DictConfig) -> dict:
-    """Fit the stage; returns the final metrics and the checkpoint path."""
+    """Fit the stage; returns the final metrics and the checkpoint path.
+
+    A missing or malformed input (checkpoint of an earlier stage, feature cache, scene file) ends the run
+    with one line naming it and the command that makes it, and exit code 2.
+    """
+    from nsman.models.base import user_input_errors
+
+    try:
+        return _run(cfg)
+    except user_input_errors() as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def _run(cfg: DictConfig) -> dict:
     pl.seed_everything(cfg.seed, workers=True)
     resolved = OmegaConf.to_container(cfg, resolve=True)
     datamodule = instantiate(cfg.datamodule)
