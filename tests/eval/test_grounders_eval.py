@@ -4,11 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
-
 from nsman.pipelines.evaluate import run
+from tests.compose import compose_config
 from tests.models.grounding_fixture import trained_tiny
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -16,14 +13,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_grounders_eval_reports_perception_and_program_accuracy(capsys):
     ckpt, data, metrics = trained_tiny()
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose("eval", overrides=["task=grounders", f"task.grounders_ckpt={ckpt}"], return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        cfg.paths.root_dir = str(data.parent)
-        cfg.paths.dataset_dir = str(data)
-        cfg.paths.output_dir = str(data.parent / "eval")
-        del cfg["hydra"]
+    cfg = compose_config("eval", data.parent, "task=grounders", f"task.grounders_ckpt={ckpt}", dataset=data,
+                         output_dir=data.parent / "eval")
     out = run(cfg)
     text = capsys.readouterr().out
     assert "| top-1 accuracy (%) |" in text and "| symbolic |" in text and "| neural |" in text

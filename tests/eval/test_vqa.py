@@ -9,29 +9,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
 
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS
 from nsman.eval.vqa import tally
+from tests.compose import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _compose(name: str, root: Path, dataset: Path, *overrides: str):
-    extra = ["logger=none", "callbacks.progress=null"] if name == "train" else []
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose(name, overrides=[*extra, *overrides], return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        cfg.paths.root_dir = str(root)
-        cfg.paths.output_dir = str(root / "out")
-        cfg.paths.dataset_dir = str(dataset)
-        if name == "train":
-            cfg.trainer.enable_progress_bar = False
-        del cfg["hydra"]
-    return cfg
+    return compose_config(name, root, *(["logger=none"] if name == "train" else []), *overrides, dataset=dataset)
 
 
 def test_tally_counts_columns_and_heldout_kinds():

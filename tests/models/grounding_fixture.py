@@ -17,6 +17,7 @@ from nsman.dsl.primitives import Type
 from nsman.dsl.sampling import random_program
 from nsman.scene.io import save_scene
 from nsman.scene.sample import LayoutConfig, sample_layout
+from tests.compose import compose_config
 
 torch.set_num_threads(1)  # the CPU is shared: one thread per test process is faster and fairer
 ENCODER = "synthetic"
@@ -74,27 +75,12 @@ def trained_tiny(epochs: int = 20, text_model: str = "hashing") -> tuple[Path, P
     if key not in _TRAINED:
         import tempfile
 
-        from hydra import compose, initialize_config_dir
-        from hydra.core.hydra_config import HydraConfig
-        from omegaconf import open_dict
-
         from nsman.pipelines.train import run
 
-        root = Path(__file__).resolve().parents[2]
         tmp = Path(tempfile.mkdtemp(prefix="nsman-grounders-"))
         data = build_tiny_dataset(tmp / "data" / "tiny")
-        with initialize_config_dir(str(root / "configs"), version_base="1.3"):
-            cfg = compose("train", overrides=["stage=grounders", "logger=csv", "callbacks.progress=null",
-                                              f"grounders.encoder={ENCODER}", "grounders.segmentation=gt",
-                                              f"grounders.text_model={text_model}",
-                                              f"grounders.epochs={epochs}"], return_hydra_config=True)
-        HydraConfig.instance().set_config(cfg)
-        with open_dict(cfg):
-            cfg.paths.root_dir = str(tmp)
-            cfg.paths.dataset_dir = str(data)
-            cfg.paths.output_dir = str(tmp / "out")
-            cfg.trainer.enable_progress_bar = False
-            del cfg["hydra"]
+        cfg = compose_config("train", tmp, "stage=grounders", f"grounders.encoder={ENCODER}", "grounders.segmentation=gt",
+                             f"grounders.text_model={text_model}", f"grounders.epochs={epochs}", dataset=data)
         out = run(cfg)
         _TRAINED[key] = (Path(out["checkpoint"]), data, out["metrics"])
     return _TRAINED[key]

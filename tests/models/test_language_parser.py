@@ -7,9 +7,6 @@ from pathlib import Path
 
 import pytest
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
 
 from nsman.dsl import execute
 from nsman.models.base import load_module
@@ -18,21 +15,13 @@ from nsman.models.parser import Parser, split_words
 from nsman.pipelines.evaluate import run as run_eval
 from nsman.pipelines.train import run as run_train
 from nsman.scene.io import load_scene
+from tests.compose import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def _compose(name: str, root: Path, dataset: Path, *overrides: str):
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose(name, overrides=["logger=none", "callbacks.progress=null", *overrides], return_hydra_config=True) \
-            if name == "train" else compose(name, overrides=list(overrides), return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        cfg.paths.root_dir = str(root)
-        cfg.paths.output_dir = str(root / "out")
-        cfg.paths.dataset_dir = str(dataset)
-        del cfg["hydra"]
-    return cfg
+    return compose_config(name, root, *(["logger=none"] if name == "train" else []), *overrides, dataset=dataset)
 
 
 @pytest.fixture(scope="module")
@@ -90,8 +79,11 @@ def test_eval_task_parser_prints_table2_and_table4(trained, tiny_dataset, capsys
     assert set(out["table4"]) == {"category", "color", "material", "open", "Overall"}
     assert 0 <= out["table2"]["Overall"] <= 100 and out["gt_tags"]["table4"]["Overall"] >= 0
     missing = _compose("eval", root, tiny_dataset, "task=parser", "task.parser_ckpt=/nonexistent/parser.ckpt")
-    with pytest.raises(FileNotFoundError, match="train it first: python train.py stage=parser"):
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:  # eval.py prints the missing input in one line, exit code 2
         run_eval(missing)
+    assert e.value.code == 2
+    assert "parser_ckpt: /nonexistent/parser.ckpt does not exist; train it first: python train.py stage=parser" in capsys.readouterr().err
 
 
 def test_inference_benchmark_prints_rates(trained, tiny_dataset, capsys):

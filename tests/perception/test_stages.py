@@ -7,26 +7,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
 
 from nsman.pipelines.train import run
+from tests.compose import compose_config
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def compose_stage(tmp_path, dataset, stage, *overrides):
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose("train", overrides=[f"stage={stage}", "logger=csv", "callbacks.progress=null", *overrides],
-                      return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        cfg.paths.root_dir = str(tmp_path)
-        cfg.paths.output_dir = str(tmp_path / "out")
-        cfg.paths.dataset_dir = str(dataset)
-        del cfg["hydra"]
-    return cfg
+    return compose_config("train", tmp_path, f"stage={stage}", *overrides, dataset=dataset)
 
 
 def test_grasp_stage_trains_and_loads(tmp_path, tiny_dataset):

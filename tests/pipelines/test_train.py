@@ -3,27 +3,16 @@
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import open_dict
 
 from nsman.models.base import CheckpointError, load_module, load_weights_into
 from nsman.pipelines.train import run
+from tests.compose import compose_config
 
-ROOT = Path(__file__).resolve().parents[2]
 HERE = Path(__file__).resolve().parent
 
 
 def compose_train(tmp_path, *overrides):
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
-        cfg = compose("train", overrides=[f"hydra.searchpath=[file://{HERE / 'configs'}]", "stage=toy",
-                                          "logger=csv", *overrides], return_hydra_config=True)
-    HydraConfig.instance().set_config(cfg)
-    with open_dict(cfg):
-        cfg.paths.root_dir = str(tmp_path)
-        cfg.paths.output_dir = str(tmp_path / "out")
-        del cfg["hydra"]
-    return cfg
+    return compose_config("train", tmp_path, f"hydra.searchpath=[file://{HERE / 'configs'}]", "stage=toy", *overrides)
 
 
 def test_stage_trains_and_writes_a_self_describing_checkpoint(tmp_path):
