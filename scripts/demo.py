@@ -163,8 +163,7 @@ def show_trace(data: str) -> None:
 
     ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
     grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
-    trained = (grounders.run_config or {}).get("grounders", {})
-    enc, seg = trained.get("encoder", ENCODER), trained.get("segmentation", SEGMENTATION)
+    enc, seg = grounders.feature_source()
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, "val"))
     model = NSMAN(Parser.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt"),
                   NeuralBackend(grounders.model, cache.scenes), cache.scenes)

@@ -171,14 +171,7 @@ def hots() -> Catalogue:
     return parse_catalogue(DATA / "hots_catalogue.tsv", "hots", require_dims=False, closed_attributes=False)
 
 
-def get_catalogue(name: str) -> Catalogue:
-    try:
-        return {"synhots": synhots, "hots": hots}[name]()
-    except KeyError:
-        raise KeyError(f"unknown catalogue {name!r}; choose synhots or hots") from None
-
-
 __all__ = [
     "COLORS", "MATERIALS", "SUPERCATEGORIES", "Catalogue", "CatalogueError", "Instance",
-    "get_catalogue", "hots", "parse_catalogue", "synhots",
+    "hots", "parse_catalogue", "synhots",
 ]

@@ -132,9 +132,6 @@ class Vocabulary:
     def heldout_words(self) -> set[str]:
         return {cw.word for cw in self.words(heldout=True)}
 
-    def max_phrase_len(self) -> int:
-        return max(len(w.split()) for w in self._by_word)
-
 
 def normalise(word: str) -> str:
     """Lower-case, single-spaced form of a word or phrase."""

@@ -80,9 +80,7 @@ def run(cfg: DictConfig) -> dict:
     torch.set_num_threads(1)
     t = cfg.task
     module = load_module(t.grounders_ckpt)
-    trained = (module.run_config or {}).get("grounders", {})
-    encoder = t.encoder or trained.get("encoder", "efficientnet_lite0")
-    segmentation = t.segmentation or trained.get("segmentation", "gt")
+    encoder, segmentation = module.feature_source(t.encoder, t.segmentation)
     dataset_dir = Path(cfg.paths.dataset_dir)
     split_name = cfg.split
     cache = load_feature_cache(feature_cache_path(dataset_dir, encoder, segmentation, split_name))

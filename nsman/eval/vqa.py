@@ -89,9 +89,7 @@ def build_model(cfg: DictConfig, split: str):
 
     t, data = cfg.task, cfg.data.name
     grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data))
-    trained = (grounders.run_config or {}).get("grounders", {})
-    encoder = t.get("encoder") or trained.get("encoder", "efficientnet_lite0")
-    segmentation = t.get("segmentation") or trained.get("segmentation", "gt")
+    encoder, segmentation = grounders.feature_source(t.get("encoder"), t.get("segmentation"))
     path = feature_cache_path(cfg.paths.dataset_dir, encoder, segmentation, split)
     require_file(path, None, f"extract it first: python scripts/extract_features.py "
                  f"data={data} encoder={encoder} segmentation={segmentation}")

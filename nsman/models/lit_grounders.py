@@ -37,6 +37,11 @@ class LitGrounders(NSManModule):
         if visual_dim and text_dim:
             self._build(visual_dim, text_dim)
 
+    def feature_source(self, encoder: str | None = None, segmentation: str | None = None) -> tuple[str, str]:
+        """(encoder, segmentation) of the feature caches to run on: the given ones, else those it was trained on."""
+        trained = (self.run_config or {}).get("grounders", {})
+        return encoder or trained.get("encoder", "efficientnet_lite0"), segmentation or trained.get("segmentation", "gt")
+
     # ------------------------------------------------------------------ construction
     @property
     def memory(self) -> ConceptMemory:

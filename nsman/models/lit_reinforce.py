@@ -103,8 +103,7 @@ class LitReinforce(NSManModule):
                                              "train it first: python train.py stage=grounders"))
         for p in grounders.parameters():
             p.requires_grad_(False)
-        trained = (grounders.run_config or {}).get("grounders", {})
-        enc, seg = trained.get("encoder", "efficientnet_lite0"), trained.get("segmentation", "gt")
+        enc, seg = grounders.feature_source()
         feats = {}
         for split in (h.train_split, h.eval_split):
             path = feature_cache_path(h.dataset_dir, enc, seg, split)

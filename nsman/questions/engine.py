@@ -297,6 +297,19 @@ def _feeds_unique(steps) -> list[bool]:
     return out
 
 
+def _choose_spatial(rng: random.Random, names, result, feeds_unique: bool, reject: str):
+    """A random spatial concept and its object set; a non-empty one when the set feeds ``unique`` (always)
+    or, otherwise, 80% of the time."""
+    order = list(names)
+    rng.shuffle(order)
+    need = feeds_unique or rng.random() < 0.8
+    for name in order:
+        out = result(name)
+        if out or not need:
+            return name, out
+    raise Reject(reject)
+
+
 def propose(template: Template, view: SceneView, rng: random.Random, open_ok: frozenset[str]):
     """Walk the template on the scene choosing slot values; returns (values, proposed answer)."""
     w = _Walk(view, rng, open_ok)
@@ -346,30 +359,13 @@ def propose(template: Template, view: SceneView, rng: random.Random, open_ok: fr
             stack.append(t)
         elif op == "relate":
             m = stack.pop()
-            rels = list(RELATIONS)
-            rng.shuffle(rels)
-            need = feeds[i] or rng.random() < 0.8
-            for r in rels:
-                out = view.rel[r][m]
-                if out or not need:
-                    break
-            else:
-                raise Reject("empty_relate")
-            w.values[st.slot] = r
+            w.values[st.slot], out = _choose_spatial(rng, RELATIONS, lambda r, m=m: view.rel[r][m], feeds[i], "empty_relate")
             stack.append(out)
         elif op == "hyper_relate":
             k = stack.pop()
             m = stack.pop()
-            hs = list(HYPER_RELATIONS)
-            rng.shuffle(hs)
-            need = feeds[i] or rng.random() < 0.8
-            for h in hs:
-                out = view.hyper(h, m, k)
-                if out or not need:
-                    break
-            else:
-                raise Reject("empty_hyper")
-            w.values[st.slot] = h
+            w.values[st.slot], out = _choose_spatial(rng, HYPER_RELATIONS, lambda h, m=m, k=k: view.hyper(h, m, k), feeds[i],
+                                                     "empty_hyper")
             stack.append(out)
         elif op.startswith("same_"):
             a = op[5:]
