@@ -10,6 +10,7 @@ parser:
   lr: 2.0e-3
   attn_weight: 1.0           # weight of the slot-attention loss (binding supervision)
   word_dropout: 0.1          # plain words -> <UNK> during training (robustness to unseen phrasings)
+  constrained: true          # grammar-constrained decoding: well-typed prefixes, every tagged phrase bound once
   epochs: 60
   batch_size: 32
   n_eval: null               # evaluate on this many questions per split (null: all)
@@ -24,6 +25,7 @@ module:
   lr: ${parser.lr}
   attn_weight: ${parser.attn_weight}
   word_dropout: ${parser.word_dropout}
+  constrained: ${parser.constrained}
   eval_splits: [val, gen_test]
   num_threads: ${parser.num_threads}
 

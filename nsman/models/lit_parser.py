@@ -23,6 +23,7 @@ from torchmetrics import MeanMetric
 
 from nsman.models.base import NSManModule
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
+from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
@@ -68,6 +69,7 @@ class LitParser(NSManModule):
         attn_weight: float = 1.0,
         word_dropout: float = 0.1,
         max_len: int = 40,
+        constrained: bool = True,
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         num_threads: int | None = 1,
     ):
@@ -102,6 +104,7 @@ class LitParser(NSManModule):
 
     # ------------------------------------------------------------------ tensors
     def _src(self, queries: list[Abstracted], dropout: float = 0.0):
+        """(ids [B, S], lengths [B]) of abstract queries; with ``dropout`` some plain words become ``<UNK>``."""
         assert self.in_vocab is not None
         ids = [self.in_vocab.encode(q.tokens) for q in queries]
         if dropout > 0:
@@ -128,6 +131,9 @@ class LitParser(NSManModule):
         src, lengths = self._src([e.query for e in examples], word_dropout)
         tgt_in, tgt_out = self._tgt([e.target for e in examples])
         logits, alpha = self.net(src, lengths, tgt_in)
+        if self.hparams.constrained:
+            queries = [e.query for e in examples]
+            logits = logits.masked_fill(~gold_masks(self.out_vocab.tokens, queries, tgt_out), float("-inf"))
         ce = nn.functional.cross_entropy(logits.flatten(0, 1), tgt_out.flatten(), ignore_index=PAD)
         attn_terms = []
         for b, e in enumerate(examples):
@@ -142,6 +148,10 @@ class LitParser(NSManModule):
         return ce, attn
 
     # ------------------------------------------------------------------ inference
+    def constraint(self, queries: list[Abstracted]) -> DecodeConstraint | None:
+        """The grammar that restricts decoding of these queries (None when ``constrained=False``)."""
+        return DecodeConstraint(self.out_vocab.tokens, queries) if self.hparams.get("constrained", False) else None
+
     @torch.no_grad()
     def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
         assert self.net is not None, "the parser has no vocabulary yet (train it, or load a checkpoint)"
@@ -149,7 +159,7 @@ class LitParser(NSManModule):
         for i in range(0, len(queries), batch_size):
             chunk = queries[i:i + batch_size]
             src, lengths = self._src(chunk)
-            ids, alpha = self.net.greedy(src, lengths, self.hparams.max_len)
+            ids, alpha = self.net.greedy(src, lengths, self.hparams.max_len, self.constraint(chunk))
             ids, alpha = ids.cpu().tolist(), alpha.cpu().numpy()
             for b, q in enumerate(chunk):
                 toks = self.out_vocab.decode(ids[b])

@@ -158,6 +158,7 @@ class LitReinforce(NSManModule):
         """1 per sampled program whose executed answer is the gold answer, else 0 (batched over questions)."""
         vocab = self.parser.out_vocab
         ids_l, att = ids.cpu().tolist(), alpha.detach().cpu().numpy()
+        cache = self._frozen.setdefault("rewards", {})  # (question, program) -> reward: the grounders are frozen
         out = []
         for b, (rec, q) in enumerate(zip(records, queries)):
             toks = vocab.decode(ids_l[b])
@@ -165,7 +166,10 @@ class LitReinforce(NSManModule):
                 prog = self._program(rec, q, toks, att[b, : len(toks), : len(q.tokens)]) if toks else None
             except ValueError:  # BindingError, ProgramParseError: no program, no reward
                 prog = None
-            out.append(float(self._correct(rec, prog)))
+            key = (rec["id"], str(prog))
+            if key not in cache:
+                cache[key] = float(self._correct(rec, prog))
+            out.append(cache[key])
         return torch.tensor(out)
 
     # ------------------------------------------------------------------ lightning
@@ -180,7 +184,7 @@ class LitReinforce(NSManModule):
             return None
         recs, queries = [p[0] for p in pairs], [p[1] for p in pairs]
         src, lengths = self.parser._src(queries)
-        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len))
+        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len), self.parser.constraint(queries))
         r = self.rewards(recs, queries, ids, alpha).to(logps.device)
         if self.baseline is None:
             self.baseline = float(r.mean())

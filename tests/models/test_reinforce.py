@@ -71,7 +71,8 @@ def test_baseline_moves_with_decay_and_gradient_favours_rewarded_samples(module,
 
 
 def _seq_logp(m, q, ids: torch.Tensor) -> float:
-    """Teacher-forced log-probability of a sampled sequence (up to and including <END>)."""
+    """Teacher-forced log-probability of a sampled sequence (up to and including <END>) under the
+    parser's policy: the softmax over the tokens its grammar allows."""
     row = ids[0].tolist()
     row = row[: row.index(2) + 1] if 2 in row else row
     src, lengths = m.parser._src([q])
@@ -80,6 +81,10 @@ def _seq_logp(m, q, ids: torch.Tensor) -> float:
         logits, _ = m.parser.net(src, lengths, tgt_in)
         logits[:, :, 0] = float("-inf")
         logits[:, :, 1] = float("-inf")
+        if m.parser.hparams.constrained:
+            from nsman.models.components.grammar import gold_masks
+
+            logits = logits.masked_fill(~gold_masks(m.parser.out_vocab.tokens, [q], torch.tensor([row])), float("-inf"))
         lp = logits.log_softmax(-1)[0, torch.arange(len(row)), torch.tensor(row)]
     return float(lp.sum())
 

@@ -100,8 +100,12 @@ class Seq2Seq(nn.Module):
         return logits, alpha
 
     @torch.no_grad()
-    def greedy(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40):
-        """Greedy decoding: (token ids [B, T] ending at <END>/padding, attention [B, T, S])."""
+    def greedy(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None):
+        """Greedy decoding: (token ids [B, T] ending at <END>/padding, attention [B, T, S]).
+
+        ``constraint`` (a :class:`nsman.models.components.grammar.DecodeConstraint`) restricts every
+        step to the tokens it allows.
+        """
         enc, state = self.encode(src, lengths)
         mask = src != PAD
         b = src.shape[0]
@@ -112,8 +116,12 @@ class Seq2Seq(nn.Module):
             logits, alpha, state = self._step(enc, mask, tok, state)
             logits[:, :, PAD] = float("-inf")
             logits[:, :, START] = float("-inf")
+            if constraint is not None:
+                logits = logits.masked_fill(~constraint.mask(logits.device).unsqueeze(1), float("-inf"))
             tok = logits.argmax(-1)
             tok = tok.masked_fill(done.unsqueeze(1), PAD)
+            if constraint is not None:
+                constraint.advance(tok.squeeze(1).tolist())
             ids.append(tok)
             alphas.append(alpha)
             done = done | (tok.squeeze(1) == END)
@@ -121,10 +129,11 @@ class Seq2Seq(nn.Module):
                 break
         return torch.cat(ids, 1), torch.cat(alphas, 1)
 
-    def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40):
+    def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None):
         """Sampled decoding for REINFORCE: (token ids [B, T], log-probs [B, T], attention [B, T, S]).
 
-        Positions after <END> are PAD with log-prob 0.
+        Positions after <END> are PAD with log-prob 0. With ``constraint`` the policy is the
+        softmax over the allowed tokens (log-probs are of that distribution).
         """
         enc, state = self.encode(src, lengths)
         mask = src != PAD
@@ -137,6 +146,8 @@ class Seq2Seq(nn.Module):
             logits = logits.clone()
             logits[:, :, PAD] = float("-inf")
             logits[:, :, START] = float("-inf")
+            if constraint is not None:
+                logits = logits.masked_fill(~constraint.mask(logits.device).unsqueeze(1), float("-inf"))
             dist = torch.distributions.Categorical(logits=logits.squeeze(1))
             t = dist.sample()
             lp = dist.log_prob(t).masked_fill(done, 0.0)
@@ -144,6 +155,8 @@ class Seq2Seq(nn.Module):
             ids.append(t.unsqueeze(1))
             logps.append(lp.unsqueeze(1))
             alphas.append(alpha)
+            if constraint is not None:
+                constraint.advance(t.tolist())
             done = done | (t == END)
             tok = t.unsqueeze(1)
             if bool(done.all()):

@@ -1,0 +1,192 @@
+"""Grammar-constrained decoding: the seq2seq may only emit primitives that keep the program well typed
+and bind every tagged phrase of the query exactly once.
+
+The decoder writes programs in stack (post-fix) order, so a prefix is *viable* when every step finds
+its inputs on the type stack (the type checker's rule, :mod:`nsman.dsl.typecheck`, applied one step at a
+time). Two more rules come from the two-step parser itself: a primitive with a tag slot
+(``filter_color[COL]``) needs a still unbound phrase of that tag in the abstract query, and ``<END>``
+is allowed only when the stack holds exactly one value and every tagged phrase has been bound (in the
+question engine's data each phrase is the argument of exactly one step: 19,773 of 19,773 mini
+questions). A ``Bool`` or an action (nothing consumes them) can only be the last step's output, a
+stack never grows beyond ``max_depth`` values (the deepest template program needs 2), and a token is
+allowed only when the program can still be completed from it (:func:`completable`, a fixpoint over the
+finite graph of (type stack, slot kinds left)), so greedy decoding and sampling never walk into a dead end.
+
+:class:`DecodeConstraint` keeps this state per sequence of a batch; ``mask()`` gives the allowed
+output tokens for the next step (should nothing be viable, which the lookahead prevents, only ``<END>``
+is: that program is then rejected as ill-typed), and
+``advance(ids)`` consumes the chosen ones. The same masks restrict the
+teacher-forced training loss (:func:`gold_masks`), so training and decoding share one softmax support.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import torch
+
+from nsman.dsl.primitives import PRIMITIVES, Type
+from nsman.models.components.tags import CONCEPT_TAGS, Abstracted
+
+END_TOKEN, PAD_TOKEN = "<END>", "<PAD>"
+TERMINAL = (Type.BOOL, Type.ACTION)  # nothing consumes these: they can only be the last step's output
+TAG_POS = {t: i for i, t in enumerate(CONCEPT_TAGS)}
+Sig = tuple[tuple[Type, ...], Type, int]  # inputs, output, index of the slot's tag in CONCEPT_TAGS (-1: none)
+_SIGS: tuple[Sig, ...] = tuple(sorted(
+    {(p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1) for p in PRIMITIVES.values()},
+    key=lambda s: (len(s[0]), str(s)),
+))
+
+
+def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int):
+    """The state after one primitive, or None when the grammar forbids it here."""
+    inputs, output, tag = sig
+    k = len(inputs)
+    if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
+        return None
+    if tag >= 0 and left[tag] <= 0:
+        return None
+    rest = stack[: len(stack) - k]
+    if len(rest) + 1 > max_depth:
+        return None
+    new_left = left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:]
+    if output in TERMINAL and (rest or any(new_left)):
+        return None
+    return rest + (output,), new_left
+
+
+# Slot tags by what their primitives do to the type stack: filter_* (ObjSet -> ObjSet) for CAT / COL /
+# MAT, locate (ObjSet -> Obj), relate and pick_and_place (Obj -> ...), hyper_relate (Obj, Obj -> ObjSet).
+_KIND_OF_TAG = {"CAT": 0, "COL": 0, "MAT": 0, "LOC": 1, "REL": 2, "HREL": 3}
+_TAG_KIND = tuple(_KIND_OF_TAG[t] for t in CONCEPT_TAGS)
+
+
+def _flags(left: tuple[int, ...]) -> tuple[bool, ...]:
+    out = [False] * 4
+    for i, n in enumerate(left):
+        if n > 0:
+            out[_TAG_KIND[i]] = True
+    return tuple(out)
+
+
+@lru_cache(maxsize=8)
+def _completable_states(max_depth: int) -> frozenset:
+    """Every abstract state (type stack, which slot kinds still have unbound phrases) from which a
+    one-value, all-bound program can be reached: a backward fixpoint over the finite state graph.
+    A slot kind with phrases left may, after one more slot step, have some left or none."""
+    sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS}, key=str)
+    start = [((), f) for f in _all_flags()]
+    succ: dict = {}
+    todo = list(start)
+    while todo:
+        st = todo.pop()
+        if st in succ:
+            continue
+        stack, flags = st
+        nxt = []
+        for inputs, output, kind in sigs:
+            k = len(inputs)
+            if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
+                continue
+            if kind >= 0 and not flags[kind]:
+                continue
+            rest = stack[: len(stack) - k]
+            if len(rest) + 1 > max_depth:
+                continue
+            options = [flags] if kind < 0 else [flags, flags[:kind] + (False,) + flags[kind + 1:]]
+            for f in options:
+                if output in TERMINAL and (rest or any(f)):
+                    continue
+                nxt.append((rest + (output,), f))
+        succ[st] = nxt
+        todo += [n for n in nxt if n not in succ]
+    pred: dict = {}
+    for st, nxt in succ.items():
+        for n in nxt:
+            pred.setdefault(n, []).append(st)
+    good = {st for st in succ if len(st[0]) == 1 and not any(st[1])}
+    queue = list(good)
+    while queue:
+        for p in pred.get(queue.pop(), ()):
+            if p not in good:
+                good.add(p)
+                queue.append(p)
+    return frozenset(good)
+
+
+def _all_flags() -> list[tuple[bool, ...]]:
+    return [tuple(bool(m >> i & 1) for i in range(4)) for m in range(16)]
+
+
+def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int = 4) -> bool:
+    """Whether some continuation ends as a one-value program with every tagged phrase bound."""
+    return (stack, _flags(left)) in _completable_states(max_depth)
+
+
+class DecodeConstraint:
+    def __init__(self, out_tokens: list[str], queries: list[Abstracted], max_depth: int = 4):
+        self.tokens = list(out_tokens)
+        self.max_depth = max_depth
+        self.end = self.tokens.index(END_TOKEN)
+        # per output token: its signature for primitives, None for the specials
+        self.sig: list[Sig | None] = []
+        for t in self.tokens:
+            p = PRIMITIVES.get(t.split("[", 1)[0])
+            self.sig.append(None if p is None else (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1))
+        self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
+        self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
+        self.done = [False] * len(queries)
+
+    def allowed(self, b: int) -> list[bool]:
+        """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
+        if self.done[b]:
+            return [True] * len(self.tokens)
+        stack, left = self.stacks[b], self.left[b]
+        out = [False] * len(self.tokens)
+        for i, sig in enumerate(self.sig):
+            if sig is None:
+                continue
+            nxt = _step(stack, left, sig, self.max_depth)
+            out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth)
+        out[self.end] = (len(stack) == 1 and not any(left)) or not any(out)
+        return out
+
+    def mask(self, device=None) -> torch.Tensor:
+        """[B, V] bool: True where the token is allowed next."""
+        return torch.tensor([self.allowed(b) for b in range(len(self.stacks))], dtype=torch.bool, device=device)
+
+    def advance(self, ids) -> None:
+        """Consume one chosen token id per sequence."""
+        for b, i in enumerate(ids):
+            if self.done[b]:
+                continue
+            i = int(i)
+            sig = self.sig[i] if 0 <= i < len(self.sig) else None
+            if sig is None:  # <END> (or a special): the sequence is over
+                self.done[b] = True
+                continue
+            inputs, output, tag = sig
+            self.stacks[b] = self.stacks[b][: len(self.stacks[b]) - len(inputs)] + (output,)
+            if tag >= 0:
+                self.left[b] = self.left[b][:tag] + (self.left[b][tag] - 1,) + self.left[b][tag + 1:]
+
+
+def gold_masks(out_tokens: list[str], queries: list[Abstracted], targets: torch.Tensor, max_depth: int = 4) -> torch.Tensor:
+    """[B, T, V] masks along teacher-forced gold sequences (``targets`` [B, T] ids, PAD after <END>).
+
+    A gold token the grammar would forbid (it cannot happen on the engine's data) is allowed, so the
+    loss never sees an impossible target.
+    """
+    c = DecodeConstraint(out_tokens, queries, max_depth)
+    pad = out_tokens.index(PAD_TOKEN)
+    rows = []
+    tl = targets.tolist()
+    for t in range(targets.shape[1]):
+        m = c.mask()
+        for b in range(len(queries)):
+            g = tl[b][t]
+            if g != pad:
+                m[b, g] = True
+        rows.append(m)
+        c.advance([g if g != pad else c.end for g in (tl[b][t] for b in range(len(queries)))])
+    return torch.stack(rows, 1).to(targets.device)

@@ -1,0 +1,92 @@
+"""Grammar-constrained decoding: type-stack viability, tag budget, <END> only when done."""
+
+from __future__ import annotations
+
+import torch
+
+from nsman.models.components.grammar import DecodeConstraint, gold_masks
+from nsman.models.components.seq2seq import END, PAD, Seq2Seq, Vocab, program_vocabulary
+from nsman.models.components.tags import abstract
+
+TOKENS = program_vocabulary()
+
+
+def _query(words: str, tags: str):
+    return abstract(words.split(), tags.split())
+
+
+def _allowed(c: DecodeConstraint, b: int = 0) -> set[str]:
+    return {t for t, ok in zip(TOKENS, c.allowed(b)) if ok}
+
+
+def test_prefix_rules_follow_types_and_tags():
+    q = _query("what color is the mug ?", "O O O O B-CAT O")
+    c = DecodeConstraint(TOKENS, [q])
+    first = _allowed(c)
+    assert first == {"scene"}  # nothing else has its inputs on an empty stack
+    c.advance([TOKENS.index("scene")])
+    nxt = _allowed(c)
+    assert "filter_category[CAT]" in nxt and "unique" in nxt and "count" in nxt
+    assert "filter_color[COL]" not in nxt  # the query has no COL phrase
+    assert "query_color" not in nxt  # needs an Obj, the stack holds an ObjSet
+    assert "<END>" not in nxt  # the CAT phrase is still unbound
+    for t in ("filter_category[CAT]", "unique", "query_color"):
+        c.advance([TOKENS.index(t)])
+    done = _allowed(c)
+    assert "<END>" in done
+    assert "filter_category[CAT]" not in done  # its one phrase is used
+
+
+def test_end_needs_a_single_value_and_depth_is_bounded():
+    q = _query("are there more mugs than bowls ?", "O O O B-CAT O B-CAT O")
+    c = DecodeConstraint(TOKENS, [q], max_depth=2)
+    for t in ("scene", "filter_category[CAT]", "count", "scene", "filter_category[CAT]", "count"):
+        assert t in _allowed(c), t
+        c.advance([TOKENS.index(t)])
+    a = _allowed(c)
+    assert "<END>" not in a and "greater" in a
+    assert "scene" not in a  # a third value would exceed max_depth=2
+    c.advance([TOKENS.index("greater")])
+    assert "<END>" in _allowed(c)
+
+
+def test_gold_masks_allow_gold_and_constrained_greedy_ends_well_typed():
+    torch.manual_seed(0)
+    vocab = Vocab(TOKENS)
+    q = _query("what color is the mug ?", "O O O O B-CAT O")
+    gold = ["scene", "filter_category[CAT]", "unique", "query_color"]
+    tgt = torch.tensor([vocab.encode(gold) + [END, PAD]])
+    m = gold_masks(TOKENS, [q], tgt)
+    assert m.shape == (1, 6, len(TOKENS))
+    assert all(bool(m[0, t, tgt[0, t]]) for t in range(5))
+    assert int(m[0, 0].sum()) == 1  # only scene at step 0
+    # an untrained decoder under the constraint still emits a well-typed program using the phrase once
+    net = Seq2Seq(10, len(TOKENS), hidden=16, embed=8)
+    src = torch.tensor([[4, 5, 6, 7, 8, 9]])
+    ids, _ = net.greedy(src, torch.tensor([6]), 30, DecodeConstraint(TOKENS, [q]))
+    toks = vocab.decode(ids[0].tolist())
+    from nsman.dsl.program import parse_program
+    from nsman.dsl.typecheck import check
+
+    if END in ids[0].tolist():
+        check(parse_program(" ".join(t.replace("[CAT]", "[mug]") for t in toks)))
+        assert sum(t == "filter_category[CAT]" for t in toks) == 1
+
+
+def test_an_action_is_only_allowed_as_the_last_step():
+    q = _query("grasp the mug left of the bowl", "O O B-CAT B-REL I-REL O B-CAT")
+    c = DecodeConstraint(TOKENS, [q])
+    for t in ("scene", "filter_category[CAT]", "unique"):
+        c.advance([TOKENS.index(t)])
+    assert "grasp" not in _allowed(c)  # REL and one CAT are still unbound
+    for t in ("relate[REL]", "filter_category[CAT]", "unique"):
+        c.advance([TOKENS.index(t)])
+    assert "grasp" in _allowed(c)
+
+
+def test_a_dead_end_allows_only_end():
+    q = _query("is there a mug ? the bowl", "O O O B-CAT O O B-CAT")
+    c = DecodeConstraint(TOKENS, [q], max_depth=1)
+    for t in ("scene", "filter_category[CAT]", "exist"):
+        c.advance([TOKENS.index(t)])
+    assert _allowed(c) == {"<END>"}  # a Bool at the depth limit, a CAT left: nothing viable
