@@ -19,6 +19,7 @@ grounders:
   # F^H's Theta_1^H is a GELU MLP (distance comparisons are quadratic in the boxes). See docs/grounders.md.
   hyper_input: delta_pair
   hyper_hidden: 128
+  relation_hidden: 0            # >0: F^R's Theta_1 is a GELU MLP of this width (the paper: linear; docs/grounders.md)
   min_concept_positives: 0      # >0: also calibrate a filter floor per seen concept with this many positives
   memory_negatives: true        # also use every other seen concept of the memory as a negative concept
   batch_size: 128               # positive (object, concept) pairs per attribute per step
@@ -39,6 +40,7 @@ module:
   memory_negatives: ${grounders.memory_negatives}
   hyper_input: ${grounders.hyper_input}
   hyper_hidden: ${grounders.hyper_hidden}
+  relation_hidden: ${grounders.relation_hidden}
   min_concept_positives: ${grounders.min_concept_positives}
 datamodule:
   _target_: nsman.data.grounding.GroundingDataModule

@@ -9,4 +9,5 @@ task:
   encoder: null          # null: the encoder / segmentation the checkpoint was trained on
   segmentation: null
   max_questions: null    # evaluate only the first N questions of the split
-  use_floor: true        # filter with the calibrated similarity floor (false: pure Table-1 margin rule)
+  filter_rule: compete   # compete (c must beat every rival concept) | margin (Table 1: within gamma of the best)
+  use_floor: true        # margin rule: also the calibrated similarity floor (false: pure Table-1 margin rule)

@@ -7,8 +7,9 @@ Prints (Markdown):
 2. F1 per binary relation and hyper-relation (sigma >= 0.5 over all valid pairs / triples).
 3. REF / VQA accuracy of the ground-truth programs run on the NeuralBackend (objects = cached
    detections, ids = matched ground-truth ids) next to the SymbolicBackend (ground-truth scene
-   graph): their difference is the perception error. A third row runs the pure Table-1 filter
-   rule (no calibrated similarity floor). Columns follow ``nsman.eval.question_types``.
+   graph): their difference is the perception error. Further rows run the margin filter rule with
+   the calibrated floor and the pure Table-1 margin rule (no floor), next to the default competitive
+   rule (``task.filter_rule``; docs/grounders.md). Columns follow ``nsman.eval.question_types``.
 """
 
 from __future__ import annotations
@@ -91,9 +92,14 @@ def run(cfg: DictConfig) -> dict:
     if t.get("max_questions"):
         questions = questions[: int(t.max_questions)]
     scenes = {sid: load_scene(dataset_dir / "scenes" / split_name / sid / "scene.json") for sid in {q["scene_id"] for q in questions}}
-    backends = {"symbolic": SymbolicBackend(), "neural": NeuralBackend(module.model, cache.scenes, use_floor=bool(t.use_floor))}
+    rule = str(t.get("filter_rule", "compete"))
+    backends = {"symbolic": SymbolicBackend(),
+                "neural": NeuralBackend(module.model, cache.scenes, use_floor=bool(t.use_floor), filter_rule=rule)}
+    if rule != "margin":
+        backends["neural (margin filter + floor)"] = NeuralBackend(module.model, cache.scenes, filter_rule="margin")
     if t.use_floor:
-        backends["neural (Table-1 filter, no floor)"] = NeuralBackend(module.model, cache.scenes, use_floor=False)
+        backends["neural (Table-1 filter, no floor)"] = NeuralBackend(module.model, cache.scenes, use_floor=False,
+                                                                      filter_rule="margin")
     t0 = time.perf_counter()
     acc = program_accuracy(questions, scenes, cache, backends)
     dt = time.perf_counter() - t0

@@ -29,7 +29,7 @@ class LitGrounders(NSManModule):
                  text_mode: str = "contextual", joint_dim: int = 256, spatial_dim: int = 128, gamma: float = 0.2,
                  lr: float = 1e-3, weight_decay: float = 1e-4, word_augment: float = 0.5, spatial_weight: float = 1.0,
                  memory_negatives: bool = True, hyper_input: str = "delta", hyper_hidden: int = 0,
-                 min_concept_positives: int = 0):
+                 min_concept_positives: int = 0, relation_hidden: int = 0):
         super().__init__()
         self.save_hyperparameters()
         object.__setattr__(self, "_memory", ConceptMemory(text_model, text_mode))
@@ -50,7 +50,8 @@ class LitGrounders(NSManModule):
     def _build(self, visual_dim: int, text_dim: int) -> None:
         h = self.hparams
         self.model = Grounders(visual_dim, text_dim, h.joint_dim, h.spatial_dim, h.gamma, memory=self._memory,
-                               hyper_input=h.hyper_input, hyper_hidden=h.hyper_hidden)
+                               hyper_input=h.hyper_input, hyper_hidden=h.hyper_hidden,
+                               relation_hidden=h.get("relation_hidden", 0))
         self.metrics = nn.ModuleDict()
         for a in ATTRIBUTES:
             self.metrics[f"acc_{a}"] = torchmetrics.MeanMetric()
@@ -208,6 +209,12 @@ class LitGrounders(NSManModule):
                 if 0 < self.hparams.min_concept_positives <= pos[:, c].sum():
                     floors[f"{k}:{v}"] = float(_best_threshold(sim[pos[:, c], c], sim[~pos[:, c], c], cand))
             m.concept_floor[a] = floors
+            # concepts that share a training object (a category and its instances): never rivals
+            seen_keys = [f"{k}:{v}" for (k, v), sn in zip(keys, seen.tolist()) if sn]
+            has = pos.any(0)
+            co = (pos.T.float() @ pos.float()) > 0
+            m.concept_compat[a] = {seen_keys[c]: [seen_keys[d] for d in torch.nonzero(co[c]).flatten().tolist() if d != c]
+                                   for c in range(len(seen_keys)) if has[c]}
 
 
 def _best_threshold(pos: torch.Tensor, neg: torch.Tensor, cand: torch.Tensor) -> torch.Tensor:

@@ -122,3 +122,56 @@ def test_heldout_vocabulary_words_ground_through_minilm():
                         == execute(f"scene filter_{kind}[{c.value}]", scenes[s], sym).answer for s in cache.scenes]
                 rates.append(sum(hits) / len(hits))
     assert np.mean(rates) >= 0.6, rates
+
+
+def test_competitive_filter_keeps_what_no_rival_concept_explains_better(setup):
+    """filter_rule=compete: n is kept for c when it is within gamma of the best member (Table 1) and
+    F(n, c) >= F(n, c') for every trained rival c' (never c's compatible concepts: a category and its
+    instances); it can return several objects or none."""
+    backend, cache, _, _ = setup
+    g = backend.g
+    assert g.concept_compat, "calibration stores the concept compatibility table"
+    cat = g.concept_compat["category"]
+    some_instance = next(k for k in cat if k.startswith("open:"))
+    assert any(c.startswith("category:") for c in cat[some_instance])  # an instance is compatible with its category
+    margin = NeuralBackend(g, backend.features, filter_rule="margin")
+    sid = next(iter(cache.scenes))
+    scene = detection_scene(cache[sid])
+    gc, gm = backend.bind(scene), margin.bind(scene)
+    every = np.ones(len(scene), dtype=bool)
+    for attr in ("color", "material", "category"):
+        keys, mat = g.concept_matrix(attr)
+        for kind, value in keys[:6]:
+            rows = g.competitors(attr, (kind, value))
+            if rows is None:
+                continue
+            assert keys.index((kind, value)) not in rows
+            sims = g.visual[attr](gc._visual(), mat).detach().numpy()
+            own = sims[:, keys.index((kind, value))]
+            rival = own >= sims[:, rows].max(1)
+            assert np.array_equal(gc.filter(attr, every, value), rival & (own >= own.max() - g.gamma - 1e-6))
+            assert not gc.filter(attr, ~every, value).any()
+            half = every.copy()
+            half[::2] = False
+            expect = rival & half & (own >= own[half].max() - g.gamma - 1e-6)
+            assert np.array_equal(gc.filter(attr, half, value), expect)
+        # the margin rule keeps the best member whenever the floor allows; both stay masks of the scene
+        assert gm.filter(attr, every, keys[0][1]).shape == every.shape
+    with pytest.raises(ValueError):
+        NeuralBackend(g, backend.features, filter_rule="nope")
+
+
+def test_checkpoint_without_compatibility_table_falls_back_to_the_margin_rule(setup):
+    backend, cache, _, _ = setup
+    g = backend.g
+    saved = g.concept_compat
+    try:
+        g.concept_compat = {}
+        sid = next(iter(cache.scenes))
+        scene = detection_scene(cache[sid])
+        every = np.ones(len(scene), dtype=bool)
+        a = NeuralBackend(g, backend.features).bind(scene).filter("color", every, "red")
+        b = NeuralBackend(g, backend.features, filter_rule="margin").bind(scene).filter("color", every, "red")
+        assert np.array_equal(a, b)
+    finally:
+        g.concept_compat = saved

@@ -25,4 +25,6 @@ def test_grounders_eval_reports_perception_and_program_accuracy(capsys):
     progs = out["programs"]
     assert progs["symbolic"]["all"] == 100.0  # the gold answers are the symbolic executor's
     assert 50.0 <= progs["neural"]["all"] <= 100.0
-    assert set(progs) == {"symbolic", "neural", "neural (Table-1 filter, no floor)"}
+    assert set(progs) == {"symbolic", "neural", "neural (margin filter + floor)", "neural (Table-1 filter, no floor)"}
+    # the default competitive filter is at least as good as the margin rule with its floor on this data
+    assert progs["neural"]["all"] >= progs["neural (margin filter + floor)"]["all"] - 2.0

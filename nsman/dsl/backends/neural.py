@@ -8,8 +8,10 @@ truth directly). Primitive semantics follow Table 1 of the paper:
 - ``filter``: ``{n in V1 | sum_{m in V1} [F(m, c) - F(n, c) > gamma] = 0}``, i.e. the members within
   gamma of the best match (Table 1 prints ``gamma + F(m,c) - F(n,c) > 0``, which with m = n excludes
   every object; the text, "similarity difference from all other objects is not above gamma", fixes the
-  sign). An absolute floor calibrated on training objects (``Grounders.filter_floor``) also lets a
-  filter return the empty set; ``use_floor=False`` gives the pure Table-1 rule.
+  sign). ``filter_rule="compete"`` (default) also requires that no rival concept (``Grounders.competitors``)
+  explains n better, which lets a filter return the empty set; ``filter_rule="margin"`` uses an absolute
+  floor calibrated on training objects (``Grounders.filter_floor``) instead, and ``use_floor=False``
+  gives the pure Table-1 rule.
 - ``query``: ``argmax_c sigma(F(n1, c))`` over the memory's values of the attribute.
 - ``same``: the objects whose ``query`` value equals that of the given object (itself excluded).
 - ``relate`` / ``hyper_relate``: ``sigma(F) >= 0.5``; ``locate``: ``argmax_n F^L(n, c)``.
@@ -53,11 +55,15 @@ def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneG
 class NeuralBackend:
     name = "neural"
 
+    FILTER_RULES = ("compete", "margin")
+
     def __init__(self, grounders: Grounders, features: Mapping[str, SceneFeatures] | None = None,
-                 batched: bool = True, use_floor: bool = True):
+                 batched: bool = True, use_floor: bool = True, filter_rule: str = "compete"):
+        if filter_rule not in self.FILTER_RULES:
+            raise ValueError(f"filter_rule must be one of {', '.join(self.FILTER_RULES)}, got {filter_rule!r}")
         self.g = grounders.eval()
         self.features = features or {}
-        self.batched, self.use_floor = batched, use_floor
+        self.batched, self.use_floor, self.filter_rule = batched, use_floor, filter_rule
         self._towers: dict[tuple[str, int], torch.Tensor] = {}
 
     @classmethod
@@ -208,12 +214,31 @@ class NeuralGrounding:
         e = self._embed(("hyper",), word)[None]
         return self.g.hyper(self.g.hyper_inputs(self._relfeats()), e)[0].numpy()
 
+    @torch.inference_mode()
+    def _rival_sims(self, attr: str, concept: str) -> np.ndarray | None:
+        """(N,) the best similarity of each object to a concept competing with ``concept`` (see
+        ``Grounders.competitors``); None when the concept has no trained rivals table."""
+        own = self.mem.nearest(ATTRIBUTE_KINDS[attr], concept, self.embeddings.get(concept))
+        rows = self.g.competitors(attr, own)
+        if not rows:
+            return None
+        cache = self.__dict__.setdefault("_rivals", {})
+        key = (attr, own)
+        if key not in cache:
+            _, mat = self.g.concept_matrix(attr)
+            cache[key] = self.g.visual[attr](self._visual(), mat[rows]).max(1).values.numpy()
+        return cache[key]
+
     # ------------------------------------------------------------------ the Grounding interface
     def filter(self, attr: str, mask: np.ndarray, concept: str) -> np.ndarray:
         if not mask.any():
             return mask.copy()
         s = self._filter_sims(attr, concept)
-        keep = mask & (s >= s[mask].max() - self.g.gamma)
+        keep = mask & (s >= s[mask].max() - self.g.gamma)  # Table 1: within gamma of the best member
+        rivals = self._rival_sims(attr, concept) if self.b.filter_rule == "compete" else None
+        if rivals is not None:
+            # competitive rule, instead of the floor: c must explain n at least as well as every rival concept
+            return keep & (s >= rivals)
         if self.b.use_floor:
             keep &= s >= self.g.floor(attr, None if concept in self.embeddings else concept)
         return keep

@@ -79,13 +79,14 @@ def location_scores(rel_logits: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
 class Grounders(nn.Module):
     def __init__(self, visual_dim: int, text_dim: int, joint_dim: int = 256, spatial_dim: int = 128,
                  gamma: float = 0.2, memory: ConceptMemory | None = None, hyper_input: str = "delta",
-                 hyper_hidden: int = 0):
+                 hyper_hidden: int = 0, relation_hidden: int = 0):
         super().__init__()
         if hyper_input not in HYPER_INPUTS:
             raise ValueError(f"hyper_input must be one of {', '.join(HYPER_INPUTS)}, got {hyper_input!r}")
         self.visual_dim, self.text_dim, self.gamma, self.hyper_input = visual_dim, text_dim, gamma, hyper_input
         self.visual = nn.ModuleDict({a: VisualGrounder(visual_dim, text_dim, joint_dim) for a in ATTRIBUTES})
-        self.relation = SpatialGrounder(RELATION_DIM, text_dim, spatial_dim)
+        # relation_hidden > 0: F^R's Theta_1 is a GELU MLP too (a departure, see docs/grounders.md)
+        self.relation = SpatialGrounder(RELATION_DIM, text_dim, spatial_dim, relation_hidden)
         hdim = RELATION_DIM * (2 if hyper_input == "delta_pair" else 1)
         self.hyper = SpatialGrounder(hdim, text_dim, spatial_dim, hyper_hidden)
         self.memory = memory if memory is not None else ConceptMemory()
@@ -95,6 +96,9 @@ class Grounders(nn.Module):
         # -inf leaves the pure Table-1 margin rule).
         self.register_buffer("filter_floor", torch.full((len(ATTRIBUTES),), float("-inf")))
         self.concept_floor: dict[str, dict[str, float]] = {}  # attr -> "kind:value" -> floor
+        # attr -> "kind:value" -> the concepts an object of it may also be ("book" <-> "book_coding"),
+        # from the training labels; the competitive filter rule never lets them compete.
+        self.concept_compat: dict[str, dict[str, list[str]]] = {}
 
     def hyper_inputs(self, rel: torch.Tensor) -> torch.Tensor:
         """F^H's input from (N, N, D) relation features: delta r_nmk (paper), or [delta r_nmk ; r_nm]."""
@@ -116,10 +120,25 @@ class Grounders(nn.Module):
         return float(self.filter_floor[ATTRIBUTES.index(attr)])
 
     def get_extra_state(self) -> dict:
-        return {"concept_floor": self.concept_floor}
+        return {"concept_floor": self.concept_floor, "concept_compat": self.concept_compat}
 
     def set_extra_state(self, state: dict) -> None:
         self.concept_floor = dict((state or {}).get("concept_floor", {}))
+        self.concept_compat = dict((state or {}).get("concept_compat", {}))
+
+    def competitors(self, attr: str, concept: tuple[str, str]) -> list[int] | None:
+        """Rows of ``concept_matrix(attr)`` that rival ``concept`` in the competitive filter: every trained
+        value of the attribute's kinds except itself and the concepts an object of it may also be (values
+        never trained on are no rivals: their text-only embeddings out-score trained concepts on many
+        objects). None when the concept was never trained on or the checkpoint holds no table."""
+        compat = self.concept_compat.get(attr)
+        key = f"{concept[0]}:{concept[1]}"
+        if not compat or key not in compat:
+            return None
+        skip = set(compat[key]) | {key}
+        keys, _ = self.concept_matrix(attr)
+        return [i for i, (k, v) in enumerate(keys)
+                if f"{k}:{v}" not in skip and f"{k}:{v}" in compat]
 
     def concept_matrix(self, attr: str) -> tuple[list[tuple[str, str]], torch.Tensor]:
         """Every concept a ``filter_<attr>`` argument may name (category: categories + instances)."""
