@@ -218,6 +218,8 @@ class NeuralGrounding:
     def _rival_sims(self, attr: str, concept: str) -> np.ndarray | None:
         """(N,) the best similarity of each object to a concept competing with ``concept`` (see
         ``Grounders.competitors``); None when the concept has no trained rivals table."""
+        if not self.g.concept_compat.get(attr):  # no rivals table (older checkpoint, untrained grounders)
+            return None
         own = self.mem.nearest(ATTRIBUTE_KINDS[attr], concept, self.embeddings.get(concept))
         rows = self.g.competitors(attr, own)
         if not rows:
