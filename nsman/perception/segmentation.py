@@ -64,6 +64,17 @@ class DepthSegmenter:
     margin: float = 0.05  # m outside the workspace still counted
     enclosed: float = 0.6  # a component whose surrounding ring is mostly one other component joins it
     overlap: float = 0.1  # ... or one whose top-down points lie this much inside a neighbour's footprint
+    # (vetoed when their tops differ by > top_dz, or, both tall, their rims fit no common circle within veto_rim)
+    top_dz: float = 0.02  # m between the pieces' 95th-percentile heights
+    veto_rim: float = 0.015  # m: 90th-percentile residual of the common rim circle
+    tall: float = 0.03  # m: a piece whose 95th-percentile height exceeds this is tall (a container wall)
+    # shape rules, any image neighbour: a container's front wall + inside (tops on one circle) ...
+    rim_residual: float = 0.006  # m: 90th-percentile distance of both pieces' top points (top 1 cm) to one circle
+    rim_radius: float = 0.08  # m: ... of at most this radius, tops within rim_dz
+    rim_dz: float = 0.015
+    # ... or a flat elongated object cut at its handle (knife blade + handle: one line)
+    line_residual: float = 0.015  # m: 95th-percentile distance of the union's xy points to its principal axis
+    line_gap: float = 0.03  # m: closest 3D points of the two pieces
     workspace: Workspace = field(default_factory=Workspace)
 
     def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None) -> Segmentation:
@@ -127,16 +138,45 @@ class DepthSegmenter:
                 continue
             counts = np.bincount(vals, minlength=n + 1)
             counts[k] = 0
-            other = int(counts[1:].argmax()) + 1
-            if counts[other] >= self.enclosed * len(vals) or (
-                    counts[other] > 0 and self._footprint_overlap(pts[lab == k], pts[lab == other]) >= self.overlap):
-                lab = np.where(lab == k, other, lab)
+            counts[0] = 0
+            pk = pts[lab == k]
+            for other in [int(o) for o in np.argsort(-counts, kind="stable") if counts[o] > 0]:
+                po = pts[lab == other]
+                first = other == int(counts.argmax())
+                if (first and counts[other] >= self.enclosed * len(vals)) or self._same_shape(pk, po) or (
+                        first and self._footprint_overlap(pk, po) >= self.overlap and not self._overlap_veto(pk, po)):
+                    lab = np.where(lab == k, other, lab)
+                    break
         ids = np.unique(lab[lab > 0])
         if len(ids) == 0:
             return lab
         remap = np.zeros(n + 1, np.int32)
         remap[ids] = np.arange(1, len(ids) + 1)
         return remap[lab]
+
+    def _same_shape(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Two pieces of one object by shape: a container's wall and inside whose tops (rim) lie on one
+        small circle, or a flat elongated object (a knife's blade and handle) whose union is one line."""
+        if len(a) < 3 or len(b) < 3:
+            return False
+        ha, hb = np.percentile(a[:, 2], 95), np.percentile(b[:, 2], 95)
+        if min(ha, hb) > self.tall and abs(ha - hb) < self.rim_dz:
+            res, r = rim_circle(a, b)
+            if res < self.rim_residual and r < self.rim_radius:
+                return True
+        if max(ha, hb) < self.tall and _line_residual(a, b) < self.line_residual and _min_dist(a, b) < self.line_gap:
+            return True
+        return False
+
+    def _overlap_veto(self, a: np.ndarray, b: np.ndarray) -> bool:
+        """Footprint overlap alone does not merge pieces whose tops differ in height (one object standing
+        next to / on another) or two tall pieces whose rims fit no common circle (two touching containers)."""
+        if len(a) < 3 or len(b) < 3:
+            return False
+        ha, hb = np.percentile(a[:, 2], 95), np.percentile(b[:, 2], 95)
+        if abs(ha - hb) > self.top_dz:
+            return True
+        return bool(min(ha, hb) > self.tall and rim_circle(a, b)[0] > self.veto_rim)
 
     @staticmethod
     def _footprint_overlap(a: np.ndarray, b: np.ndarray, grow: float = 0.01) -> float:
@@ -149,6 +189,35 @@ class DepthSegmenter:
         sub = a[:: max(1, len(a) // 200), :2].astype(np.float32)
         d = np.array([cv2.pointPolygonTest(hull, (float(x), float(y)), True) for x, y in sub])
         return float((d >= -grow).mean())
+
+
+def _tops(p: np.ndarray, band: float = 0.01) -> np.ndarray:
+    return p[p[:, 2] > p[:, 2].max() - band, :2]
+
+
+def rim_circle(a: np.ndarray, b: np.ndarray, band: float = 0.01) -> tuple[float, float]:
+    """Least-squares (Kasa) circle through the xy of both point sets' top points (within ``band`` of each
+    one's top): (90th-percentile radial residual, radius), metres."""
+    t = np.concatenate([_tops(a, band), _tops(b, band)]).astype(np.float64)
+    A = np.c_[2 * t, np.ones(len(t))]
+    c, *_ = np.linalg.lstsq(A, (t ** 2).sum(1), rcond=None)
+    r = float(np.sqrt(max(c[2] + c[0] ** 2 + c[1] ** 2, 0.0)))
+    return float(np.percentile(np.abs(np.linalg.norm(t - c[:2], axis=1) - r), 90)), r
+
+
+def _line_residual(a: np.ndarray, b: np.ndarray) -> float:
+    """95th-percentile distance of the union's xy points to its principal axis (metres)."""
+    t = np.concatenate([a[:, :2], b[:, :2]]).astype(np.float64)
+    t = t - t.mean(0)
+    _, _, vt = np.linalg.svd(t, full_matrices=False)
+    return float(np.percentile(np.abs(t @ vt[1]), 95))
+
+
+def _min_dist(a: np.ndarray, b: np.ndarray, n: int = 300) -> float:
+    from scipy.spatial import cKDTree
+
+    d, _ = cKDTree(b).query(a[:: max(1, len(a) // n)])
+    return float(d.min())
 
 
 class MaskRCNNSegmenter:
