@@ -75,6 +75,8 @@ class DepthSegmenter:
     # ... or a flat elongated object cut at its handle (knife blade + handle: one line)
     line_residual: float = 0.015  # m: 95th-percentile distance of the union's xy points to its principal axis
     line_gap: float = 0.03  # m: closest 3D points of the two pieces
+    link: float = 0.015  # m: a component's core is its largest cluster of 3D points linked within this
+    assign: str = "3d"  # pixels outside the components join the nearest one: '3d' (world points) | 'image'
     workspace: Workspace = field(default_factory=Workspace)
 
     def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None) -> Segmentation:
@@ -108,12 +110,7 @@ class DepthSegmenter:
         remap[keep] = np.arange(1, len(keep) + 1)
         lab = self._merge_enclosed(remap[lab], len(keep), fg, pts)
         keep = [k for k in range(1, lab.max() + 1)]
-        # every foreground pixel joins its nearest kept component
-        _, idx = cv2.distanceTransformWithLabels((lab == 0).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
-        seed_label = np.zeros(idx.max() + 1, np.int32)
-        ys, xs = np.nonzero(lab)
-        seed_label[idx[ys, xs]] = lab[ys, xs]
-        full = np.where(fg, seed_label[idx], 0)
+        full = self._assign_rest(lab, fg, pts)
         masks = np.stack([full == k for k in keep])
         area = masks.reshape(len(masks), -1).sum(1)
         ok = area >= self.min_area
@@ -153,6 +150,51 @@ class DepthSegmenter:
         remap = np.zeros(n + 1, np.int32)
         remap[ids] = np.arange(1, len(ids) + 1)
         return remap[lab]
+
+    def _assign_rest(self, lab: np.ndarray, fg: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Every foreground pixel outside the components (depth-jump edges, opened-away slivers) joins the
+        component whose pixel is nearest in 3D (``assign='3d'``; a tall object's silhouette pixels stay with
+        it rather than leaking into a flat neighbour next to it in the image) or in the image (``'image'``)."""
+        import cv2
+
+        if self.assign == "3d":
+            from scipy.spatial import cKDTree
+
+            lab = self._clean_cores(lab, pts)
+            core = lab > 0
+            rest = fg & ~core
+            full = np.where(core & fg, lab, 0)
+            if rest.any():
+                _, j = cKDTree(pts[core]).query(pts[rest])
+                full[rest] = lab[core][j]
+            return full
+        _, idx = cv2.distanceTransformWithLabels((lab == 0).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
+        seed_label = np.zeros(idx.max() + 1, np.int32)
+        ys, xs = np.nonzero(lab)
+        seed_label[idx[ys, xs]] = lab[ys, xs]
+        return np.where(fg, seed_label[idx], 0)
+
+    def _clean_cores(self, lab: np.ndarray, pts: np.ndarray) -> np.ndarray:
+        """Keep each component's largest 3D cluster (points linked within ``link`` m); the other pixels
+        (e.g. one pixel of a can's top 4-connected to a pen lying behind it) go back to the pool."""
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import connected_components
+        from scipy.spatial import cKDTree
+
+        lab = lab.copy()
+        for k in range(1, int(lab.max()) + 1):
+            ys, xs = np.nonzero(lab == k)
+            if len(ys) < 2:
+                continue
+            p = pts[ys, xs]
+            pairs = cKDTree(p).query_pairs(self.link, output_type="ndarray")
+            if len(pairs) == 0:
+                continue
+            g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(p), len(p)))
+            _, cl = connected_components(g, directed=False)
+            big = np.bincount(cl).argmax()
+            lab[ys[cl != big], xs[cl != big]] = 0
+        return lab
 
     def _same_shape(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Two pieces of one object by shape: a container's wall and inside whose tops (rim) lie on one

@@ -52,3 +52,23 @@ def test_overlap_veto_on_height_difference():
     can = _disc(0.0, 0.3, 0.033, 0.12, seed=2)  # a flat object lying against a tall one
     assert seg._overlap_veto(pen, can)
     assert not seg._overlap_veto(_disc(0, 0.3, 0.03, 0.02), _disc(0.01, 0.3, 0.03, 0.021, seed=3))
+
+
+def test_cores_keep_their_largest_3d_cluster_and_rest_joins_nearest_in_3d():
+    seg = DepthSegmenter()
+    H, W = 6, 12
+    pts = np.zeros((H, W, 3))
+    pts[..., 0] = np.arange(W)[None, :] * 0.004
+    pts[..., 1] = 0.3 + np.arange(H)[:, None] * 0.004
+    pts[..., 2] = 0.01  # a flat object (pen) ...
+    pts[:, 8:, 2] = 0.12  # ... next to a tall one's top in the image
+    lab = np.zeros((H, W), np.int32)
+    lab[:, :6] = 1
+    lab[2, 8] = 1  # one tall-object pixel 4-connected into the pen's core
+    lab[:, 10:] = 2
+    clean = seg._clean_cores(lab, pts)
+    assert clean[2, 8] == 0 and (clean[:, :6] == 1).all()
+    full = seg._assign_rest(lab, np.ones((H, W), bool), pts)
+    assert (full[:, 8:] == 2).all() and (full[:, :7] == 1).all()
+    img = DepthSegmenter(assign="image")._assign_rest(lab, np.ones((H, W), bool), pts)
+    assert img[2, 8] == 1  # the image-nearest rule keeps the leak
