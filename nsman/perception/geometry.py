@@ -58,18 +58,71 @@ def heights_above(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
     return points @ plane[:3] + plane[3]
 
 
-def object_box(pts: np.ndarray, workspace: Workspace, lo_q: float = 2.0, hi_q: float = 98.0) -> tuple[float, ...]:
+# Amodal correction of the visible box (metres): rows = features of :func:`box_features`
+# [1, visible x size, visible y size, top, top * tan(view)], columns = corrections of
+# [x_lo, x_hi, y_lo, y_hi, top]. Fitted by :func:`fit_box_correction` on the mini TRAIN split (depth
+# segmentation, matched detections, 1,383 objects, category-agnostic). Reading: the visible extent misses
+# ~5% of the width on each x side (percentile trim, silhouette pixels that fail the height test) and the
+# hidden back (y_hi) grows with the object's height times the obliqueness of the view (2.2 * top * tan).
+BOX_CORRECTION = np.array([
+    [0.0013, -0.0012, 0.0024, 0.0069, 0.0028],
+    [-0.0502, 0.0462, -0.0242, 0.0134, -0.0071],
+    [-0.0247, 0.0274, -0.0423, 0.0040, -0.0091],
+    [-0.0087, 0.0043, 0.0090, -0.0052, 0.0013],
+    [0.0120, -0.0034, 0.0001, 0.0221, -0.0066],
+])
+
+
+def _visible_extent(pts: np.ndarray, lo_q: float, hi_q: float) -> tuple[np.ndarray, np.ndarray, float]:
+    lo = np.percentile(pts, lo_q, axis=0)
+    hi = np.percentile(pts, hi_q, axis=0)
+    return lo, hi, max(float(hi[2]), 0.005)
+
+
+def box_features(pts: np.ndarray, camera_pos, lo_q: float = 2.0, hi_q: float = 98.0) -> np.ndarray:
+    """(5,) features of the visible points for :data:`BOX_CORRECTION`: [1, sx, sy, top, top * tan], tan the
+    horizontal-over-vertical distance from the camera to the visible box centre at its top (how much of the
+    back the top hides)."""
+    lo, hi, top = _visible_extent(pts, lo_q, hi_q)
+    cam = np.asarray(camera_pos, float)
+    cy = (lo[1] + hi[1]) / 2
+    tan = (cy - cam[1]) / max(cam[2] - top, 1e-3)
+    return np.array([1.0, hi[0] - lo[0], hi[1] - lo[1], top, top * tan])
+
+
+def fit_box_correction(features: np.ndarray, targets: np.ndarray, rounds: int = 3) -> np.ndarray:
+    """Least squares of (M, 5) :func:`box_features` on (M, 5) corrections (true - visible x_lo, x_hi, y_lo,
+    y_hi, top), refitted ``rounds`` times without outliers (residual > max(1 cm, 3 x median): leaky masks)."""
+    X, T = np.asarray(features, float), np.asarray(targets, float)
+    W = np.zeros((X.shape[1], T.shape[1]))
+    for j in range(T.shape[1]):
+        keep = np.ones(len(X), bool)
+        for _ in range(rounds):
+            A = X[keep]
+            W[:, j] = np.linalg.solve(A.T @ A + 1e-6 * np.eye(A.shape[1]), A.T @ T[keep, j])
+            r = np.abs(X @ W[:, j] - T[:, j])
+            keep = r < max(0.01, 3 * float(np.median(r)))
+    return W
+
+
+def object_box(pts: np.ndarray, workspace: Workspace, lo_q: float = 2.0, hi_q: float = 98.0,
+               camera_pos=None, correction: np.ndarray | None = None) -> tuple[float, ...]:
     """Normalised 3D box of one object from its visible world points (M, 3).
 
     The footprint is the robust (2nd-98th percentile) x/y extent of the visible surface; objects rest
-    on the table, so the box spans z in [0, top] (the camera does not see the bottom).
+    on the table, so the box spans z in [0, top] (the camera does not see the bottom). With
+    ``camera_pos`` (world, metres) the extents are completed amodally by the linear ``correction``
+    (default :data:`BOX_CORRECTION`, fitted on train): the visible surface misses the object's back and
+    its silhouette rim.
     """
     if len(pts) == 0:
         raise ValueError("object has no valid depth pixels")
-    lo = np.percentile(pts, lo_q, axis=0)
-    hi = np.percentile(pts, hi_q, axis=0)
-    top = max(float(hi[2]), 0.005)
+    lo, hi, top = _visible_extent(pts, lo_q, hi_q)
     lo_, hi_ = np.array([lo[0], lo[1], 0.0]), np.array([hi[0], hi[1], top])
+    if camera_pos is not None:
+        d = box_features(pts, camera_pos, lo_q, hi_q) @ (BOX_CORRECTION if correction is None else correction)
+        lo_[:2] += d[[0, 2]]
+        hi_ += d[[1, 3, 4]]
     size = np.maximum(hi_ - lo_, 0.005)
     return workspace.normalise_box((lo_ + hi_) / 2, size)
 

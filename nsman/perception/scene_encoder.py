@@ -12,6 +12,7 @@ Config (a dict or DictConfig; every key optional)::
     grasp: {name: analytic, ckpt: null}   # grconvnet | analytic | none
     heightmap: {cell: 0.004, crop: 48}
     batch_size: 64
+    amodal_boxes: true                    # scene-graph boxes: visible extent + learned amodal correction
 """
 
 from __future__ import annotations
@@ -102,6 +103,8 @@ class SceneEncoder:
             gr["spec"] = self.spec
         self.grasper = make_grasper(gname, **gr)
         self.batch_size = int(_get(cfg, "batch_size", 64))
+        # scene-graph boxes completed amodally (geometry.BOX_CORRECTION); heightmaps / grasps keep the visible box
+        self.amodal_boxes = bool(_get(cfg, "amodal_boxes", True))
 
     def segment(self, rgb, depth, camera: Camera, gt_mask=None) -> Segmentation:
         return self.segmenter(rgb, as_depth_m(depth), camera, gt_mask=gt_mask)
@@ -117,23 +120,25 @@ class SceneEncoder:
         seg = segmentation if segmentation is not None else self.segmenter(rgb, depth_m, camera, gt_mask=gt_mask)
         pts, valid = world_points(depth_m, camera)
         ws = self.workspace
-        keep, boxes, obj_pts = [], [], []
+        keep, boxes, vis_boxes, obj_pts = [], [], [], []
         for k, m in enumerate(seg.masks):
             p = pts[m & valid]
             if len(p) < 3:
                 continue  # no depth: cannot place it in 3D
             keep.append(k)
-            boxes.append(object_box(p, ws))
+            vis_boxes.append(object_box(p, ws))  # visible extent: heightmap crops / grasps (as in training)
+            boxes.append(object_box(p, ws, camera_pos=camera.pos) if self.amodal_boxes else vis_boxes[-1])
             obj_pts.append(p)
         masks = seg.masks[keep]
         boxes_a = np.asarray(boxes, np.float64).reshape(-1, 6)
+        vis_a = np.asarray(vis_boxes, np.float64).reshape(-1, 6)
         labels = np.zeros(depth_m.shape, np.int32)
         for i, m in enumerate(masks):
             labels[m] = i + 1
         hm, lab = scene_heightmap(pts, valid, ws, self.spec, labels=labels)
-        heightmaps = np.stack([object_heightmap(hm, lab, i + 1, b, ws, self.spec) for i, b in enumerate(boxes_a)]) \
-            if len(boxes_a) else np.zeros((0, self.spec.crop, self.spec.crop), np.float32)
-        grasps = self.grasper(obj_pts, heightmaps, boxes_a, ws)
+        heightmaps = np.stack([object_heightmap(hm, lab, i + 1, b, ws, self.spec) for i, b in enumerate(vis_a)]) \
+            if len(vis_a) else np.zeros((0, self.spec.crop, self.spec.crop), np.float32)
+        grasps = self.grasper(obj_pts, heightmaps, vis_a, ws)
         visual = None
         if self.encoder is not None:
             crops = masked_crops(rgb, masks, self.encoder.crop_size)
