@@ -2,6 +2,8 @@
 
     python scripts/grounder_errors.py --ckpt /tmp/grck/grounders.ckpt [--dataset data/mini] [--split val]
                                       [--segmentation depth] [--examples 3]
+    python scripts/grounder_errors.py --skip-neural [--encoder efficientnet_lite0] [--segmentation depth]
+        (only the symbolic ceilings on the detections of 1.: no checkpoint needed)
 
 Runs every ground-truth program of the split on the SymbolicBackend (ground-truth scene graph) and on
 the NeuralBackend (cached detections) with traces, and reports:
@@ -128,7 +130,9 @@ def first_divergence(sym, neu, detected: set[int]):
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ckpt", required=True)
+    ap.add_argument("--ckpt", default=None)
+    ap.add_argument("--skip-neural", action="store_true",
+                    help="only the symbolic rows (detection / estimated-box ceilings); no --ckpt needed")
     ap.add_argument("--dataset", default="data/mini")
     ap.add_argument("--split", default="val")
     ap.add_argument("--encoder", default=None)
@@ -137,8 +141,13 @@ def main() -> None:
     ap.add_argument("--examples", type=int, default=0, help="print this many wrong traces per top kind")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    module = load_module(args.ckpt)
-    enc, seg = module.feature_source(args.encoder, args.segmentation)
+    if args.skip_neural:
+        module, enc, seg = None, args.encoder or "efficientnet_lite0", args.segmentation or "depth"
+    elif not args.ckpt:
+        ap.error("--ckpt is required unless --skip-neural")
+    else:
+        module = load_module(args.ckpt)
+        enc, seg = module.feature_source(args.encoder, args.segmentation)
     ds = Path(args.dataset)
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, args.split))
     questions = read_jsonl(ds / "questions" / f"{args.split}.jsonl")
@@ -147,6 +156,31 @@ def main() -> None:
     or_gt = {sid: oracle_scene(gts[sid], f, "gt") for sid, f in cache.scenes.items()}
     or_est = {sid: oracle_scene(gts[sid], f, "est") for sid, f in cache.scenes.items()}
     sym = SymbolicBackend()
+    if args.skip_neural:
+        rows = {
+            "symbolic on detections, gt boxes (detection ceiling)": (sym, or_gt),
+            "symbolic on detections, estimated boxes": (sym, or_est),
+        }
+        acc = {k: Counter() for k in rows}
+        for q in questions:
+            sid = q["scene_id"]
+            if sid not in cache.scenes:
+                continue
+            key = "REF" if q["task"] in ("ref", "grasp") else "VQA"
+            for name, (b, scenes) in rows.items():
+                r = execute(q["program"], scenes[sid], b, trace=False)
+                acc[name][key] += answers_match(r.answer_json(), q["answer"])
+                acc[name]["n_" + key] += 1
+        n_det = sum(len(f.object_ids) for f in cache.scenes.values())
+        n_matched = sum(int((f.object_ids >= 0).sum()) for f in cache.scenes.values())
+        print(f"## Symbolic ceilings: {ds.name}/{args.split}, {enc}-{seg} features ({n_det} detections, "
+              f"{n_det - n_matched} unmatched)\n")
+        print("| backend | REF | VQA | All |\n|---|---|---|---|")
+        for name, c in acc.items():
+            n = c["n_REF"] + c["n_VQA"]
+            print(f"| {name} | {100 * c['REF'] / max(1, c['n_REF']):.1f} | {100 * c['VQA'] / max(1, c['n_VQA']):.1f} | "
+                  f"{100 * (c['REF'] + c['VQA']) / max(1, n):.1f} |")
+        return
     neural = NeuralBackend(module.model, cache.scenes, filter_rule=args.filter_rule)
     rows = {
         "neural": (neural, det),
