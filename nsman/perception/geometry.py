@@ -64,6 +64,7 @@ def heights_above(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
 # segmentation, matched detections, 1,383 objects, category-agnostic). Reading: the visible extent misses
 # ~5% of the width on each x side (percentile trim, silhouette pixels that fail the height test) and the
 # hidden back (y_hi) grows with the object's height times the obliqueness of the view (2.2 * top * tan).
+# Produced by: PYTHONPATH=. python scripts/fit_box_correction.py --dataset data/mini --split train
 BOX_CORRECTION = np.array([
     [0.0013, -0.0012, 0.0024, 0.0069, 0.0028],
     [-0.0502, 0.0462, -0.0242, 0.0134, -0.0071],
