@@ -11,6 +11,7 @@ task:
   encoder: null             # null: the encoder / segmentation the grounders were trained on
   segmentation: null
   use_floor: true           # NeuralBackend filter with the calibrated similarity floor
+  relax_unique: true        # unique takes a near-miss of an empty set / a clear leader of an ambiguous one (docs/grounders.md)
   gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
   n_questions: null         # evaluate the first N questions only (null: all)
   num_threads: 1

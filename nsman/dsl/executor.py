@@ -166,6 +166,11 @@ def _unique(ctx: Context, arg, s):
     k = int(s.sum())
     if k == 1:
         return int(np.flatnonzero(s)[0])
+    relax = getattr(ctx.g, "relax_unique", None)  # a backend with scores may resolve a near-miss / clear winner
+    if relax is not None:
+        i = relax(s)
+        if i is not None:
+            return int(i)
     what = ctx.descs[-1]
     if k == 0:
         raise StepFailure(f"no object matches '{what}'" if what else "the set is empty", kind="empty")

@@ -95,7 +95,8 @@ def build_model(cfg: DictConfig, split: str):
                  f"data={data} encoder={encoder} segmentation={segmentation}")
     cache = load_feature_cache(path)
     parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
-    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)))
+    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)),
+                            relax_unique=bool(t.get("relax_unique", True)))
     return NSMAN(parser, backend, cache.scenes), cache, f"{encoder}-{segmentation}"
 
 

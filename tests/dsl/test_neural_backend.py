@@ -175,3 +175,53 @@ def test_checkpoint_without_compatibility_table_falls_back_to_the_margin_rule(se
         assert np.array_equal(a, b)
     finally:
         g.concept_compat = saved
+
+
+def test_relax_unique_takes_near_misses_and_clear_leaders_only():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from nsman.dsl.backends.neural import NeuralGrounding
+
+    g = NeuralGrounding.__new__(NeuralGrounding)
+    g.b = SimpleNamespace(relax_unique=True, relax_empty=0.5, relax_lead=0.02)
+    inp = np.array([True, True, True, False])
+    g._trail = []
+    empty = g._record(inp, np.array([-0.3, -0.1, -0.9, 0.5]))  # nobody passes; object 3 is not in the input
+    assert not empty.any()
+    assert g.relax_unique(empty) == 1  # the best member of the input, 0.1 below the threshold
+    g._trail = []
+    far = g._record(inp, np.array([-0.7, -0.6, -0.9, 0.5]))
+    assert g.relax_unique(far) is None  # a clear miss stays a failure ("no such object")
+    g._trail = []
+    two = g._record(inp, np.array([0.30, 0.05, -0.2, 0.0]))
+    assert two.tolist() == [True, True, False, False] and g.relax_unique(two) == 0  # leads by 0.25
+    g._trail = []
+    tie = g._record(inp, np.array([0.30, 0.29, -0.2, 0.0]))
+    assert g.relax_unique(tie) is None  # two equally good objects: still ambiguous
+    assert g.relax_unique(np.array([False, False, False, True])) is None  # not a recorded step's output
+    g.b.relax_unique = False
+    assert g.relax_unique(empty) is None
+
+
+def test_executor_unique_uses_the_backends_relaxation():
+    import numpy as np
+
+    from nsman.dsl.executor import Context, _unique
+
+    class G:
+        n = 3
+
+        def relax_unique(self, mask):
+            return 2 if not mask.any() else None
+
+    ctx = Context.__new__(Context)
+    ctx.g, ctx.ids, ctx.descs = G(), np.arange(3), ["red mug"]
+    assert _unique(ctx, None, np.zeros(3, dtype=bool)) == 2
+    import pytest
+
+    from nsman.dsl.executor import StepFailure
+
+    with pytest.raises(StepFailure, match="2 objects match 'red mug'"):
+        _unique(ctx, None, np.array([True, True, False]))

@@ -58,12 +58,15 @@ class NeuralBackend:
     FILTER_RULES = ("compete", "margin")
 
     def __init__(self, grounders: Grounders, features: Mapping[str, SceneFeatures] | None = None,
-                 batched: bool = True, use_floor: bool = True, filter_rule: str = "compete"):
+                 batched: bool = True, use_floor: bool = True, filter_rule: str = "compete",
+                 relax_unique: bool = True, relax_empty: float = 0.5, relax_lead: float = 0.02):
         if filter_rule not in self.FILTER_RULES:
             raise ValueError(f"filter_rule must be one of {', '.join(self.FILTER_RULES)}, got {filter_rule!r}")
         self.g = grounders.eval()
         self.features = features or {}
         self.batched, self.use_floor, self.filter_rule = batched, use_floor, filter_rule
+        # ``unique`` on an empty / ambiguous set: see NeuralGrounding.relax_unique
+        self.relax_unique, self.relax_empty, self.relax_lead = relax_unique, float(relax_empty), float(relax_lead)
         self._towers: dict[tuple[str, int], torch.Tensor] = {}
 
     @classmethod
@@ -96,6 +99,7 @@ class NeuralBackend:
 
 
 class NeuralGrounding:
+    LOGIT_SCALE = 10.0  # relation logits per filter-similarity unit, for relax_unique's margins
     def __init__(self, backend: NeuralBackend, feats: SceneFeatures, program: Program | None,
                  embeddings: Mapping[str, torch.Tensor]):
         self.b, self.g, self.mem = backend, backend.g, backend.memory
@@ -109,6 +113,8 @@ class NeuralGrounding:
         self.query_pred: dict[str, np.ndarray] = {}
         self.rel_logits: dict[str, np.ndarray] = {}
         self.hyp_logits: dict[str, np.ndarray] = {}
+        # (input set, output set, per-object margin: >= 0 kept) of every filter / relate / hyper_relate step
+        self._trail: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         if program is not None:
             self._batch(program)
 
@@ -236,14 +242,45 @@ class NeuralGrounding:
         if not mask.any():
             return mask.copy()
         s = self._filter_sims(attr, concept)
-        keep = mask & (s >= s[mask].max() - self.g.gamma)  # Table 1: within gamma of the best member
+        margin = s - (s[mask].max() - self.g.gamma)  # Table 1: within gamma of the best member
         rivals = self._rival_sims(attr, concept) if self.b.filter_rule == "compete" else None
         if rivals is not None:
             # competitive rule, instead of the floor: c must explain n at least as well as every rival concept
-            return keep & (s >= rivals)
-        if self.b.use_floor:
-            keep &= s >= self.g.floor(attr, None if concept in self.embeddings else concept)
-        return keep
+            margin = np.minimum(margin, s - rivals)
+        elif self.b.use_floor:
+            margin = np.minimum(margin, s - self.g.floor(attr, None if concept in self.embeddings else concept))
+        return self._record(mask, margin)
+
+    def _record(self, mask: np.ndarray, margin: np.ndarray, scale: float = 1.0) -> np.ndarray:
+        """The output set (``mask`` members with margin >= 0), remembered with its margins (in filter
+        similarity units: relation logits are divided by ``scale``) for :meth:`relax_unique`."""
+        out = mask & (margin >= 0)
+        self._trail.append((mask.copy(), out.copy(), np.asarray(margin, dtype=float) / scale))
+        return out
+
+    def relax_unique(self, mask: np.ndarray) -> int | None:
+        """The one object ``unique`` may take from an empty or ambiguous set, or None (the executor then
+        fails as usual). The set must be the output of a recorded grounding step: if it is empty, the
+        member of that step's input with the best margin is taken when it missed by at most
+        ``relax_empty``; if it holds several objects, the best is taken when it leads the runner-up by
+        at least ``relax_lead``. So a near-miss of a threshold is not a failure, while a request that
+        truly matches nothing (no red soda) or two equally good objects still fails with its message."""
+        if not self.b.relax_unique:
+            return None
+        for inp, out, margin in reversed(self._trail):
+            if np.array_equal(out, mask):
+                break
+        else:
+            return None
+        if not mask.any():
+            if not inp.any():
+                return None
+            cand = np.flatnonzero(inp)
+            best = cand[int(np.argmax(margin[cand]))]
+            return int(best) if margin[best] >= -self.b.relax_empty else None
+        cand = np.flatnonzero(mask)
+        order = cand[np.argsort(-margin[cand])]
+        return int(order[0]) if margin[order[0]] - margin[order[1]] >= self.b.relax_lead else None
 
     def query(self, attr: str, obj: int) -> str:
         values, _ = self.b.query_tower(attr)
@@ -259,18 +296,18 @@ class NeuralGrounding:
         return self.mem.nearest(("relation",), word, self.embeddings.get(word))[1]
 
     def relate(self, relation: str, obj: int) -> np.ndarray:
-        out = self._rel(relation, False)[:, obj] >= 0.0
-        out[obj] = False
-        return out
+        others = np.ones(self.n, dtype=bool)
+        others[obj] = False
+        return self._record(others, self._rel(relation, False)[:, obj], self.LOGIT_SCALE)
 
     def locate_scores(self, relation: str, mask: np.ndarray) -> np.ndarray:
         logits = torch.from_numpy(self._rel(relation, True))
         return location_scores(logits, torch.from_numpy(mask)).numpy()
 
     def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
-        out = self._hyp(hyper)[:, obj_m, obj_k] >= 0.0
-        out[[obj_m, obj_k]] = False
-        return out
+        others = np.ones(self.n, dtype=bool)
+        others[[obj_m, obj_k]] = False
+        return self._record(others, self._hyp(hyper)[:, obj_m, obj_k], self.LOGIT_SCALE)
 
 
 __all__ = ["NeuralBackend", "NeuralGrounding", "detection_scene"]
