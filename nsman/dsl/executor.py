@@ -62,6 +62,7 @@ class TraceStep:
     raw_inputs: tuple[Any, ...]
     raw_output: Any
     ids: np.ndarray = field(repr=False)
+    note: str = ""  # how a step decided when it departed from its plain rule (e.g. a relaxed ``unique``)
 
     @property
     def type(self) -> Type:
@@ -106,7 +107,8 @@ class ExecutionResult:
         width = max((len(str(t.step)) for t in self.trace), default=10)
         lines = []
         for t in self.trace:
-            lines.append(f"step {t.index:>2}  {str(t.step):<{width}}  -> {t.type}: {describe(t.output, t.type, names)}")
+            lines.append(f"step {t.index:>2}  {str(t.step):<{width}}  -> {t.type}: {describe(t.output, t.type, names)}"
+                         + (f"  ({t.note})" if t.note else ""))
         if self.failure is not None:
             lines.append(f"FAILED {self.failure}")
         else:
@@ -149,6 +151,7 @@ class Context:
     g: Grounding
     ids: np.ndarray
     descs: list[str]  # a human description per stack entry, for failure messages
+    note: str = ""  # set by a handler for the current step's trace entry
 
     def id_list(self, mask: np.ndarray) -> tuple[int, ...]:
         return tuple(int(i) for i in self.ids[mask])
@@ -170,6 +173,8 @@ def _unique(ctx: Context, arg, s):
     if relax is not None:
         i = relax(s)
         if i is not None:
+            ctx.note = (f"no exact match; took the nearest miss {int(ctx.ids[int(i)])}" if k == 0 else
+                        f"{k} candidates ({', '.join(map(str, ctx.id_list(s)))}); took the clear best {int(ctx.ids[int(i)])}")
             return int(i)
     what = ctx.descs[-1]
     if k == 0:
@@ -362,8 +367,9 @@ def execute(
             del descs[-k:]
         stack.append(out)
         descs.append(_describe_step(step, in_descs))
+        note, ctx.note = ctx.note, ""
         if trace:
-            result.trace.append(TraceStep(i, step, tuple(inputs), out, ctx.ids))
+            result.trace.append(TraceStep(i, step, tuple(inputs), out, ctx.ids, note))
     result.answer = _report(stack[0], out_type, ctx.ids)
     result.answer_type = out_type
     return result

@@ -219,6 +219,7 @@ def test_executor_unique_uses_the_backends_relaxation():
     ctx = Context.__new__(Context)
     ctx.g, ctx.ids, ctx.descs = G(), np.arange(3), ["red mug"]
     assert _unique(ctx, None, np.zeros(3, dtype=bool)) == 2
+    assert "nearest miss 2" in ctx.note  # the trace says how unique decided
     import pytest
 
     from nsman.dsl.executor import StepFailure
