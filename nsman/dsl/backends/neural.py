@@ -267,11 +267,10 @@ class NeuralGrounding:
         truly matches nothing (no red soda) or two equally good objects still fails with its message."""
         if not self.b.relax_unique:
             return None
-        for inp, out, margin in reversed(self._trail):
-            if np.array_equal(out, mask):
-                break
-        else:
+        hit = next((t for t in reversed(self._trail) if np.array_equal(t[1], mask)), None)
+        if hit is None:
             return None
+        inp, _, margin = hit
         if not mask.any():
             if not inp.any():
                 return None
