@@ -1,6 +1,6 @@
 # @package _global_
 # Parser fine-tuned end to end with REINFORCE on question-answer pairs only (grounders frozen):
-#   python train.py stage=reinforce [reinforce.n_questions=8000] [reinforce.epochs=2]
+#   python train.py stage=reinforce [reinforce.n_questions=8000] [reinforce.epochs=3]
 # Reward 1 when the sampled program's executed answer (NeuralBackend over cached detections) is the
 # gold answer; moving-average baseline (decay 0.9). Writes ${paths.ckpt_dir}/reinforce.ckpt, a drop-in
 # parser checkpoint (eval.py task=vqa reads it by default).
@@ -10,13 +10,13 @@ reinforce:
   parser_ckpt: ${paths.ckpt_dir}/parser.ckpt        # python train.py stage=parser
   tagger_ckpt: ${paths.ckpt_dir}/tagger.ckpt        # python train.py stage=tagger (tags every question once)
   grounders_ckpt: ${paths.ckpt_dir}/grounders.ckpt  # python train.py stage=grounders (frozen)
-  n_questions: 8000          # training question-answer pairs (uniform over templates); no programs read
+  n_questions: null          # training question-answer pairs (null: every training question); no programs read
   n_eval: 500                # val questions for val/acc
   lr: 3.0e-4
   baseline_decay: 0.9
   samples_per_question: 2    # sampled programs per question per step
   batch_size: 32
-  epochs: 2
+  epochs: 3
   use_gold_tags: false       # true: the record's tags instead of the tagger's
   keep_best: true            # the checkpoint keeps the weights of the best val/acc (the start included)
   num_threads: 1
