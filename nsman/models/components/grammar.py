@@ -38,21 +38,27 @@ _SIGS: tuple[Sig, ...] = tuple(sorted(
 ))
 
 
+def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tuple[Type, ...], tuple[int, ...]]:
+    """The (type stack, unbound counts per tag or slot kind) after one primitive, unchecked."""
+    inputs, output, tag = sig
+    rest = stack[: len(stack) - len(inputs)]
+    return rest + (output,), (left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:])
+
+
 def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int):
-    """The state after one primitive, or None when the grammar forbids it here."""
+    """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here."""
     inputs, output, tag = sig
     k = len(inputs)
     if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
         return None
     if tag >= 0 and left[tag] <= 0:
         return None
-    rest = stack[: len(stack) - k]
-    if len(rest) + 1 > max_depth:
+    if len(stack) - k + 1 > max_depth:
         return None
-    new_left = left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:]
-    if output in TERMINAL and (rest or any(new_left)):
+    new_stack, new_left = _apply(stack, left, sig)
+    if output in TERMINAL and (len(new_stack) > 1 or any(new_left)):
         return None
-    return rest + (output,), new_left
+    return new_stack, new_left
 
 
 # Slot tags by what their primitives do to the type stack: filter_* (ObjSet -> ObjSet) for CAT / COL /
@@ -61,11 +67,12 @@ _KIND_OF_TAG = {"CAT": 0, "COL": 0, "MAT": 0, "LOC": 1, "REL": 2, "HREL": 3}
 _TAG_KIND = tuple(_KIND_OF_TAG[t] for t in CONCEPT_TAGS)
 
 
-def _flags(left: tuple[int, ...]) -> tuple[bool, ...]:
-    out = [False] * 4
+def _flags(left: tuple[int, ...]) -> tuple[int, ...]:
+    """Per slot kind, 1 when some phrase of that kind is still unbound."""
+    out = [0] * 4
     for i, n in enumerate(left):
         if n > 0:
-            out[_TAG_KIND[i]] = True
+            out[_TAG_KIND[i]] = 1
     return tuple(out)
 
 
@@ -73,31 +80,24 @@ def _flags(left: tuple[int, ...]) -> tuple[bool, ...]:
 def _completable_states(max_depth: int) -> frozenset:
     """Every abstract state (type stack, which slot kinds still have unbound phrases) from which a
     one-value, all-bound program can be reached: a backward fixpoint over the finite state graph.
-    A slot kind with phrases left may, after one more slot step, have some left or none."""
+    A step is :func:`_step` on the kind flags; a slot kind with phrases left may, after one more slot
+    step, have some left (the flag stays) or none (``_step``'s decrement)."""
     sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS}, key=str)
-    start = [((), f) for f in _all_flags()]
     succ: dict = {}
-    todo = list(start)
+    todo = [((), tuple(m >> i & 1 for i in range(4))) for m in range(16)]
     while todo:
         st = todo.pop()
         if st in succ:
             continue
         stack, flags = st
         nxt = []
-        for inputs, output, kind in sigs:
-            k = len(inputs)
-            if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
+        for sig in sigs:
+            after = _step(stack, flags, sig, max_depth)
+            if after is None:
                 continue
-            if kind >= 0 and not flags[kind]:
-                continue
-            rest = stack[: len(stack) - k]
-            if len(rest) + 1 > max_depth:
-                continue
-            options = [flags] if kind < 0 else [flags, flags[:kind] + (False,) + flags[kind + 1:]]
-            for f in options:
-                if output in TERMINAL and (rest or any(f)):
-                    continue
-                nxt.append((rest + (output,), f))
+            nxt.append(after)
+            if sig[2] >= 0 and sig[1] not in TERMINAL:
+                nxt.append((after[0], flags))
         succ[st] = nxt
         todo += [n for n in nxt if n not in succ]
     pred: dict = {}
@@ -114,13 +114,14 @@ def _completable_states(max_depth: int) -> frozenset:
     return frozenset(good)
 
 
-def _all_flags() -> list[tuple[bool, ...]]:
-    return [tuple(bool(m >> i & 1) for i in range(4)) for m in range(16)]
-
-
 def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int = 4) -> bool:
     """Whether some continuation ends as a one-value program with every tagged phrase bound."""
     return (stack, _flags(left)) in _completable_states(max_depth)
+
+
+@lru_cache(maxsize=8)
+def _row_cache(tokens: tuple[str, ...], max_depth: int) -> dict:
+    return {}
 
 
 class DecodeConstraint:
@@ -136,20 +137,26 @@ class DecodeConstraint:
         self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
         self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
         self.done = [False] * len(queries)
+        # states recur across sequences and batches: one row per (type stack, unbound counts)
+        self._rows = _row_cache(tuple(self.tokens), max_depth)
 
     def allowed(self, b: int) -> list[bool]:
         """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
         if self.done[b]:
             return [True] * len(self.tokens)
-        stack, left = self.stacks[b], self.left[b]
-        out = [False] * len(self.tokens)
-        for i, sig in enumerate(self.sig):
-            if sig is None:
-                continue
-            nxt = _step(stack, left, sig, self.max_depth)
-            out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth)
-        out[self.end] = (len(stack) == 1 and not any(left)) or not any(out)
-        return out
+        key = (self.stacks[b], self.left[b])
+        row = self._rows.get(key)
+        if row is None:
+            stack, left = key
+            out = [False] * len(self.tokens)
+            for i, sig in enumerate(self.sig):
+                if sig is None:
+                    continue
+                nxt = _step(stack, left, sig, self.max_depth)
+                out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth)
+            out[self.end] = (len(stack) == 1 and not any(left)) or not any(out)
+            row = self._rows[key] = out
+        return list(row)
 
     def mask(self, device=None) -> torch.Tensor:
         """[B, V] bool: True where the token is allowed next."""
@@ -165,10 +172,7 @@ class DecodeConstraint:
             if sig is None:  # <END> (or a special): the sequence is over
                 self.done[b] = True
                 continue
-            inputs, output, tag = sig
-            self.stacks[b] = self.stacks[b][: len(self.stacks[b]) - len(inputs)] + (output,)
-            if tag >= 0:
-                self.left[b] = self.left[b][:tag] + (self.left[b][tag] - 1,) + self.left[b][tag + 1:]
+            self.stacks[b], self.left[b] = _apply(self.stacks[b], self.left[b], sig)
 
 
 def gold_masks(out_tokens: list[str], queries: list[Abstracted], targets: torch.Tensor, max_depth: int = 4) -> torch.Tensor:
