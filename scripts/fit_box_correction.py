@@ -148,11 +148,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     diff = np.abs(W - geometry.BOX_CORRECTION)
+    row, col = np.unravel_index(diff.argmax(), diff.shape)
     print(f"\nfitted on {ds} {a.split}: {n_train} scenes, {len(train)} matched detections, camera at "
           f"{tuple(round(float(v), 4) for v in camera.pos)} (segmentation {t_collect:.1f} s, fit {t_fit:.3f} s)")
     print("BOX_CORRECTION = " + format_matrix(W))
-    print(f"max |fitted - committed BOX_CORRECTION| = {diff.max():.5f} (at row {np.unravel_index(diff.argmax(), diff.shape)[0]}, "
-          f"col {np.unravel_index(diff.argmax(), diff.shape)[1]}); after rounding to 4 decimals: "
+    print(f"max |fitted - committed BOX_CORRECTION| = {diff.max():.5f} (at row {row}, col {col}); after rounding to 4 decimals: "
           f"{np.abs(np.round(W, 4) - geometry.BOX_CORRECTION).max():.5f}")
     if a.eval_split != "none":
         t0 = time.perf_counter()

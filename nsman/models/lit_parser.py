@@ -150,7 +150,7 @@ class LitParser(NSManModule):
     # ------------------------------------------------------------------ inference
     def constraint(self, queries: list[Abstracted]) -> DecodeConstraint | None:
         """The grammar that restricts decoding of these queries (None when ``constrained=False``)."""
-        return DecodeConstraint(self.out_vocab.tokens, queries) if self.hparams.get("constrained", False) else None
+        return DecodeConstraint(self.out_vocab.tokens, queries) if self.hparams.constrained else None
 
     @torch.no_grad()
     def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:

@@ -100,6 +100,7 @@ class NeuralBackend:
 
 class NeuralGrounding:
     LOGIT_SCALE = 10.0  # relation logits per filter-similarity unit, for relax_unique's margins
+
     def __init__(self, backend: NeuralBackend, feats: SceneFeatures, program: Program | None,
                  embeddings: Mapping[str, torch.Tensor]):
         self.b, self.g, self.mem = backend, backend.g, backend.memory
