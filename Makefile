@@ -8,10 +8,14 @@ export PYTHONHASHSEED := 0
 
 setup: $(VENV)/.installed
 
+# Installs retry: most wheels come over the network, and one interrupted download must not fail CI.
+PIP_INSTALL := $(PY) -m pip install -q --retries 10 --resume-retries 10
+
 $(VENV)/.installed: requirements.txt pyproject.toml
 	test -x $(PY) || python3 -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q --retries 10 --upgrade pip
+	for try in 1 2 3; do $(PIP_INSTALL) -r requirements.txt && break; \
+	  test $$try = 3 && exit 1; echo "pip install failed (try $$try of 3); retrying in 20 s"; sleep 20; done
 	$(PY) -m pip install -q --no-deps -e .
 	touch $@
 
