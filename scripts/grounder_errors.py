@@ -137,7 +137,7 @@ def main() -> None:
     ap.add_argument("--split", default="val")
     ap.add_argument("--encoder", default=None)
     ap.add_argument("--segmentation", default=None)
-    ap.add_argument("--filter-rule", default="compete", choices=NeuralBackend.FILTER_RULES)
+    ap.add_argument("--filter-rule", default="rivals", choices=NeuralBackend.FILTER_RULES)
     ap.add_argument("--examples", type=int, default=0, help="print this many wrong traces per top kind")
     args = ap.parse_args()
     torch.set_num_threads(1)

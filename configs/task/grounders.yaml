@@ -9,5 +9,5 @@ task:
   encoder: null          # null: the encoder / segmentation the checkpoint was trained on
   segmentation: null
   max_questions: null    # evaluate only the first N questions of the split
-  filter_rule: compete   # compete (c must beat every rival concept) | margin (Table 1: within gamma of the best)
+  filter_rule: rivals    # rivals (c must beat every rival concept) | compete (that and within gamma of the best) | margin (Table 1: within gamma of the best, and a floor)
   use_floor: true        # margin rule: also the calibrated similarity floor (false: pure Table-1 margin rule)

@@ -81,7 +81,7 @@ def _bench_neural(jobs, scenes, args) -> None:
 
         torch.manual_seed(args.seed)
         memory = ConceptMemory("hashing", embedder=hashing_embedder).build()
-        grounders = Grounders(1280, memory.dim, memory=memory, hyper_input="delta_pair", hyper_hidden=128)
+        grounders = Grounders(1280, memory.dim, memory=memory, hyper_input="delta_zeta", hyper_hidden=128)
         source = "random init, 1280-d features"
     dim = grounders.visual_dim
     feats = {}

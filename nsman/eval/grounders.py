@@ -8,7 +8,7 @@ Prints (Markdown):
 3. REF / VQA accuracy of the ground-truth programs run on the NeuralBackend (objects = cached
    detections, ids = matched ground-truth ids) next to the SymbolicBackend (ground-truth scene
    graph): their difference is the perception error. Further rows run the margin filter rule with
-   the calibrated floor and the pure Table-1 margin rule (no floor), next to the default competitive
+   the calibrated floor and the pure Table-1 margin rule (no floor), next to the default rivals
    rule (``task.filter_rule``; docs/grounders.md). Columns follow ``nsman.eval.question_types``.
 """
 
@@ -92,7 +92,7 @@ def run(cfg: DictConfig) -> dict:
     if t.get("max_questions"):
         questions = questions[: int(t.max_questions)]
     scenes = {sid: load_scene(dataset_dir / "scenes" / split_name / sid / "scene.json") for sid in {q["scene_id"] for q in questions}}
-    rule = str(t.get("filter_rule", "compete"))
+    rule = str(t.get("filter_rule", "rivals"))
     backends = {"symbolic": SymbolicBackend(),
                 "neural": NeuralBackend(module.model, cache.scenes, use_floor=bool(t.use_floor), filter_rule=rule)}
     if rule != "margin":

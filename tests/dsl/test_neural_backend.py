@@ -124,39 +124,53 @@ def test_heldout_vocabulary_words_ground_through_minilm():
     assert np.mean(rates) >= 0.6, rates
 
 
-def test_competitive_filter_keeps_what_no_rival_concept_explains_better(setup):
-    """filter_rule=compete: n is kept for c when it is within gamma of the best member (Table 1) and
-    F(n, c) >= F(n, c') for every trained rival c' (never c's compatible concepts: a category and its
-    instances); it can return several objects or none."""
+@pytest.mark.parametrize("gamma", [None, 0.01])
+def test_rivals_and_competitive_filters_keep_what_no_rival_concept_explains_better(setup, gamma):
+    """filter_rule=rivals (default): n is kept for c when F(n, c) >= F(n, c') for every trained rival c'
+    (never c's compatible concepts: a category and its instances), whatever the other members score;
+    filter_rule=compete also requires n within gamma of the best member (Table 1). Both can return
+    several objects or none. A tiny gamma makes the two rules differ."""
     backend, cache, _, _ = setup
     g = backend.g
+    assert backend.filter_rule == "rivals"
     assert g.concept_compat, "calibration stores the concept compatibility table"
     cat = g.concept_compat["category"]
     some_instance = next(k for k in cat if k.startswith("open:"))
     assert any(c.startswith("category:") for c in cat[some_instance])  # an instance is compatible with its category
-    margin = NeuralBackend(g, backend.features, filter_rule="margin")
-    sid = next(iter(cache.scenes))
-    scene = detection_scene(cache[sid])
-    gc, gm = backend.bind(scene), margin.bind(scene)
-    every = np.ones(len(scene), dtype=bool)
-    for attr in ("color", "material", "category"):
-        keys, mat = g.concept_matrix(attr)
-        for kind, value in keys[:6]:
-            rows = g.competitors(attr, (kind, value))
-            if rows is None:
-                continue
-            assert keys.index((kind, value)) not in rows
-            sims = g.visual[attr](gc._visual(), mat).detach().numpy()
-            own = sims[:, keys.index((kind, value))]
-            rival = own >= sims[:, rows].max(1)
-            assert np.array_equal(gc.filter(attr, every, value), rival & (own >= own.max() - g.gamma - 1e-6))
-            assert not gc.filter(attr, ~every, value).any()
-            half = every.copy()
-            half[::2] = False
-            expect = rival & half & (own >= own[half].max() - g.gamma - 1e-6)
-            assert np.array_equal(gc.filter(attr, half, value), expect)
-        # the margin rule keeps the best member whenever the floor allows; both stay masks of the scene
-        assert gm.filter(attr, every, keys[0][1]).shape == every.shape
+    saved_gamma = g.gamma
+    try:
+        g.gamma = saved_gamma if gamma is None else gamma
+        compete = NeuralBackend(g, backend.features, filter_rule="compete")
+        margin = NeuralBackend(g, backend.features, filter_rule="margin")
+        sid = next(iter(cache.scenes))
+        scene = detection_scene(cache[sid])
+        gr, gc, gm = NeuralBackend(g, backend.features).bind(scene), compete.bind(scene), margin.bind(scene)
+        every = np.ones(len(scene), dtype=bool)
+        half = every.copy()
+        half[::2] = False
+        differ = 0
+        for attr in ("color", "material", "category"):
+            keys, mat = g.concept_matrix(attr)
+            for kind, value in keys[:6]:
+                rows = g.competitors(attr, (kind, value))
+                if rows is None:
+                    continue
+                assert keys.index((kind, value)) not in rows
+                sims = g.visual[attr](gc._visual(), mat).detach().numpy()
+                own = sims[:, keys.index((kind, value))]
+                rival = own >= sims[:, rows].max(1)
+                for mask in (every, half):
+                    within = own >= own[mask].max() - g.gamma - 1e-6
+                    assert np.array_equal(gr.filter(attr, mask, value), rival & mask)
+                    assert np.array_equal(gc.filter(attr, mask, value), rival & mask & within)
+                    differ += int(not np.array_equal(rival & mask, rival & mask & within))
+                assert not gr.filter(attr, ~every, value).any() and not gc.filter(attr, ~every, value).any()
+            # the margin rule keeps the best member whenever the floor allows; all stay masks of the scene
+            assert gm.filter(attr, every, keys[0][1]).shape == every.shape
+        if gamma is not None:
+            assert differ > 0, "a tiny gamma must make the competitive rule drop some rival-approved objects"
+    finally:
+        g.gamma = saved_gamma
     with pytest.raises(ValueError):
         NeuralBackend(g, backend.features, filter_rule="nope")
 

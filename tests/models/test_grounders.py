@@ -6,7 +6,16 @@ import pytest
 import torch
 
 from nsman.models.components.concept_memory import ConceptMemory, hashing_embedder
-from nsman.models.components.grounders import SpatialGrounder, VisualGrounder, hinge_loss, location_scores
+from nsman.models.components.grounders import (
+    HYPER_INPUTS,
+    Grounders,
+    SpatialGrounder,
+    VisualGrounder,
+    hinge_loss,
+    location_scores,
+)
+from nsman.perception.relation_features import relation_features
+from nsman.scene.relations import hyper_relation_tensor
 from tests.models.grounding_fixture import trained_tiny
 
 torch.set_num_threads(1)
@@ -40,6 +49,22 @@ def test_grounder_shapes_and_location_aggregation():
     mask = torch.tensor([True, True, True])
     assert torch.allclose(location_scores(logits, mask), torch.tensor([2.0, 1.0, 0.0]), atol=1e-4)
     assert torch.allclose(location_scores(logits, torch.tensor([True, False, True])), torch.tensor([1.0, 0.0, 0.0]), atol=1e-4)
+
+
+def test_hyper_inputs_carry_the_boxes_hyper_tests_only_in_delta_zeta():
+    boxes = torch.tensor([[0.0, 0.0, 0, .1, .1, .1], [0.3, 0.0, 0, .1, .1, .1], [0.0, 0.5, 0, .1, .1, .1],
+                          [0.9, 0.9, 0, .2, .1, .1]])
+    rel = relation_features(boxes)
+    for mode in HYPER_INPUTS:
+        g = Grounders(4, 6, 8, 8, hyper_input=mode)
+        x = g.hyper_inputs(rel)
+        assert x.shape == (4, 4, 4, g.hyper.feat.in_features)
+        assert g.hyper(x, torch.randn(2, 6)).shape == (2, 4, 4, 4)
+    x = Grounders(4, 6, 8, 8, hyper_input="delta_zeta").hyper_inputs(rel)
+    zeta = torch.from_numpy(hyper_relation_tensor(boxes.numpy())).permute(1, 2, 3, 0).float()
+    assert torch.equal(x[..., -2:], zeta)
+    assert x[0, 1, 2, -2] == 1 and x[0, 2, 1, -1] == 1  # object 0 is closer to 1 than to 2
+    assert Grounders(4, 6, 8, 8, hyper_input="delta_zeta").hyper_inputs(rel[:0, :0]).shape[:3] == (0, 0, 0)
 
 
 def test_concept_memory_embeds_values_words_and_new_concepts():

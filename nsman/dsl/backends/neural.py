@@ -8,10 +8,13 @@ truth directly). Primitive semantics follow Table 1 of the paper:
 - ``filter``: ``{n in V1 | sum_{m in V1} [F(m, c) - F(n, c) > gamma] = 0}``, i.e. the members within
   gamma of the best match (Table 1 prints ``gamma + F(m,c) - F(n,c) > 0``, which with m = n excludes
   every object; the text, "similarity difference from all other objects is not above gamma", fixes the
-  sign). ``filter_rule="compete"`` (default) also requires that no rival concept (``Grounders.competitors``)
-  explains n better, which lets a filter return the empty set; ``filter_rule="margin"`` uses an absolute
-  floor calibrated on training objects (``Grounders.filter_floor``) instead, and ``use_floor=False``
-  gives the pure Table-1 rule.
+  sign). ``filter_rule="rivals"`` (default) replaces it, for a concept with trained rivals
+  (``Grounders.competitors``), by "no rival concept explains n better": membership no longer depends on
+  the other members (the gamma rule drops a red object that is less red than the reddest one), and a
+  filter can return the empty set. ``filter_rule="compete"`` requires both; ``filter_rule="margin"`` uses the
+  gamma rule with an absolute floor calibrated on training objects (``Grounders.filter_floor``), and
+  ``use_floor=False`` gives the pure Table-1 rule. Concepts without rivals (no trained table) always use
+  the gamma rule and the floor.
 - ``query``: ``argmax_c sigma(F(n1, c))`` over the memory's values of the attribute.
 - ``same``: the objects whose ``query`` value equals that of the given object (itself excluded).
 - ``relate`` / ``hyper_relate``: ``sigma(F) >= 0.5``; ``locate``: ``argmax_n F^L(n, c)``.
@@ -55,10 +58,10 @@ def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneG
 class NeuralBackend:
     name = "neural"
 
-    FILTER_RULES = ("compete", "margin")
+    FILTER_RULES = ("compete", "rivals", "margin")
 
     def __init__(self, grounders: Grounders, features: Mapping[str, SceneFeatures] | None = None,
-                 batched: bool = True, use_floor: bool = True, filter_rule: str = "compete",
+                 batched: bool = True, use_floor: bool = True, filter_rule: str = "rivals",
                  relax_unique: bool = True, relax_empty: float = 0.5, relax_lead: float = 0.02):
         if filter_rule not in self.FILTER_RULES:
             raise ValueError(f"filter_rule must be one of {', '.join(self.FILTER_RULES)}, got {filter_rule!r}")
@@ -244,10 +247,10 @@ class NeuralGrounding:
             return mask.copy()
         s = self._filter_sims(attr, concept)
         margin = s - (s[mask].max() - self.g.gamma)  # Table 1: within gamma of the best member
-        rivals = self._rival_sims(attr, concept) if self.b.filter_rule == "compete" else None
+        rivals = self._rival_sims(attr, concept) if self.b.filter_rule in ("compete", "rivals") else None
         if rivals is not None:
-            # competitive rule, instead of the floor: c must explain n at least as well as every rival concept
-            margin = np.minimum(margin, s - rivals)
+            # instead of the floor: c must explain n at least as well as every rival concept
+            margin = s - rivals if self.b.filter_rule == "rivals" else np.minimum(margin, s - rivals)
         elif self.b.use_floor:
             margin = np.minimum(margin, s - self.g.floor(attr, None if concept in self.embeddings else concept))
         return self._record(mask, margin)

@@ -22,11 +22,16 @@ from torch import nn
 from nsman.domain.spatial import HYPER_RELATIONS, RELATIONS
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.models.components.concept_memory import ConceptMemory
+from nsman.perception.relation_features import RELATION_FEATURE_DIM
+from nsman.scene.relations import hyper_relation_tensor
 
-RELATION_DIM = 12 + len(RELATIONS)  # r_nm = [b_n ; b_m ; zeta(b_n, b_m)]
+RELATION_DIM = RELATION_FEATURE_DIM  # r_nm = [b_n ; b_m ; zeta(b_n, b_m)]
 # F^H inputs: "delta" = delta r_nmk = r_nm - r_nk (the paper; b_n cancels out of it, so "n is closer
-# to m than to k" is not a function of it), "delta_pair" = [delta r_nmk ; r_nm].
-HYPER_INPUTS = ("delta", "delta_pair")
+# to m than to k" is not a function of it), "delta_pair" = [delta r_nmk ; r_nm], "delta_zeta" =
+# [delta r_nmk ; r_nm ; zeta^H(b_n, b_m, b_k)]: the appendix's hyper-relation tests on the boxes, as
+# r_nm carries zeta, the binary relation tests.
+HYPER_INPUTS = ("delta", "delta_pair", "delta_zeta")
+HYPER_DIMS = {"delta": RELATION_DIM, "delta_pair": 2 * RELATION_DIM, "delta_zeta": 2 * RELATION_DIM + len(HYPER_RELATIONS)}
 # The concept kinds ``query_<attr>`` chooses among (open instance names are filter-only).
 QUERY_KINDS = {a: (a,) for a in ATTRIBUTES}
 
@@ -87,8 +92,7 @@ class Grounders(nn.Module):
         self.visual = nn.ModuleDict({a: VisualGrounder(visual_dim, text_dim, joint_dim) for a in ATTRIBUTES})
         # relation_hidden > 0: F^R's Theta_1 is a GELU MLP too (a departure, see docs/grounders.md)
         self.relation = SpatialGrounder(RELATION_DIM, text_dim, spatial_dim, relation_hidden)
-        hdim = RELATION_DIM * (2 if hyper_input == "delta_pair" else 1)
-        self.hyper = SpatialGrounder(hdim, text_dim, spatial_dim, hyper_hidden)
+        self.hyper = SpatialGrounder(HYPER_DIMS[hyper_input], text_dim, spatial_dim, hyper_hidden)
         self.memory = memory if memory is not None else ConceptMemory()
         self.register_buffer("v_mean", torch.zeros(visual_dim))
         self.register_buffer("v_std", torch.ones(visual_dim))
@@ -101,11 +105,17 @@ class Grounders(nn.Module):
         self.concept_compat: dict[str, dict[str, list[str]]] = {}
 
     def hyper_inputs(self, rel: torch.Tensor) -> torch.Tensor:
-        """F^H's input from (N, N, D) relation features: delta r_nmk (paper), or [delta r_nmk ; r_nm]."""
+        """F^H's input from (N, N, D) relation features: delta r_nmk (paper), [delta r_nmk ; r_nm], or
+        [delta r_nmk ; r_nm ; zeta^H], zeta^H from the boxes b_n that r_nm starts with."""
         delta = rel[:, :, None, :] - rel[:, None, :, :]
         if self.hyper_input == "delta":
             return delta
-        return torch.cat([delta, rel[:, :, None, :].expand_as(delta)], dim=-1)
+        parts = [delta, rel[:, :, None, :].expand_as(delta)]
+        if self.hyper_input == "delta_zeta":
+            boxes = rel[:, 0, :6] if rel.shape[0] else rel.new_zeros((0, 6))
+            zeta = torch.from_numpy(hyper_relation_tensor(boxes.detach().cpu().numpy()))  # (H, N, N, N)
+            parts.append(zeta.permute(1, 2, 3, 0).to(rel))
+        return torch.cat(parts, dim=-1)
 
     def standardise(self, v: torch.Tensor) -> torch.Tensor:
         return (v - self.v_mean) / self.v_std
