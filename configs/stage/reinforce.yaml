@@ -19,6 +19,8 @@ reinforce:
   epochs: 3
   use_gold_tags: false       # true: the record's tags instead of the tagger's
   keep_best: true            # the checkpoint keeps the weights of the best val/acc (the start included)
+  supervised_weight: 1.0     # + this x the parser stage's loss on its own training programs (0: pure REINFORCE)
+  supervised_batch: 16       # programs per step for that term
   num_threads: 1
 
 module:
@@ -32,6 +34,8 @@ module:
   samples_per_question: ${reinforce.samples_per_question}
   use_gold_tags: ${reinforce.use_gold_tags}
   keep_best: ${reinforce.keep_best}
+  supervised_weight: ${reinforce.supervised_weight}
+  supervised_batch: ${reinforce.supervised_batch}
   eval_split: val
   num_threads: ${reinforce.num_threads}
 

@@ -296,6 +296,15 @@ for _a in ATTRIBUTES:
 assert set(HANDLERS) == set(PRIMITIVES), set(PRIMITIVES) ^ set(HANDLERS)
 
 
+_CONNECTORS = ("of", "to", "from", "than", "as")
+
+
+def _joined(arg, connector: str) -> str:
+    """A relation phrase and its connector, once: 'left' -> 'left of', 'left of' and 'closer to' as they are."""
+    words = str(arg).split()
+    return str(arg) if words and words[-1] in _CONNECTORS else f"{arg} {connector}"
+
+
 def _describe_step(step: Step, in_descs: list[str]) -> str:
     """Running description of a branch for failure messages ('white book', 'front of white book')."""
     n = step.name
@@ -304,9 +313,9 @@ def _describe_step(step: Step, in_descs: list[str]) -> str:
     if n.startswith("filter_"):
         return f"{step.arg} {in_descs[0]}".strip() if in_descs[0] else step.arg  # type: ignore[return-value]
     if n == "relate":
-        return f"{step.arg} of {in_descs[0] or 'it'}"
+        return f"{_joined(step.arg, 'of')} {in_descs[0] or 'it'}"
     if n == "hyper_relate":
-        return f"{step.arg} to {in_descs[0] or 'it'} than {in_descs[1] or 'it'}"
+        return f"{_joined(step.arg, 'to')} {in_descs[0] or 'it'} than {in_descs[1] or 'it'}"
     if n.startswith("same_"):
         return f"same {n[5:]} as {in_descs[0] or 'it'}"
     if n in ("and", "or"):

@@ -9,6 +9,13 @@ else 0 (no gold program is read). Loss, with a moving-average baseline ``b <- 0.
 
     L = - mean_q (r_q - b) * sum_tau log pi(y_tau | y_<tau, q)
 
+With ``supervised_weight`` > 0 (the default config: 1.0) every step also adds that weight times the
+parser stage's own teacher-forced loss on a batch of the programs the parser stage was trained on
+(the same ``n_samples`` / ``seed`` / ``sample_by`` sample of the same training split, read from the
+parser checkpoint's run config: no labels beyond the curriculum's). It anchors the policy where the
+reward cannot tell programs apart: a yes/no answer is right by chance half the time, so a program
+that compares colours for "the same material?" earns reward too.
+
 Metric: ``val/acc`` (greedy decoding, answer accuracy with the full neural pipeline);
 ``val/acc_before`` is the same before the first update.
 
@@ -47,6 +54,8 @@ class LitReinforce(NSManModule):
         use_gold_tags: bool = False,
         use_floor: bool = True,
         keep_best: bool = True,
+        supervised_weight: float = 0.0,
+        supervised_batch: int = 16,
         train_split: str = "train",
         eval_split: str = "val",
         num_threads: int | None = 1,
@@ -114,6 +123,23 @@ class LitReinforce(NSManModule):
         dm = self.trainer.datamodule
         records = list(dm.train_records) + [r for rs in dm.eval_records.values() for r in rs]
         self._tag(records)
+        if h.supervised_weight > 0:
+            self._frozen["supervised"] = self.supervised_examples()
+
+    def supervised_examples(self) -> list:
+        """The parser stage's training programs as :class:`~nsman.models.lit_parser.Example` s: the same
+        sample (``n_samples``, ``seed``, ``sample_by``, train split of its run config) of this dataset."""
+        from nsman.data.questions import load_questions, sample_uniform
+        from nsman.models.lit_parser import example_of
+
+        dm = (self.parser.run_config or {}).get("datamodule") or {}
+        if "n_samples" not in dm:
+            raise ValueError(f"{self.hparams.parser_ckpt}: the parser checkpoint's run config names no training "
+                             "sample (datamodule.n_samples); retrain it (python train.py stage=parser) or set "
+                             "reinforce.supervised_weight=0")
+        recs = sample_uniform(load_questions(self.hparams.dataset_dir, dm.get("train_split", "train")),
+                              dm["n_samples"], int(dm.get("seed", 0)), dm.get("sample_by", "template"))
+        return [example_of(r) for r in recs]
 
     def _tag(self, records: list[dict]) -> None:
         todo = [r for r in records if r["id"] not in self._queries]
@@ -190,6 +216,13 @@ class LitReinforce(NSManModule):
             self.baseline = float(r.mean())
         adv = r - self.baseline
         loss = -(adv * logps.sum(1)).mean()
+        sup = self._frozen.get("supervised")
+        if sup:
+            picks = [sup[i] for i in torch.randint(len(sup), (int(self.hparams.supervised_batch),)).tolist()]
+            ce, attn = self.parser.loss(picks, float(self.parser.hparams.word_dropout))
+            sl = ce + float(self.parser.hparams.attn_weight) * attn
+            loss = loss + float(self.hparams.supervised_weight) * sl
+            self.log("train/supervised_loss", sl, batch_size=len(picks))
         d = float(self.hparams.baseline_decay)
         self.baseline = d * self.baseline + (1 - d) * float(r.mean())
         self.reward.update(r.mean())

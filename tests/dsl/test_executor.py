@@ -125,6 +125,13 @@ def test_unique_failures_name_step_and_objects(toy_scene):
     assert r.failure.kind == "empty" and "no object matches 'red book'" in str(r.failure)
 
 
+@pytest.mark.parametrize("arg, phrase", [("left", "left of mug"), ("left of", "left of mug")])
+def test_failure_descriptions_name_a_relation_phrase_once(toy_scene, arg, phrase):
+    """The parser binds words ('left of', 'closer to'); the connector is not repeated after them."""
+    r = execute(f"scene filter_category[mug] unique relate[{arg}] filter_color[blue] unique", toy_scene)
+    assert r.failure.kind == "empty" and f"no object matches 'blue {phrase}'" in str(r.failure)
+
+
 def test_unknown_concept_word_is_a_failure(toy_scene):
     r = execute("scene filter_color[mauve] count", toy_scene)
     assert not r.ok and r.failure.kind == "concept" and r.failure.step == 1

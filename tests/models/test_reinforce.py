@@ -101,3 +101,35 @@ def test_checkpoint_config_carries_the_parser(module):
     rebuilt.load_state_dict(again.state_dict())
     assert rebuilt.in_vocab.tokens == m.in_vocab.tokens
     assert all(k.startswith("parser.") for k in rebuilt.state_dict())  # grounders are not in the checkpoint
+
+
+def test_supervised_anchor_uses_the_parser_stages_own_programs(module, tiny_dataset, monkeypatch):
+    """supervised_weight > 0: the parser stage's sample (n_samples / seed / sample_by of its run config)
+    of this dataset's training split, and a loss term of that weight on a batch of it."""
+    from nsman.data.questions import QuestionsDataModule
+    from nsman.models.lit_parser import example_of
+
+    m, rec = module
+    m.hparams.dataset_dir, m.hparams.supervised_weight, m.hparams.supervised_batch = str(tiny_dataset), 2.0, 4
+    with pytest.raises(ValueError, match="supervised_weight=0"):
+        m.supervised_examples()  # a parser checkpoint without its training sample in the run config
+    m.parser.run_config = {"datamodule": {"n_samples": 12, "seed": 3, "sample_by": "template"}}
+    dm = QuestionsDataModule(str(tiny_dataset), n_samples=12, seed=3, eval_splits=())
+    dm.setup()
+    sup = m.supervised_examples()
+    assert sup == [example_of(r) for r in dm.train_records] and len(sup) == 12
+    monkeypatch.setattr(m, "log", lambda *a, **k: None)
+    monkeypatch.setattr(m, "rewards", lambda *a: torch.tensor([1.0]))
+    m.baseline = 1.0  # r - b = 0: only the supervised term is left
+    m._frozen["supervised"] = sup
+    m.parser.hparams.word_dropout = 0.0
+    m.parser.eval()  # as during REINFORCE (on_train_epoch_start): no dropout
+    seen = []
+    real_loss = m.parser.loss
+    monkeypatch.setattr(m.parser, "loss", lambda ex, wd=0.0: (seen.append(ex), real_loss(ex, wd))[1])
+    loss = m.training_step([rec], 0)
+    assert len(seen) == 1 and len(seen[0]) == 4 and all(e in sup for e in seen[0])
+    ce, attn = real_loss(seen[0])
+    assert loss.item() == pytest.approx(2.0 * (ce + m.parser.hparams.attn_weight * attn).item(), rel=1e-5) and loss.item() > 0
+    m._frozen.pop("supervised")
+    assert m.training_step([rec], 1).item() == pytest.approx(0.0, abs=1e-6)  # pure REINFORCE: r - b = 0
