@@ -12,7 +12,7 @@ dataset_dir: ${paths.dataset_dir}
 splits: [train, val, gen_test]
 encoder: efficientnet_lite0      # efficientnet_lite0 (offline ImageNet weights) | resnet50 (paper) | cnn
 encoder_weights: null            # resnet50: local ImageNet state dict (.pth); else torchvision downloads it
-crop_size: null                  # null: the encoder's default (64 for efficientnet_lite0 and cnn, 112 for resnet50)
+crop_size: null                  # null: the encoder's default (128 for efficientnet_lite0, 64 for cnn, 112 for resnet50)
 bf16: true                       # bf16 autocast on CPU (AMX): 2-4x faster
 batch_size: 64
 segmentation: depth              # gt | depth | maskrcnn

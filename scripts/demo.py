@@ -165,8 +165,11 @@ def show_trace(data: str) -> None:
     grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
     enc, seg = grounders.feature_source()
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, "val"))
+    from omegaconf import OmegaConf
+
+    n_best = int(OmegaConf.load(ROOT / "configs" / "task" / "vqa.yaml").task.n_best)  # as eval.py decodes
     model = NSMAN(Parser.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt"),
-                  NeuralBackend(grounders.model, cache.scenes), cache.scenes)
+                  NeuralBackend(grounders.model, cache.scenes), cache.scenes, n_best=n_best)
     records = load_questions(ds, "val")
     rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in cache.scenes), records[0])
     result = model.answer(cache[rec["scene_id"]], rec["question"])

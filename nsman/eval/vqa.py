@@ -69,7 +69,7 @@ def full_pipeline(model, records: list[dict], parsed: list, cache) -> tuple[list
         ok = False
         if p.ok:
             feats = cache.scenes.get(rec["scene_id"])
-            out, _, err = model.execute(p.program, feats if feats is not None else rec["scene_id"], trace=False)
+            _, out, _, err = model.execute_first(p, feats if feats is not None else rec["scene_id"], trace=False)
             if out is not None and out.ok:
                 ok = answers_match(out.answer_json(), rec["answer"])
             else:
@@ -97,7 +97,7 @@ def build_model(cfg: DictConfig, split: str):
     parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
     backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)),
                             relax_unique=bool(t.get("relax_unique", True)))
-    return NSMAN(parser, backend, cache.scenes), cache, f"{encoder}-{segmentation}"
+    return NSMAN(parser, backend, cache.scenes, n_best=int(t.get("n_best", 1))), cache, f"{encoder}-{segmentation}"
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -114,7 +114,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     words = [r["words"] for r in records]
 
     t0 = time.perf_counter()
-    parsed = model.parser.parse_batch(words)
+    parsed = model.parser.parse_batch(words, n_best=model.n_best)
     t_parse = time.perf_counter() - t0
     t0 = time.perf_counter()
     correct, failed = full_pipeline(model, records, parsed, cache)

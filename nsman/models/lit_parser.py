@@ -154,6 +154,7 @@ class LitParser(NSManModule):
 
     @torch.no_grad()
     def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
+        """Greedy decoding and binding, one :class:`ParsedAbstract` per query."""
         assert self.net is not None, "the parser has no vocabulary yet (train it, or load a checkpoint)"
         out: list[ParsedAbstract] = []
         for i in range(0, len(queries), batch_size):
@@ -161,15 +162,38 @@ class LitParser(NSManModule):
             src, lengths = self._src(chunk)
             ids, alpha = self.net.greedy(src, lengths, self.hparams.max_len, self.constraint(chunk))
             ids, alpha = ids.cpu().tolist(), alpha.cpu().numpy()
-            for b, q in enumerate(chunk):
-                toks = self.out_vocab.decode(ids[b])
-                att = alpha[b, : len(toks), : len(q.tokens)]
-                try:
-                    bindings = bind(toks, q.tokens, att)
-                    out.append(ParsedAbstract(toks, bindings, att))
-                except BindingError as e:
-                    out.append(ParsedAbstract(toks, [], att, str(e)))
+            out.extend(self._parsed(q, ids[b], alpha[b]) for b, q in enumerate(chunk))
         return out
+
+    @torch.no_grad()
+    def parse_abstract_nbest(self, queries: list[Abstracted], k: int, batch_size: int = 128) -> list[list[ParsedAbstract]]:
+        """Beam search of width ``k``: per query its (at most k) distinct decodings, most probable first."""
+        assert self.net is not None, "the parser has no vocabulary yet (train it, or load a checkpoint)"
+        out: list[list[ParsedAbstract]] = []
+        for i in range(0, len(queries), batch_size):
+            chunk = queries[i:i + batch_size]
+            src, lengths = self._src(chunk)
+            rep = [q for q in chunk for _ in range(k)]
+            c = self.constraint(rep)
+            ids, scores, alpha = self.net.beam(src, lengths, k, self.hparams.max_len, c)
+            ids, scores, alpha = ids.cpu().tolist(), scores.cpu(), alpha.cpu().numpy()
+            for b, q in enumerate(chunk):
+                cands = [self._parsed(q, ids[b][j], alpha[b, j]) for j in range(k) if not torch.isinf(scores[b, j])]
+                seen, uniq = set(), []
+                for p in cands:
+                    if tuple(p.tokens) not in seen:
+                        seen.add(tuple(p.tokens))
+                        uniq.append(p)
+                out.append(uniq)
+        return out
+
+    def _parsed(self, q: Abstracted, ids: list[int], alpha: np.ndarray) -> ParsedAbstract:
+        toks = self.out_vocab.decode(ids)
+        att = alpha[: len(toks), : len(q.tokens)]
+        try:
+            return ParsedAbstract(toks, bind(toks, q.tokens, att), att)
+        except BindingError as e:
+            return ParsedAbstract(toks, [], att, str(e))
 
     # ------------------------------------------------------------------ lightning
     def training_step(self, batch: list[dict], _):

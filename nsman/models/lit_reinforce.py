@@ -95,6 +95,9 @@ class LitReinforce(NSManModule):
     def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
         return self.parser.parse_abstract(queries, batch_size)
 
+    def parse_abstract_nbest(self, queries: list[Abstracted], k: int, batch_size: int = 128) -> list[list[ParsedAbstract]]:
+        return self.parser.parse_abstract_nbest(queries, k, batch_size)
+
     def attach_run_config(self, cfg: dict[str, Any]) -> None:
         if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
             cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}

@@ -127,9 +127,12 @@ class NSMAN:
     detections the neural backend grounds.
     """
 
-    def __init__(self, parser, backend, features: Mapping[str, SceneFeatures] | None = None):
+    def __init__(self, parser, backend, features: Mapping[str, SceneFeatures] | None = None, n_best: int = 1):
         self.parser = parser
         self.backend = backend
+        # n_best > 1: beam search of that width, and the first program of the beam that executes without
+        # a Failure answers (execution-guided decoding); 1: greedy decoding, the one program
+        self.n_best = int(n_best)
         self.features: Mapping[str, SceneFeatures] = features if features is not None else getattr(backend, "features", {})
         self._scenes: dict[str, SceneGraph] = {}
 
@@ -211,6 +214,21 @@ class NSMAN:
             return None, graph, f"cannot execute on scene {graph.scene_id!r}: {e}"
         return out, graph, None
 
+    def execute_first(self, parsed, scene: SceneLike, trace: bool = True) -> tuple[Program | None, ExecutionResult | None, SceneGraph | None, str | None]:
+        """Execution-guided choice among a parse's programs (``parsed.program``, then its
+        ``alternatives``): (program, result, scene, error) of the first that executes without a
+        Failure, else of the most probable one, so its failure is the one explained."""
+        first = None
+        for program in [parsed.program, *parsed.alternatives]:
+            out, graph, err = self.execute(program, scene, trace=trace)
+            if err is None and out is not None and out.ok:
+                return program, out, graph, None
+            if first is None:
+                first = (program, out, graph, err)
+            if err is not None:  # the scene itself is the problem: no other program helps
+                break
+        return first
+
     def answer(self, scene: SceneLike, text: str | list[str], tags: list[str] | None = None, trace: bool = True) -> Result:
         return self.answer_batch([scene], [text], None if tags is None else [tags], trace=trace)[0]
 
@@ -222,7 +240,7 @@ class NSMAN:
             raise ValueError(f"answer_batch: {len(scenes)} scenes but {len(texts)} queries")
         texts = [t if isinstance(t, str | list) else str(t) for t in texts]
         try:
-            parsed = self.parser.parse_batch(list(texts), None if tags is None else [list(t) for t in tags])
+            parsed = self.parser.parse_batch(list(texts), None if tags is None else [list(t) for t in tags], n_best=self.n_best)
         except Exception as e:  # noqa: BLE001 - a user query never gives a traceback
             return [Result(t if isinstance(t, str) else " ".join(t), error=f"cannot parse the query: {type(e).__name__}: {e}")
                     for t in texts]
@@ -232,8 +250,7 @@ class NSMAN:
             if p.words and self.unknown_words(p.words):
                 r.program, r.error = None, unknown_message(p.words)
             if r.error is None and r.program is not None:
-                r.execution, r.scene, err = self.execute(p.program, scene, trace=trace)
-                r.error = err
+                r.program, r.execution, r.scene, r.error = self.execute_first(p, scene, trace=trace)
             out.append(r)
         return out
 

@@ -54,6 +54,8 @@ class ParseResult:
     program: Program | None = None
     arg_spans: dict[int, tuple[int, int]] = field(default_factory=dict)  # step -> word span
     error: str | None = None
+    # with n_best > 1: the other programs of the beam that bind and build, most probable first
+    alternatives: list[Program] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -134,8 +136,13 @@ class Parser:
     def parse(self, text: str, tags: list[str] | None = None) -> ParseResult:
         return self.parse_batch([text], None if tags is None else [tags])[0]
 
-    def parse_batch(self, texts: list[str] | list[list[str]], tags: list[list[str]] | None = None) -> list[ParseResult]:
-        """Parse many queries (text, or pre-split word lists) with one tagger and one decoder pass."""
+    def parse_batch(self, texts: list[str] | list[list[str]], tags: list[list[str]] | None = None,
+                    n_best: int = 1) -> list[ParseResult]:
+        """Parse many queries (text, or pre-split word lists) with one tagger and one decoder pass.
+
+        ``n_best`` > 1 decodes by beam search of that width: ``program`` is the most probable decoding
+        that binds and builds, ``alternatives`` the others (for execution-guided selection, see
+        :meth:`nsman.models.nsman.NSMAN.execute_first`)."""
         results = [
             ParseResult(t if isinstance(t, str) else " ".join(t), split_words(t) if isinstance(t, str) else list(t))
             for t in texts
@@ -166,21 +173,34 @@ class Parser:
                 continue
             todo.append(r)
         if todo:
-            parsed = self.parser.parse_abstract([r.query for r in todo])
-            for r, p in zip(todo, parsed):
-                r.tokens = p.tokens
-                if p.error is not None:
-                    r.error = f"cannot parse the query: {p.error}"
-                    continue
-                if not p.tokens:
-                    r.error = "cannot parse the query: the parser produced no program"
-                    continue
-                r.arg_spans = p.spans(r.query)
-                try:
-                    r.program = build_program(p.tokens, r.words, r.arg_spans, self.singularise)
-                except ProgramParseError as e:
-                    r.error = f"cannot parse the query: the parser produced an invalid program ({e})"
+            queries = [r.query for r in todo]
+            nbest = (self.parser.parse_abstract_nbest(queries, n_best) if n_best > 1
+                     else [[p] for p in self.parser.parse_abstract(queries)])
+            for r, cands in zip(todo, nbest):
+                for p in cands:
+                    program, error = self._build(r, p)
+                    if r.program is None and r.error is None:
+                        r.tokens = p.tokens
+                        if program is None:
+                            r.error = error
+                        else:
+                            r.program, r.arg_spans = program, p.spans(r.query)
+                    elif r.error is not None and program is not None:  # the best decoding failed: take this one
+                        r.tokens, r.program, r.arg_spans, r.error = p.tokens, program, p.spans(r.query), None
+                    elif program is not None:
+                        r.alternatives.append(program)
         return results
+
+    def _build(self, r: ParseResult, p) -> tuple[Program | None, str | None]:
+        """(program, None) of one decoding, or (None, why it is no program)."""
+        if p.error is not None:
+            return None, f"cannot parse the query: {p.error}"
+        if not p.tokens:
+            return None, "cannot parse the query: the parser produced no program"
+        try:
+            return build_program(p.tokens, r.words, p.spans(r.query), self.singularise), None
+        except ProgramParseError as e:
+            return None, f"cannot parse the query: the parser produced an invalid program ({e})"
 
 
 def build_program(tokens: list[str], words: list[str], arg_spans: dict[int, tuple[int, int]],

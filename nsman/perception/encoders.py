@@ -107,7 +107,7 @@ class _LiteFeatures(nn.Module):
         return self.net.extract_features(x).mean((2, 3))
 
 
-def build_efficientnet_lite0(weights_path: str | None = None, pretrained: bool = True, crop_size: int = 64, bf16: bool = True):
+def build_efficientnet_lite0(weights_path: str | None = None, pretrained: bool = True, crop_size: int = 128, bf16: bool = True):
     from efficientnet_lite_pytorch import EfficientNet
 
     if pretrained:

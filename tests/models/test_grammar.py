@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from nsman.models.components.grammar import DecodeConstraint, gold_masks
@@ -90,3 +91,41 @@ def test_a_dead_end_allows_only_end():
     for t in ("scene", "filter_category[CAT]", "exist"):
         c.advance([TOKENS.index(t)])
     assert _allowed(c) == {"<END>"}  # a Bool at the depth limit, a CAT left: nothing viable
+
+
+def test_beam_search_width_one_is_greedy_and_beams_are_sorted_well_typed_programs():
+    torch.manual_seed(0)
+    vocab = Vocab(TOKENS)
+    qs = [_query("what color is the mug ?", "O O O O B-CAT O"), _query("are there more mugs than red bowls ?",
+                                                                       "O O O B-CAT O B-COL B-CAT O")]
+    net = Seq2Seq(12, len(TOKENS), hidden=16, embed=8).eval()
+    src = torch.tensor([[4, 5, 6, 7, 8, 9, 0, 0], [4, 5, 6, 7, 8, 10, 11, 9]])
+    lengths = torch.tensor([6, 8])
+    g_ids, g_alpha = net.greedy(src, lengths, 30, DecodeConstraint(TOKENS, qs))
+    b_ids, b_scores, b_alpha = net.beam(src, lengths, 1, 30, DecodeConstraint(TOKENS, qs))
+    for i in range(2):
+        assert vocab.decode(b_ids[i, 0].tolist()) == vocab.decode(g_ids[i].tolist())
+    k = 4
+    ids, scores, alpha = net.beam(src, lengths, k, 30, DecodeConstraint(TOKENS, [q for q in qs for _ in range(k)]))
+    assert ids.shape[:2] == (2, k) and alpha.shape[:3] == (2, k, ids.shape[2]) and alpha.shape[3] == 8
+    assert bool((scores[:, :-1] >= scores[:, 1:]).all())  # best first
+    from nsman.dsl.program import parse_program
+    from nsman.dsl.typecheck import check
+
+    for i, q in enumerate(qs):
+        seqs = [tuple(vocab.decode(ids[i, j].tolist())) for j in range(k) if not torch.isinf(scores[i, j])]
+        assert len(set(seqs)) == len(seqs) and seqs  # distinct beams
+        for toks in seqs:
+            if END in ids[i, seqs.index(toks)].tolist():
+                check(parse_program(" ".join(t.replace("[CAT]", "[mug]").replace("[COL]", "[red]") for t in toks)))
+        # a beam's score is its log-probability under the constrained policy, recomputed by teacher forcing
+        row = ids[i, 0].tolist()
+        row = row[: row.index(END) + 1]
+        tgt_in = torch.tensor([[1] + row[:-1]])
+        with torch.no_grad():
+            logits, _ = net(src[i:i + 1, : int(lengths[i])], lengths[i:i + 1], tgt_in)
+            logits[:, :, PAD] = float("-inf")
+            logits[:, :, 1] = float("-inf")
+            logits = logits.masked_fill(~gold_masks(TOKENS, [q], torch.tensor([row])), float("-inf"))
+            lp = logits.log_softmax(-1)[0, torch.arange(len(row)), torch.tensor(row)].sum()
+        assert float(lp) == pytest.approx(float(scores[i, 0]), abs=1e-4)

@@ -68,6 +68,12 @@ def test_parser_binds_words_and_gives_clear_messages(trained, tiny_dataset):
     emb = ok[0].arg_embeddings("glove")
     assert set(emb) == set(ok[0].arg_spans) and next(iter(emb.values())).shape == (50,)
     assert example_of(recs[0]).target == tuple(recs[0]["program_abstract"])
+    # beam search: a program per query, the other decodings distinct from it and from each other
+    beams = p.parse_batch([r["words"] for r in recs], tags=[r["tags"] for r in recs], n_best=3)
+    assert sum(b.ok for b in beams) >= sum(r.ok for r in results) - 2
+    for b in beams:
+        progs = [str(x) for x in ([b.program] if b.ok else []) + b.alternatives]
+        assert len(set(progs)) == len(progs) and len(b.alternatives) <= 2
 
 
 def test_eval_task_parser_prints_table2_and_table4(trained, tiny_dataset, capsys):

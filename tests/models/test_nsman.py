@@ -23,11 +23,11 @@ from nsman.scene.sample import LayoutConfig, sample_layout
 class StubParser:
     """``parse_batch`` with the real Parser's contract: a ParseResult per text, errors as messages."""
 
-    def __init__(self, programs: dict[str, str]):
-        self.programs = programs
+    def __init__(self, programs: dict[str, str | list[str]]):
+        self.programs = programs  # text -> program, or the programs of a beam (most probable first)
         self.parser = type("P", (), {"in_vocab": Vocab(list(SPECIALS) + ["how", "many", "things", "the", "pick", "up"])})()
 
-    def parse_batch(self, texts, tags=None):
+    def parse_batch(self, texts, tags=None, n_best=1):
         out = []
         for t in texts:
             words = split_words(t) if isinstance(t, str) else list(t)
@@ -35,7 +35,9 @@ class StubParser:
             if not words:
                 r.error = "empty query: say what to find or do"
             elif t in self.programs:
-                r.program = parse_program(self.programs[t])
+                beam = self.programs[t] if isinstance(self.programs[t], list) else [self.programs[t]]
+                r.program = parse_program(beam[0])
+                r.alternatives = [parse_program(p) for p in beam[1:n_best]]
             else:
                 r.error = "cannot parse the query: stub"
             out.append(r)
@@ -92,6 +94,22 @@ def test_failures_are_messages_not_tracebacks(scene):
         assert amb.kind == "failure" and "unique" in amb.message and "FAILED" in amb.format()
     no_graph = model.answer("t_000000", "How many things are there?")
     assert no_graph.kind == "failure" and "SceneGraph" in no_graph.message
+
+
+def test_execution_guided_choice_takes_the_first_program_that_executes(scene):
+    progs, lone, twin = _programs(scene)
+    beam = [f"scene filter_category[{lone.category}] count query_color", f"scene filter_category[{lone.category}] unique"]
+    progs = {**progs, "the things": beam}
+    if twin:
+        progs["the twins"] = [f"scene filter_category[{twin}] unique", f"scene filter_category[{twin}] unique query_color"]
+    greedy = NSMAN(StubParser(progs), SymbolicBackend())
+    guided = NSMAN(StubParser(progs), SymbolicBackend(), n_best=2)
+    assert greedy.answer(scene, "the things").failure.kind == "type"  # one program: its failure
+    r = guided.answer(scene, "the things")
+    assert r.ok and r.answer == lone.id and str(r.program) == beam[1]  # the beam's next program executes
+    if twin:  # no program of the beam executes: the most probable one's failure is explained
+        r = guided.answer(scene, "the twins")
+        assert r.kind == "failure" and "unique" in r.message and str(r.program) == progs["the twins"][0]
 
 
 VISUAL_DIM = 12

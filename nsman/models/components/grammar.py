@@ -162,6 +162,12 @@ class DecodeConstraint:
         """[B, V] bool: True where the token is allowed next."""
         return torch.tensor([self.allowed(b) for b in range(len(self.stacks))], dtype=torch.bool, device=device)
 
+    def reorder(self, rows) -> None:
+        """Row ``i`` takes the state of row ``rows[i]`` (beam search keeps the best continuations)."""
+        self.stacks = [self.stacks[r] for r in rows]
+        self.left = [self.left[r] for r in rows]
+        self.done = [self.done[r] for r in rows]
+
     def advance(self, ids) -> None:
         """Consume one chosen token id per sequence."""
         for b, i in enumerate(ids):

@@ -129,6 +129,55 @@ class Seq2Seq(nn.Module):
                 break
         return torch.cat(ids, 1), torch.cat(alphas, 1)
 
+    @torch.no_grad()
+    def beam(self, src: torch.Tensor, lengths: torch.Tensor, k: int, max_len: int = 40, constraint=None):
+        """Beam search of width ``k``: (token ids [B, k, T], total log-probs [B, k], attention [B, k, T, S]),
+        the beams of each input best first. Log-probs are of the softmax over the allowed tokens.
+
+        ``constraint`` must hold ``B * k`` rows (each query repeated ``k`` times, input-major); it is
+        reordered along with the beams. With k = 1 the result is the greedy decoding.
+        """
+        enc, state = self.encode(src, lengths)
+        b, s = src.shape
+        enc = enc.repeat_interleave(k, 0)
+        mask = (src != PAD).repeat_interleave(k, 0)
+        state = state.repeat_interleave(k, 1)
+        scores = torch.full((b, k), float("-inf"), device=src.device)
+        scores[:, 0] = 0.0  # one live beam per input at the start
+        tok = torch.full((b * k, 1), START, dtype=torch.long, device=src.device)
+        done = torch.zeros(b * k, dtype=torch.bool, device=src.device)
+        ids = torch.zeros((b * k, 0), dtype=torch.long, device=src.device)
+        alphas = torch.zeros((b * k, 0, s), device=src.device)
+        for _ in range(max_len):
+            logits, alpha, state = self._step(enc, mask, tok, state)
+            logits = logits.squeeze(1)
+            logits[:, PAD] = float("-inf")
+            logits[:, START] = float("-inf")
+            if constraint is not None:
+                logits = logits.masked_fill(~constraint.mask(logits.device), float("-inf"))
+            logp = logits.log_softmax(-1)
+            # a finished beam continues with PAD at no cost
+            logp[done] = float("-inf")
+            logp[done, PAD] = 0.0
+            v = logp.shape[-1]
+            total = (scores.reshape(b * k, 1) + logp).reshape(b, k * v)
+            scores, flat = total.topk(k, dim=-1)
+            parent = (flat // v + torch.arange(b, device=src.device)[:, None] * k).reshape(-1)
+            dead = torch.isinf(scores).reshape(-1)  # fewer than k allowed continuations: no beam here
+            t = (flat % v).reshape(-1).masked_fill(dead, PAD)
+            state = state[:, parent]
+            ids = torch.cat([ids[parent], t[:, None]], 1)
+            alphas = torch.cat([alphas[parent], alpha[parent]], 1)
+            done = done[parent]
+            if constraint is not None:
+                constraint.reorder(parent.tolist())
+                constraint.advance(t.tolist())
+            done = done | (t == END) | (t == PAD) | dead
+            tok = t[:, None]
+            if bool(done.all()):
+                break
+        return ids.reshape(b, k, -1), scores, alphas.reshape(b, k, ids.shape[1], s)
+
     def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None):
         """Sampled decoding for REINFORCE: (token ids [B, T], log-probs [B, T], attention [B, T, S]).
 
