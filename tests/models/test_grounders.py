@@ -75,6 +75,12 @@ def test_concept_memory_embeds_values_words_and_new_concepts():
     assert torch.allclose(red, mem.tables["color"].embeddings[mem.tables["color"].index("red")])
     # a word outside the vocabulary still embeds (by the text model), and resolves to its nearest concept
     assert mem.embed_word(("color",), "reddish").shape == red.shape
+    assert not torch.allclose(mem.embed_word(("color",), "reddish"), red)
+    # a stored training word grounds as its concept, exactly; a held-out word by its own embedding
+    left = mem.tables["relation"].embeddings[mem.tables["relation"].index("left")]
+    assert mem.value_of(("relation",), "left of") == ("relation", "left")
+    assert torch.equal(mem.embed_word(("relation",), "left of"), left)
+    assert torch.equal(mem.embed_word(("relation",), "Left  of"), left)  # normalised like value_of
     assert mem.nearest(("relation",), "to the left") == ("relation", "left")
     mem.add("color", "teal", ["teal", "teal coloured"])
     assert "teal" in mem.values("color") and mem.value_of(("color",), "teal coloured") == ("color", "teal")

@@ -86,6 +86,35 @@ def test_fused_optimizer_and_linear_schedule():
     assert not isinstance(LitTagger(arch="gru").configure_optimizers(), dict)
 
 
+def test_decode_gives_the_best_well_formed_iob_sequence():
+    from nsman.models.components.tagger import decode
+
+    idx = {t: i for i, t in enumerate(TAGS)}
+
+    def logits(rows):
+        out = torch.full((len(rows), len(TAGS)), -5.0)
+        for i, prefs in enumerate(rows):
+            for t, v in prefs.items():
+                out[i, idx[t]] = v
+        return out
+
+    # "plastic cup": argmax would give B-MAT I-CAT (I-CAT cannot follow a MAT span)
+    a = logits([{"O": 3.0}, {"B-MAT": 3.0}, {"I-CAT": 2.0, "B-CAT": 1.5}])
+    # "to the right of": a span continues; an I- tag cannot open the query
+    b = logits([{"I-REL": 2.0, "B-REL": 1.0}, {"I-REL": 3.0}, {"I-REL": 3.0}])
+    batch = torch.stack([a, b])
+    valid = torch.ones(2, 3, dtype=torch.bool)
+    assert decode(batch, valid, [3, 3]) == [["O", "B-MAT", "B-CAT"], ["B-REL", "I-REL", "I-REL"]]
+    # padding past a query's end and truncated (invalid) words
+    valid[1, 2] = False
+    out = decode(batch, valid, [3, 2])
+    assert out[1] == ["B-REL", "I-REL"] and out[0] == ["O", "B-MAT", "B-CAT"]
+    invalid = torch.tensor([[True, True, False]])
+    assert decode(a[None], invalid, [3]) == [["O", "B-MAT", "O"]]
+    for tags in decode(torch.randn(4, 7, len(TAGS)), torch.ones(4, 7, dtype=torch.bool), [7, 5, 1, 0]):
+        assert all(not t.startswith("I-") or (p != "O" and p[2:] == t[2:]) for p, t in zip(["O", *tags], tags))
+
+
 def test_bad_options_raise():
     with pytest.raises(ValueError, match="precision"):
         LitTagger(arch="gru", precision="fp8")

@@ -188,17 +188,14 @@ class ConceptMemory(nn.Module):
         return None
 
     def embed_word(self, kinds: tuple[str, ...], word: str) -> torch.Tensor:
-        """The embedding e_c a program argument grounds with: a canonical value's concept embedding,
-        otherwise the text model's embedding of the word itself (training, held-out or unseen words)."""
-        w = normalise(word)
-        as_value = w.replace(" ", "_")
-        for k in kinds:
-            t = self.tables.get(k)
-            if t is not None:
-                i = t.index(as_value)
-                if i is not None:
-                    return t.embeddings[i]
-        return self.embed_words([w])[0]
+        """The embedding e_c a program argument grounds with: the concept embedding of a canonical value
+        or of a stored training word's concept ("right of" grounds as ``right``, exactly), otherwise the
+        text model's embedding of the word itself (held-out or unseen words)."""
+        hit = self.value_of(kinds, word)
+        if hit is not None:
+            t = self.tables[hit[0]]
+            return t.embeddings[t.index(hit[1])]
+        return self.embed_words([normalise(word)])[0]
 
     def nearest(self, kinds: tuple[str, ...], word: str, embedding: torch.Tensor | None = None) -> tuple[str, str]:
         """The (kind, value) a word names: exact match first, else the most similar concept embedding."""

@@ -88,7 +88,45 @@ class GloveGRUTagger(nn.Module):
 TAGGERS: dict[str, type[nn.Module]] = {"transformer": TransformerTagger, "gru": GloveGRUTagger}
 
 
+def iob_transitions() -> torch.Tensor:
+    """[K, K] bool over TAGS: may tag ``j`` follow tag ``i``? ``I-X`` only continues ``B-X`` or ``I-X``."""
+    ok = torch.ones(len(TAGS), len(TAGS), dtype=torch.bool)
+    for j, t in enumerate(TAGS):
+        if t.startswith("I-"):
+            ok[:, j] = torch.tensor([p in (f"B-{t[2:]}", t) for p in TAGS])
+    return ok
+
+
 def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int]) -> list[list[str]]:
-    """Greedy tags per word; an invalid (truncated) word is tagged ``O``."""
-    best = logits.argmax(-1).masked_fill(~valid, 0).tolist()
-    return [[TAGS[i] for i in row[:n]] for row, n in zip(best, lengths)]
+    """The most probable *well-formed* IOB tag sequence per query (Viterbi over the per-word
+    log-softmax with the IOB transitions: no ``I-X`` opens a span or follows another concept); an
+    invalid (truncated) word is tagged ``O``."""
+    b, n, k = logits.shape
+    if n == 0:
+        return [[] for _ in lengths]
+    emit = logits.float().log_softmax(-1)
+    only_o = torch.full((k,), float("-inf"))
+    only_o[0] = 0.0
+    emit = torch.where(valid[..., None], emit, only_o)
+    trans = torch.where(iob_transitions(), 0.0, float("-inf"))  # [K_prev, K_cur]
+    start = torch.tensor([0.0 if not t.startswith("I-") else float("-inf") for t in TAGS])
+    score = emit[:, 0] + start
+    back = []
+    for t in range(1, n):
+        cand = score[:, :, None] + trans[None]  # [B, K_prev, K_cur]
+        best, arg = cand.max(1)
+        live = torch.tensor([t < m for m in lengths])[:, None]
+        score = torch.where(live, best + emit[:, t], score)  # past a query's end its score stays put
+        back.append(torch.where(live, arg, torch.arange(k).expand(b, k)))
+    out = []
+    for i, m in enumerate(lengths):
+        if m == 0:
+            out.append([])
+            continue
+        j = int(score[i].argmax())
+        path = [j]
+        for t in range(m - 1, 0, -1):
+            j = int(back[t - 1][i, j])
+            path.append(j)
+        out.append([TAGS[x] for x in reversed(path)])
+    return out
