@@ -177,18 +177,15 @@ class Parser:
             nbest = (self.parser.parse_abstract_nbest(queries, n_best) if n_best > 1
                      else [[p] for p in self.parser.parse_abstract(queries)])
             for r, cands in zip(todo, nbest):
-                for p in cands:
-                    program, error = self._build(r, p)
-                    if r.program is None and r.error is None:
-                        r.tokens = p.tokens
-                        if program is None:
-                            r.error = error
-                        else:
-                            r.program, r.arg_spans = program, p.spans(r.query)
-                    elif r.error is not None and program is not None:  # the best decoding failed: take this one
-                        r.tokens, r.program, r.arg_spans, r.error = p.tokens, program, p.spans(r.query), None
-                    elif program is not None:
-                        r.alternatives.append(program)
+                built = [(p, *self._build(r, p)) for p in cands]
+                good = [(p, program) for p, program, _ in built if program is not None]
+                if good:  # the most probable decoding that builds; the others stay as alternatives
+                    (p, r.program), r.alternatives = good[0], [program for _, program in good[1:]]
+                    r.tokens, r.arg_spans = p.tokens, p.spans(r.query)
+                elif built:
+                    r.tokens, r.error = built[0][0].tokens, built[0][2]
+                else:
+                    r.error = "cannot parse the query: the parser produced no program"
         return results
 
     def _build(self, r: ParseResult, p) -> tuple[Program | None, str | None]:
