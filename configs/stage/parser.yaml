@@ -11,6 +11,9 @@ parser:
   attn_weight: 1.0           # weight of the slot-attention loss (binding supervision)
   word_dropout: 0.1          # plain words -> <UNK> during training (robustness to unseen phrasings)
   constrained: true          # grammar-constrained decoding: well-typed prefixes, every tagged phrase bound once
+  answer_types: true         # answer-type head: a program may only end in a value type it gives >= answer_floor
+  answer_weight: 1.0         # weight of its cross-entropy (the label: the type of the program's value)
+  answer_floor: 0.1
   epochs: 60
   batch_size: 32
   n_eval: null               # evaluate on this many questions per split (null: all)
@@ -26,6 +29,9 @@ module:
   attn_weight: ${parser.attn_weight}
   word_dropout: ${parser.word_dropout}
   constrained: ${parser.constrained}
+  answer_types: ${parser.answer_types}
+  answer_weight: ${parser.answer_weight}
+  answer_floor: ${parser.answer_floor}
   eval_splits: [val, gen_test]
   num_threads: ${parser.num_threads}
 

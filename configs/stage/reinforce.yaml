@@ -21,6 +21,8 @@ reinforce:
   keep_best: true            # the checkpoint keeps the weights of the best val/acc (the start included)
   supervised_weight: 1.0     # + this x the parser stage's loss on its own training programs (0: pure REINFORCE)
   supervised_batch: 16       # programs per step for that term
+  answer_weight: 1.0         # + this x the answer-type head's loss toward the rewarded samples' / gold answers' types
+  restrict_samples: false    # true: samples end only in the types the answer-type head allows (as decoding does)
   num_threads: 1
 
 module:
@@ -36,6 +38,8 @@ module:
   keep_best: ${reinforce.keep_best}
   supervised_weight: ${reinforce.supervised_weight}
   supervised_batch: ${reinforce.supervised_batch}
+  answer_weight: ${reinforce.answer_weight}
+  restrict_samples: ${reinforce.restrict_samples}
   eval_split: val
   num_threads: ${reinforce.num_threads}
 

@@ -4,8 +4,12 @@
 (uniform over families / templates), ground-truth tags and programs. Loss: cross-entropy on the
 primitive sequence plus, at each slot step, cross-entropy of the tag-restricted attention toward
 the phrase the slot takes (``args[step]``), so the attention the binder reads points at arguments.
+With ``answer_types`` (the default config) an :class:`~nsman.models.components.answer_type.AnswerTypeHead`
+learns the type of each program's value from the same programs (cross-entropy, weight
+``answer_weight``), and decoding may only end a program in a type it gives at least ``answer_floor``.
 Metric: exact program accuracy (primitives and every bound argument span), ``val/acc`` and
-``gen_test/acc``; ``*/acc_primitives`` counts the primitive sequence alone.
+``gen_test/acc``; ``*/acc_primitives`` counts the primitive sequence alone, ``*/acc_answer_type``
+the head's most probable type.
 
 The input vocabulary is built from the training sample at ``setup`` and written into the stored
 run config (``module.in_vocab``), so the checkpoint rebuilds the module alone.
@@ -21,9 +25,11 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
+from nsman.dsl.primitives import Type
 from nsman.models.base import NSManModule
+from nsman.models.components.answer_type import ANSWER_TYPES, AnswerTypeHead, answer_type, set_nll
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
-from nsman.models.components.grammar import DecodeConstraint, gold_masks
+from nsman.models.components.grammar import DecodeConstraint, completable, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
@@ -70,6 +76,9 @@ class LitParser(NSManModule):
         word_dropout: float = 0.1,
         max_len: int = 40,
         constrained: bool = True,
+        answer_types: bool = False,
+        answer_weight: float = 1.0,
+        answer_floor: float = 0.1,
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         num_threads: int | None = 1,
     ):
@@ -81,8 +90,10 @@ class LitParser(NSManModule):
         self.eval_splits = tuple(eval_splits)
         self.acc = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
         self.acc_prim = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
+        self.acc_type = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
         self.in_vocab: Vocab | None = None
         self.net: Seq2Seq | None = None
+        self.answer_head: AnswerTypeHead | None = None
         if in_vocab is not None:
             self._build(list(in_vocab))
 
@@ -91,6 +102,8 @@ class LitParser(NSManModule):
         self.in_vocab = Vocab(tokens)
         h = self.hparams
         self.net = Seq2Seq(len(self.in_vocab), len(self.out_vocab), h.hidden, h.embed, 2, h.dropout)
+        if h.answer_types:
+            self.answer_head = AnswerTypeHead(len(self.in_vocab), dropout=h.dropout)
 
     def setup(self, stage: str | None = None) -> None:
         if self.net is not None:
@@ -125,8 +138,15 @@ class LitParser(NSManModule):
         t = t.to(self.device)
         return t[:, :-1], t[:, 1:]
 
-    def loss(self, examples: list[Example], word_dropout: float = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
-        """(primitive cross-entropy, slot-attention cross-entropy) under teacher forcing."""
+    def supervised_loss(self, examples: list[Example], word_dropout: float = 0.0) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+        """The parser stage's objective on programs: (weighted total, its terms by name)."""
+        ce, attn, ans = self.loss(examples, word_dropout)
+        total = ce + self.hparams.attn_weight * attn + self.hparams.answer_weight * ans
+        return total, {"ce": ce, "attn_loss": attn, "answer_loss": ans}
+
+    def loss(self, examples: list[Example], word_dropout: float = 0.0) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(primitive cross-entropy, slot-attention cross-entropy, answer-type cross-entropy; 0 without
+        the head) under teacher forcing."""
         assert self.net is not None
         src, lengths = self._src([e.query for e in examples], word_dropout)
         tgt_in, tgt_out = self._tgt([e.target for e in examples])
@@ -145,12 +165,44 @@ class LitParser(NSManModule):
                 a = alpha[b, step, cands]
                 attn_terms.append(-torch.log(a[cands.index(pos)] / a.sum().clamp_min(1e-12) + 1e-9))
         attn = torch.stack(attn_terms).mean() if attn_terms else logits.new_zeros(())
-        return ce, attn
+        ans = logits.new_zeros(())
+        if self.answer_head is not None:
+            ans = set_nll(self.answer_head(src, lengths), [frozenset({answer_type(e.target)}) for e in examples])
+        return ce, attn, ans
 
     # ------------------------------------------------------------------ inference
-    def constraint(self, queries: list[Abstracted]) -> DecodeConstraint | None:
-        """The grammar that restricts decoding of these queries (None when ``constrained=False``)."""
-        return DecodeConstraint(self.out_vocab.tokens, queries) if self.hparams.constrained else None
+    @torch.no_grad()
+    def answer_probs(self, queries: list[Abstracted]) -> torch.Tensor | None:
+        """[B, len(ANSWER_TYPES)] the answer-type head's probabilities (None without the head)."""
+        if self.answer_head is None or not queries:
+            return None
+        was = self.answer_head.training
+        self.answer_head.eval()
+        src, lengths = self._src(queries)
+        probs = self.answer_head(src, lengths).softmax(-1).cpu()
+        self.answer_head.train(was)
+        return probs
+
+    def answer_sets(self, queries: list[Abstracted]) -> list[frozenset[Type] | None]:
+        """Per query, the value types its program may end in: those the head gives ``answer_floor``
+        or more (None: any type, without the head or when no program of those types could bind
+        every tagged phrase)."""
+        probs = self.answer_probs(queries)
+        if probs is None:
+            return [None] * len(queries)
+        out: list[frozenset[Type] | None] = []
+        for q, types in zip(queries, AnswerTypeHead.allowed(probs, float(self.hparams.answer_floor))):
+            left = tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS)
+            out.append(types if completable((), left, answers=types) else None)
+        return out
+
+    def constraint(self, queries: list[Abstracted], answers: list[frozenset[Type] | None] | None = None) -> DecodeConstraint | None:
+        """The grammar that restricts decoding of these queries (None when ``constrained=False``);
+        ``answers``: the value types each may end in (default: :meth:`answer_sets`)."""
+        if not self.hparams.constrained:
+            return None
+        return DecodeConstraint(self.out_vocab.tokens, queries,
+                                answers=self.answer_sets(queries) if answers is None else answers)
 
     @torch.no_grad()
     def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
@@ -174,7 +226,7 @@ class LitParser(NSManModule):
             chunk = queries[i:i + batch_size]
             src, lengths = self._src(chunk)
             rep = [q for q in chunk for _ in range(k)]
-            c = self.constraint(rep)
+            c = self.constraint(rep, [a for a in self.answer_sets(chunk) for _ in range(k)])
             ids, scores, alpha = self.net.beam(src, lengths, k, self.hparams.max_len, c)
             ids, scores, alpha = ids.cpu().tolist(), scores.cpu(), alpha.cpu().numpy()
             for b, q in enumerate(chunk):
@@ -197,16 +249,22 @@ class LitParser(NSManModule):
 
     # ------------------------------------------------------------------ lightning
     def training_step(self, batch: list[dict], _):
-        ce, attn = self.loss([example_of(r) for r in batch], self.hparams.word_dropout)
-        loss = ce + self.hparams.attn_weight * attn
+        loss, parts = self.supervised_loss([example_of(r) for r in batch], self.hparams.word_dropout)
         self.log("train/loss", loss, batch_size=len(batch), prog_bar=True)
-        self.log("train/attn_loss", attn, batch_size=len(batch))
+        self.log("train/attn_loss", parts["attn_loss"], batch_size=len(batch))
+        if self.answer_head is not None:
+            self.log("train/answer_loss", parts["answer_loss"], batch_size=len(batch))
         return loss
 
     def validation_step(self, batch: list[dict], _, dataloader_idx: int = 0):
         split = self.eval_splits[dataloader_idx]
         examples = [example_of(r) for r in batch]
         parsed = self.parse_abstract([e.query for e in examples])
+        probs = self.answer_probs([e.query for e in examples])
+        if probs is not None:
+            for e, row in zip(examples, probs.argmax(-1).tolist()):
+                self.acc_type[split].update(float(ANSWER_TYPES[row] == answer_type(e.target)))
+            self.log(f"{split}/acc_answer_type", self.acc_type[split], batch_size=len(batch), add_dataloader_idx=False)
         for e, p in zip(examples, parsed):
             prim_ok = tuple(p.tokens) == e.target
             bound = {b.step: b.position for b in p.bindings}

@@ -9,6 +9,15 @@ else 0 (no gold program is read). Loss, with a moving-average baseline ``b <- 0.
 
     L = - mean_q (r_q - b) * sum_tau log pi(y_tau | y_<tau, q)
 
+With ``answer_weight`` > 0 and a parser with an answer-type head, every step also trains the head
+toward the value types of the question's rewarded samples, or, when none was rewarded, every type
+its gold answer can have (an integer: Int or Obj; see :mod:`nsman.models.components.answer_type`):
+the head that restricts what decoded programs may end in then learns the phrasings of every training
+question, not only those of the parser's programs. Samples are drawn from the grammar alone
+(``restrict_samples=false``): restricted by the head, the policy never tries a type the head has
+not learned for a phrasing (the parser stage's head calls "Count the mugs." an Action: no such
+phrasing among its 300 programs), so neither the policy nor the head could learn it.
+
 With ``supervised_weight`` > 0 (the default config: 1.0) every step also adds that weight times the
 parser stage's own teacher-forced loss on a batch of the programs the parser stage was trained on
 (the same ``n_samples`` / ``seed`` / ``sample_by`` sample of the same training split, read from the
@@ -56,6 +65,8 @@ class LitReinforce(NSManModule):
         keep_best: bool = True,
         supervised_weight: float = 0.0,
         supervised_batch: int = 16,
+        answer_weight: float = 0.0,
+        restrict_samples: bool = False,
         train_split: str = "train",
         eval_split: str = "val",
         num_threads: int | None = 1,
@@ -213,7 +224,8 @@ class LitReinforce(NSManModule):
             return None
         recs, queries = [p[0] for p in pairs], [p[1] for p in pairs]
         src, lengths = self.parser._src(queries)
-        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len), self.parser.constraint(queries))
+        answers = None if self.hparams.restrict_samples else [None] * len(queries)
+        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len), self.parser.constraint(queries, answers))
         r = self.rewards(recs, queries, ids, alpha).to(logps.device)
         if self.baseline is None:
             self.baseline = float(r.mean())
@@ -222,10 +234,14 @@ class LitReinforce(NSManModule):
         sup = self._frozen.get("supervised")
         if sup:
             picks = [sup[i] for i in torch.randint(len(sup), (int(self.hparams.supervised_batch),)).tolist()]
-            ce, attn = self.parser.loss(picks, float(self.parser.hparams.word_dropout))
-            sl = ce + float(self.parser.hparams.attn_weight) * attn
+            sl, _ = self.parser.supervised_loss(picks, float(self.parser.hparams.word_dropout))
             loss = loss + float(self.hparams.supervised_weight) * sl
             self.log("train/supervised_loss", sl, batch_size=len(picks))
+        if self.parser.answer_head is not None and self.hparams.answer_weight > 0:
+            al = self.answer_loss(batch, self.rewarded_types(recs, ids, r))
+            if al is not None:
+                loss = loss + float(self.hparams.answer_weight) * al
+                self.log("train/answer_loss", al, batch_size=len(batch))
         d = float(self.hparams.baseline_decay)
         self.baseline = d * self.baseline + (1 - d) * float(r.mean())
         self.reward.update(r.mean())
@@ -233,6 +249,32 @@ class LitReinforce(NSManModule):
         self.log("train/reward", self.reward, batch_size=len(recs), prog_bar=True)
         self.log("train/baseline", self.baseline, batch_size=len(recs))
         return loss
+
+    def rewarded_types(self, records: list[dict], ids: torch.Tensor, rewards: torch.Tensor) -> dict[str, frozenset]:
+        """Question id -> the value types of its sampled programs that earned the reward."""
+        from nsman.models.components.answer_type import answer_type
+
+        out: dict[str, set] = {}
+        for rec, row, r in zip(records, ids.cpu().tolist(), rewards.tolist()):
+            toks = self.parser.out_vocab.decode(row)
+            if r > 0 and toks:
+                out.setdefault(rec["id"], set()).add(answer_type(toks))
+        return {k: frozenset(v) for k, v in out.items()}
+
+    def answer_loss(self, records: list[dict], rewarded: dict[str, frozenset] | None = None) -> torch.Tensor | None:
+        """The answer-type head's loss toward, per question, the value types of its rewarded samples
+        (``rewarded``), else every type its gold answer can be a value of
+        (:func:`~nsman.models.components.answer_type.types_of_answer`: an integer is a count or an
+        object); None when no question is taggable."""
+        from nsman.models.components.answer_type import set_nll, types_of_answer
+
+        live = [(r, self._queries[r["id"]]) for r in records if self._queries.get(r["id"]) is not None]
+        if not live:
+            return None
+        rewarded = rewarded or {}
+        targets = [rewarded.get(r["id"]) or types_of_answer(r["answer"]) for r, _ in live]
+        src, lengths = self.parser._src([q for _, q in live], float(self.parser.hparams.word_dropout))
+        return set_nll(self.parser.answer_head(src, lengths), targets)
 
     @torch.no_grad()
     def accuracy(self, records: list[dict]) -> list[bool]:

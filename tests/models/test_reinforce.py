@@ -129,7 +129,43 @@ def test_supervised_anchor_uses_the_parser_stages_own_programs(module, tiny_data
     monkeypatch.setattr(m.parser, "loss", lambda ex, wd=0.0: (seen.append(ex), real_loss(ex, wd))[1])
     loss = m.training_step([rec], 0)
     assert len(seen) == 1 and len(seen[0]) == 4 and all(e in sup for e in seen[0])
-    ce, attn = real_loss(seen[0])
-    assert loss.item() == pytest.approx(2.0 * (ce + m.parser.hparams.attn_weight * attn).item(), rel=1e-5) and loss.item() > 0
+    ce, attn, ans = real_loss(seen[0])
+    h = m.parser.hparams
+    assert loss.item() == pytest.approx(2.0 * (ce + h.attn_weight * attn + h.answer_weight * ans).item(), rel=1e-5)
+    assert loss.item() > 0
     m._frozen.pop("supervised")
     assert m.training_step([rec], 1).item() == pytest.approx(0.0, abs=1e-6)  # pure REINFORCE: r - b = 0
+
+
+def test_answer_head_learns_the_types_of_gold_answers(monkeypatch):
+    """answer_weight > 0: the parser's answer-type head is trained toward the types the gold answer can
+    have (an integer: Int or Obj), from question-answer pairs only."""
+    from nsman.dsl.primitives import Type
+    from nsman.models.components.answer_type import TYPE_INDEX
+
+    torch.manual_seed(0)
+    parser = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS) + WORDS, hidden=32, embed=16, answer_types=True,
+                       word_dropout=0.0)
+    m = LitReinforce(parser_module=parser, lr=1e-2, answer_weight=1.0)
+    rec = {"id": "q0", "scene_id": "s0", "words": WORDS, "tags": ["O"] * 6, "answer": 5, "task": "count"}
+    m._queries = {"q0": abstract(WORDS, ["O"] * 6), "q1": None}
+    monkeypatch.setattr(m, "log", lambda *a, **k: None)
+    monkeypatch.setattr(m, "rewards", lambda *a: torch.tensor([0.0]))
+    m.baseline = 0.0  # r - b = 0: only the answer-type term is left
+    m.parser.eval()
+    al = m.answer_loss([rec, {**rec, "id": "q1"}])  # an untaggable question is left out
+    probs = m.parser.answer_probs([m._queries["q0"]])[0]
+    assert al.item() == pytest.approx(-float(torch.log(probs[TYPE_INDEX[Type.INT]] + probs[TYPE_INDEX[Type.OBJ]])), rel=1e-4)
+    assert m.training_step([rec], 0).item() == pytest.approx(al.item(), rel=1e-5)  # nothing rewarded: the answer's types
+    # a rewarded sample names the type: a count, not an object, answered 5
+    ids = torch.tensor([m.out_vocab.encode(["scene", "count"]) + [2], m.out_vocab.encode(["scene", "unique"]) + [2]])
+    rewarded = m.rewarded_types([rec, rec], ids, torch.tensor([1.0, 0.0]))
+    assert rewarded == {"q0": {Type.INT}}
+    assert m.answer_loss([rec], rewarded).item() == pytest.approx(-float(torch.log(probs[TYPE_INDEX[Type.INT]])), rel=1e-4)
+    opt = torch.optim.Adam(m.parser.answer_head.parameters(), lr=5e-2)
+    for _ in range(30):
+        opt.zero_grad()
+        m.answer_loss([rec]).backward()
+        opt.step()
+    assert m.parser.answer_sets([m._queries["q0"]])[0] <= {Type.INT, Type.OBJ}
+    assert m.answer_loss([{**rec, "id": "q1"}]) is None

@@ -45,8 +45,10 @@ def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tu
     return rest + (output,), (left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:])
 
 
-def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int):
-    """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here."""
+def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int,
+          answers: frozenset[Type] | None = None):
+    """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here
+    (with ``answers``, a terminal output must also be one of those types)."""
     inputs, output, tag = sig
     k = len(inputs)
     if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
@@ -56,7 +58,7 @@ def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: i
     if len(stack) - k + 1 > max_depth:
         return None
     new_stack, new_left = _apply(stack, left, sig)
-    if output in TERMINAL and (len(new_stack) > 1 or any(new_left)):
+    if output in TERMINAL and (len(new_stack) > 1 or any(new_left) or (answers is not None and output not in answers)):
         return None
     return new_stack, new_left
 
@@ -76,10 +78,11 @@ def _flags(left: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(out)
 
 
-@lru_cache(maxsize=8)
-def _completable_states(max_depth: int) -> frozenset:
+@lru_cache(maxsize=64)
+def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) -> frozenset:
     """Every abstract state (type stack, which slot kinds still have unbound phrases) from which a
-    one-value, all-bound program can be reached: a backward fixpoint over the finite state graph.
+    one-value, all-bound program (whose value is one of ``answers``, None: any type) can be reached:
+    a backward fixpoint over the finite state graph.
     A step is :func:`_step` on the kind flags; a slot kind with phrases left may, after one more slot
     step, have some left (the flag stays) or none (``_step``'s decrement)."""
     sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS}, key=str)
@@ -92,7 +95,7 @@ def _completable_states(max_depth: int) -> frozenset:
         stack, flags = st
         nxt = []
         for sig in sigs:
-            after = _step(stack, flags, sig, max_depth)
+            after = _step(stack, flags, sig, max_depth, answers)
             if after is None:
                 continue
             nxt.append(after)
@@ -104,7 +107,7 @@ def _completable_states(max_depth: int) -> frozenset:
     for st, nxt in succ.items():
         for n in nxt:
             pred.setdefault(n, []).append(st)
-    good = {st for st in succ if len(st[0]) == 1 and not any(st[1])}
+    good = {st for st in succ if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
     queue = list(good)
     while queue:
         for p in pred.get(queue.pop(), ()):
@@ -114,9 +117,11 @@ def _completable_states(max_depth: int) -> frozenset:
     return frozenset(good)
 
 
-def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int = 4) -> bool:
-    """Whether some continuation ends as a one-value program with every tagged phrase bound."""
-    return (stack, _flags(left)) in _completable_states(max_depth)
+def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int = 4,
+                answers: frozenset[Type] | None = None) -> bool:
+    """Whether some continuation ends as a one-value program (of a type in ``answers``, None: any)
+    with every tagged phrase bound."""
+    return (stack, _flags(left)) in _completable_states(max_depth, answers)
 
 
 @lru_cache(maxsize=8)
@@ -125,7 +130,12 @@ def _row_cache(tokens: tuple[str, ...], max_depth: int) -> dict:
 
 
 class DecodeConstraint:
-    def __init__(self, out_tokens: list[str], queries: list[Abstracted], max_depth: int = 4):
+    """Per sequence of a batch: the grammar state of its decoded prefix. ``answers`` (one entry per
+    query, a set of :class:`Type` or None for any) restricts the type of the program's value, e.g.
+    to what an answer-type head predicts for the query."""
+
+    def __init__(self, out_tokens: list[str], queries: list[Abstracted], max_depth: int = 4,
+                 answers: list[frozenset[Type] | None] | None = None):
         self.tokens = list(out_tokens)
         self.max_depth = max_depth
         self.end = self.tokens.index(END_TOKEN)
@@ -137,24 +147,29 @@ class DecodeConstraint:
         self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
         self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
         self.done = [False] * len(queries)
-        # states recur across sequences and batches: one row per (type stack, unbound counts)
+        if answers is not None and len(answers) != len(queries):
+            raise ValueError(f"answers: {len(answers)} entries for {len(queries)} queries")
+        self.answers: list[frozenset[Type] | None] = ([None if a is None else frozenset(a) for a in answers]
+                                                      if answers is not None else [None] * len(queries))
+        # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
         self._rows = _row_cache(tuple(self.tokens), max_depth)
 
     def allowed(self, b: int) -> list[bool]:
         """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
         if self.done[b]:
             return [True] * len(self.tokens)
-        key = (self.stacks[b], self.left[b])
+        key = (self.stacks[b], self.left[b], self.answers[b])
         row = self._rows.get(key)
         if row is None:
-            stack, left = key
+            stack, left, answers = key
             out = [False] * len(self.tokens)
             for i, sig in enumerate(self.sig):
                 if sig is None:
                     continue
-                nxt = _step(stack, left, sig, self.max_depth)
-                out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth)
-            out[self.end] = (len(stack) == 1 and not any(left)) or not any(out)
+                nxt = _step(stack, left, sig, self.max_depth, answers)
+                out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth, answers)
+            ends = len(stack) == 1 and not any(left) and (answers is None or stack[0] in answers)
+            out[self.end] = ends or not any(out)
             row = self._rows[key] = out
         return list(row)
 
@@ -166,6 +181,7 @@ class DecodeConstraint:
         """Row ``i`` takes the state of row ``rows[i]`` (beam search keeps the best continuations)."""
         self.stacks = [self.stacks[r] for r in rows]
         self.left = [self.left[r] for r in rows]
+        self.answers = [self.answers[r] for r in rows]
         self.done = [self.done[r] for r in rows]
 
     def advance(self, ids) -> None:
