@@ -29,7 +29,7 @@ from nsman.dsl.primitives import Type
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import ANSWER_TYPES, AnswerTypeHead, answer_type, set_nll
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
-from nsman.models.components.grammar import DecodeConstraint, completable, gold_masks
+from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
@@ -185,16 +185,12 @@ class LitParser(NSManModule):
 
     def answer_sets(self, queries: list[Abstracted]) -> list[frozenset[Type] | None]:
         """Per query, the value types its program may end in: those the head gives ``answer_floor``
-        or more (None: any type, without the head or when no program of those types could bind
-        every tagged phrase)."""
+        or more (None: any type, without the head; the grammar also ignores a set no program of
+        the query could end in)."""
         probs = self.answer_probs(queries)
         if probs is None:
             return [None] * len(queries)
-        out: list[frozenset[Type] | None] = []
-        for q, types in zip(queries, AnswerTypeHead.allowed(probs, float(self.hparams.answer_floor))):
-            left = tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS)
-            out.append(types if completable((), left, answers=types) else None)
-        return out
+        return list(AnswerTypeHead.allowed(probs, float(self.hparams.answer_floor)))
 
     def constraint(self, queries: list[Abstracted], answers: list[frozenset[Type] | None] | None = None) -> DecodeConstraint | None:
         """The grammar that restricts decoding of these queries (None when ``constrained=False``);

@@ -81,6 +81,9 @@ def test_grammar_ends_a_program_only_in_an_allowed_type():
         b.advance([TOKENS.index(t)])
     assert _allowed(b) == {"scene"}
     assert not completable((), (0,) * len(CONCEPT_TAGS), answers=frozenset())
+    # a set no program of the query can end in restricts nothing; a reachable one stays (exist: depth 1)
+    assert DecodeConstraint(TOKENS, [q], answers=[frozenset()]).answers == [None]
+    assert DecodeConstraint(TOKENS, [q], max_depth=1, answers=[frozenset({Type.BOOL})]).answers == [frozenset({Type.BOOL})]
     with pytest.raises(ValueError, match="2 entries for 1 queries"):
         DecodeConstraint(TOKENS, [q], answers=[None, None])
 

@@ -132,7 +132,8 @@ def _row_cache(tokens: tuple[str, ...], max_depth: int) -> dict:
 class DecodeConstraint:
     """Per sequence of a batch: the grammar state of its decoded prefix. ``answers`` (one entry per
     query, a set of :class:`Type` or None for any) restricts the type of the program's value, e.g.
-    to what an answer-type head predicts for the query."""
+    to what an answer-type head predicts for the query; a set no program of that query could end in
+    (given its tagged phrases and ``max_depth``) restricts nothing."""
 
     def __init__(self, out_tokens: list[str], queries: list[Abstracted], max_depth: int = 4,
                  answers: list[frozenset[Type] | None] | None = None):
@@ -149,8 +150,10 @@ class DecodeConstraint:
         self.done = [False] * len(queries)
         if answers is not None and len(answers) != len(queries):
             raise ValueError(f"answers: {len(answers)} entries for {len(queries)} queries")
-        self.answers: list[frozenset[Type] | None] = ([None if a is None else frozenset(a) for a in answers]
-                                                      if answers is not None else [None] * len(queries))
+        self.answers: list[frozenset[Type] | None] = [
+            None if a is None or not completable((), left, max_depth, frozenset(a)) else frozenset(a)
+            for a, left in zip(answers if answers is not None else [None] * len(queries), self.left)
+        ]
         # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
         self._rows = _row_cache(tuple(self.tokens), max_depth)
 
