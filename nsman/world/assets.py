@@ -19,6 +19,7 @@ catalogue ``dims`` exactly.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -442,278 +443,421 @@ def shell_profile(outer, thickness: float, base: float):
     return outer + [(rim_r - thickness / 2, rim_z + thickness * 0.3)] + inner
 
 
-def build_shape(inst: Instance, seed: int) -> tuple[list[Part], list[np.ndarray] | None, bool]:
+# One builder per shape (or per family sharing a profile), registered by name: build_shape looks the
+# instance's shape up in SHAPE_BUILDERS (clevr-dataset-gen's handler dict is the model). A builder
+# takes (instance, seed) and returns raw parts (roughly at catalogue scale), explicit collision
+# hulls (None: one hull per part) and whether the object rolls.
+
+ShapeBuild = tuple[list[Part], list[np.ndarray] | None, bool]
+ShapeBuilder = Callable[[Instance, int], ShapeBuild]
+SHAPE_BUILDERS: dict[str, ShapeBuilder] = {}
+
+
+def shape(*names: str) -> Callable[[ShapeBuilder], ShapeBuilder]:
+    """Register the decorated builder for the named shapes."""
+
+    def register(fn: ShapeBuilder) -> ShapeBuilder:
+        for name in names:
+            if name in SHAPE_BUILDERS:
+                raise ValueError(f"shape {name!r} already has a builder ({SHAPE_BUILDERS[name].__name__})")
+            SHAPE_BUILDERS[name] = fn
+        return fn
+
+    return register
+
+
+def build_shape(inst: Instance, seed: int) -> ShapeBuild:
     """Raw parts (roughly at catalogue scale), explicit collision hulls (None: hull per part), rolling."""
+    builder = SHAPE_BUILDERS.get(inst.shape)
+    if builder is None:
+        raise ValueError(f"instance {inst.name!r}: no builder for shape {inst.shape!r}; known shapes: {', '.join(sorted(SHAPE_BUILDERS))}")
+    return builder(inst, seed)
+
+
+def _main_look(inst: Instance) -> Look:
+    return Look(COLOR_RGB[inst.color], inst.material)
+
+
+@shape("box")
+def _box(inst: Instance, seed: int) -> ShapeBuild:
+    """The catalogue's default shape (every HOTS instance): a plain box."""
+    return [_part("body", box(inst.dims), _main_look(inst))], None, False
+
+
+# fruit: a lathe profile on the unit scale, a skin texture, and a stem (apple, pear) or calyx (orange)
+
+
+def _fruit(inst: Instance, prof, look: Look, lying: bool = False) -> ShapeBuild:
+    v, f, uv = lathe(prof, 24)
+    if lying:
+        v = rotate(v - [0, 0, 0.5], "y", np.pi / 2)
+    parts = [_part("body", (v, f, uv), look)]
+    top = v[:, 2].max()
+    if inst.shape in ("apple", "pear"):
+        parts.append(_part("stem", lathe([(0, 0), (0.03, 0), (0.02, 0.18), (0, 0.18)], 8), Look((0.35, 0.2, 0.08), "organic")))
+        parts[-1].vertices += [0.01, 0, top - 0.06]
+    elif inst.name == "orange":
+        parts.append(_part("calyx", lathe([(0, 0), (0.06, 0), (0.05, 0.02), (0, 0.02)], 10), Look((0.3, 0.45, 0.1), "organic")))
+        parts[-1].vertices += [0, 0, top - 0.012]
+    return parts, None, True
+
+
+@shape("apple")
+def _apple(inst: Instance, seed: int) -> ShapeBuild:
+    t = np.linspace(0, 1, 16)
+    phi = np.pi * t
+    r = 0.5 * np.sin(phi) * (1 + 0.12 * np.sin(phi) - 0.1 * t)
+    z = 0.5 * (1 - np.cos(phi))
+    z[-1] -= 0.06
+    z[0] += 0.04
+    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=(0.95, 0.75, 0.2), spots=0.01))
+    return _fruit(inst, list(zip(r, z)), look)
+
+
+@shape("pear")
+def _pear(inst: Instance, seed: int) -> ShapeBuild:
+    # round bulb, concave neck, small dome on top
+    bulb = [(0.5 * math.sin(a), 0.5 - 0.5 * math.cos(a)) for a in np.linspace(0, np.pi / 2, 8)]
+    neck = [(0.16 + 0.34 * (1 - t) ** 2, 0.5 + 0.8 * t) for t in np.linspace(0.1, 1, 8)]
+    dome = [(0.16 * math.cos(a), 1.3 + 0.12 * math.sin(a)) for a in np.linspace(0.3, np.pi / 2, 4)]
+    prof = bulb + neck + dome
+    prof[-1] = (0.0, prof[-1][1])
+    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=(0.72, 0.8, 0.2), spots=0.04))
+    return _fruit(inst, prof, look)
+
+
+@shape("sphere", "lemon")
+def _round_fruit(inst: Instance, seed: int) -> ShapeBuild:
+    """Sphere (orange, peach, ...) or, pointed at both ends and lying down, a lemon."""
+    t = np.linspace(0, 1, 16)
+    phi = np.pi * t
+    sharp = 0.35 if inst.shape == "lemon" else 0.0
+    r = 0.5 * np.sin(phi) ** (1 + sharp)
+    z = 0.5 * (1 - np.cos(phi))
+    blush = (0.9, 0.25, 0.25) if inst.name == "peach" else None
+    spots = 0.12 if inst.name == "orange" else 0.02
+    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=blush, spots=spots))
+    return _fruit(inst, list(zip(r, z)), look, lying=inst.shape == "lemon")
+
+
+@shape("banana")
+def _banana(inst: Instance, seed: int) -> ShapeBuild:
+    s = np.linspace(0, 1, 16)
+    cl = np.stack([s - 0.5, 0.18 * (1 - (2 * s - 1) ** 2), 0.06 * (2 * s - 1) ** 2], 1)
+    radii = 0.11 * np.sin(np.pi * np.clip(s * 0.94 + 0.03, 0, 1)) ** 0.5
+    radii[-2:] = 0.025
+    tex = tex_bands(COLOR_RGB[inst.color], [(0.0, 0.05, (0.25, 0.2, 0.08)), (0.9, 1.01, (0.25, 0.2, 0.08))])
+    v, f, uv = sweep(cl, radii, 5)
+    parts = [_part("body", (v, f, uv), Look((1, 1, 1), inst.material, tex))]
+    hulls = [v[(uv[:, 1] >= a - 1e-6) & (uv[:, 1] <= b + 1e-6)] for a, b in ((0, 0.34), (0.33, 0.67), (0.66, 1))]
+    return parts, hulls, False
+
+
+# vessels and cylinders: one lathe body at catalogue scale; hollow ones are decomposed into a base
+# disc and wall sectors, closed ones (plate, can, tube) use their own hull
+
+
+def _base_disc(rings) -> np.ndarray:
+    """Collision piece of a vessel's base: 12 points on each (r, z) ring."""
+    return np.array([(r * math.cos(a), r * math.sin(a), z) for r, z in rings for a in np.linspace(0, 2 * np.pi, 12)])
+
+
+def _lathe_body(prof, look: Look, n_seg: int = 36, phase: float = 0.0) -> list[Part]:
+    return [_part("body", lathe(prof, n_seg, phase=phase), look)]
+
+
+@shape("bowl")
+def _bowl(inst: Instance, seed: int) -> ShapeBuild:
+    lx, _, lz = inst.dims
+    R = lx / 2
+    t = np.linspace(0, 1, 9)
+    outer = [(R * (0.45 + 0.55 * math.sin(a * math.pi / 2)), lz * (1 - math.cos(a * math.pi / 2))) for a in t]
+    outer = [(R * 0.42, 0.0), (R * 0.42, lz * 0.04)] + outer[1:]
+    prof = shell_profile(outer, 0.006, 0.008)
+    hulls = [_base_disc([(R * 0.42, 0), (R * 0.42, 0.008)])] + lathe_sectors(outer[1:], 12, 2)
+    return _lathe_body(prof, _main_look(inst)), hulls, False
+
+
+@shape("plate")
+def _plate(inst: Instance, seed: int) -> ShapeBuild:
+    lx, _, lz = inst.dims
+    R = lx / 2
+    outer = [(R * 0.55, 0.0), (R * 0.6, lz * 0.3), (R * 0.72, lz * 0.35), (R * 0.97, lz * 0.9), (R, lz)]
+    prof = shell_profile(outer, 0.004, lz * 0.35)
+    return _lathe_body(prof, _main_look(inst)), None, False
+
+
+@shape("cup", "cup_hex", "cup_tall")
+def _cup(inst: Instance, seed: int) -> ShapeBuild:
+    """Tapered cup; cup_hex has six facets, cup_tall (a takeaway cup) a sleeve band and a lid."""
+    lx, _, lz = inst.dims
+    R = lx / 2
+    taper = 0.8 if inst.shape != "cup_hex" else 0.9
+    outer = [(R * taper, 0.0), (R * (taper + 0.02), lz * 0.05)] + [(R * (taper + (1 - taper) * t), lz * t) for t in np.linspace(0.1, 1, 6)]
+    thick = 0.004 if inst.shape == "cup_tall" else 0.005
+    prof = shell_profile(outer, thick, lz * 0.08)
+    if inst.shape == "cup_tall":
+        vb = _profile_v(prof, lz * 0.35), _profile_v(prof, lz * 0.7)
+        look = Look((1, 1, 1), inst.material, tex_bands(COLOR_RGB[inst.color], [(vb[0], vb[1], (0.55, 0.4, 0.25))]))
+    else:
+        look = _main_look(inst)
+    hulls = [_base_disc([(R * taper, 0), (R * taper, lz * 0.08)])] + lathe_sectors(outer[1:], 10, 2)
+    n_seg, phase = (6, np.pi / 6) if inst.shape == "cup_hex" else (36, 0.0)
+    parts = _lathe_body(prof, look, n_seg, phase)
+    if inst.shape == "cup_tall":  # lid
+        lid = lathe([(0, lz), (R * 1.02, lz), (R * 1.02, lz + 0.008), (R * 0.9, lz + 0.012), (0, lz + 0.012)], 36)
+        parts.append(_part("lid", lid, Look((0.9, 0.9, 0.88), "plastic")))
+        hulls.append(lid[0])
+    return parts, hulls, False
+
+
+@shape("mug")
+def _mug(inst: Instance, seed: int) -> ShapeBuild:
     lx, ly, lz = inst.dims
+    R = ly / 2
+    outer = [(R * 0.92, 0.0), (R * 0.97, lz * 0.04)] + [(R, lz * t) for t in (0.12, 0.5, 1.0)]
+    prof = shell_profile(outer, 0.005, lz * 0.06)
+    hulls = [_base_disc([(R * 0.92, 0), (R, lz * 0.06)])] + lathe_sectors(outer[1:], 10, 1)
+    parts = _lathe_body(prof, _main_look(inst))
+    hx = lx - 2 * R
+    major = lz * 0.28
+    minor = min(0.007, hx / 3)
+    hv, hf, huv = torus_arc(major, minor, -np.pi / 2, np.pi / 2, 14, 10)
+    hv = hv * [max(hx - minor, 0.005) / major, 1, 1] + [R - 0.003, 0, lz * 0.55]
+    parts.append(_part("handle", (hv, hf, huv), _main_look(inst)))
+    n = len(hv) - 2
+    for k in range(3):
+        hulls.append(hv[1:-1][int(k * n / 3): int((k + 1) * n / 3) + 12])
+    return parts, hulls, False
+
+
+_CAN_ACCENT = {"can_coke": (1, 1, 1), "can_coke_zero": (0.85, 0.05, 0.05), "can_pepsi": (0.85, 0.1, 0.1),
+              "can_fanta": (0.1, 0.3, 0.8), "can_sprite": (0.95, 0.85, 0.1)}
+
+
+@shape("can")
+def _can(inst: Instance, seed: int) -> ShapeBuild:
+    lx, _, lz = inst.dims
+    R = lx / 2
+    prof = [(0, 0.004), (R * 0.8, 0.004), (R * 0.85, 0.0), (R * 0.95, 0.006), (R, 0.015), (R, lz * 0.88),
+            (R * 0.8, lz * 0.98), (R * 0.82, lz), (R * 0.75, lz * 0.99), (0, lz * 0.99)]
+    lo, hi = _vidx(prof, 4), _vidx(prof, 5)
+    accent = _CAN_ACCENT.get(inst.name, (1, 1, 1))
+    wave = (0.85, 0.05, 0.05) if inst.name == "can_coke_zero" else (1, 1, 1)
+    look = Look((1, 1, 1), inst.material, tex_can(COLOR_RGB[inst.color], accent, (lo, hi), wave_rgb=wave))
+    return _lathe_body(prof, look), None, False
+
+
+@shape("tube")
+def _tube(inst: Instance, seed: int) -> ShapeBuild:
+    lx, _, lz = inst.dims
+    R = lx / 2
     rgb = COLOR_RGB[inst.color]
-    mat = inst.material
-    shape = inst.shape
-    main = Look(rgb, mat)
-    brown = Look((0.35, 0.2, 0.08), "organic")
+    prof = [(0, 0), (R * 0.97, 0), (R * 0.97, lz * 0.95), (R, lz * 0.955), (R, lz), (0, lz)]
+    lo, hi = _vidx(prof, 1), _vidx(prof, 2)
+    look = Look((1, 1, 1), inst.material, tex_tube(rgb, (lo, hi), lid=np.clip(np.asarray(rgb) * 0.6, 0, 1)))
+    return _lathe_body(prof, look), None, False
 
-    if shape in ("apple", "sphere", "pear", "lemon"):
-        if shape == "apple":
-            t = np.linspace(0, 1, 16)
-            phi = np.pi * t
-            r = 0.5 * np.sin(phi) * (1 + 0.12 * np.sin(phi) - 0.1 * t)
-            z = 0.5 * (1 - np.cos(phi))
-            z[-1] -= 0.06
-            z[0] += 0.04
-            prof = list(zip(r, z))
-            look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=(0.95, 0.75, 0.2), spots=0.01))
-        elif shape == "pear":
-            # round bulb, concave neck, small dome on top
-            bulb = [(0.5 * math.sin(a), 0.5 - 0.5 * math.cos(a)) for a in np.linspace(0, np.pi / 2, 8)]
-            neck = [(0.16 + 0.34 * (1 - t) ** 2, 0.5 + 0.8 * t) for t in np.linspace(0.1, 1, 8)]
-            dome = [(0.16 * math.cos(a), 1.3 + 0.12 * math.sin(a)) for a in np.linspace(0.3, np.pi / 2, 4)]
-            prof = bulb + neck + dome
-            prof[-1] = (0.0, prof[-1][1])
-            look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=(0.72, 0.8, 0.2), spots=0.04))
-        else:
-            t = np.linspace(0, 1, 16)
-            phi = np.pi * t
-            sharp = 0.35 if shape == "lemon" else 0.0
-            r = 0.5 * np.sin(phi) ** (1 + sharp)
-            z = 0.5 * (1 - np.cos(phi))
-            prof = list(zip(r, z))
-            blush = (0.9, 0.25, 0.25) if inst.name == "peach" else None
-            look = Look((1, 1, 1), mat, tex_skin(rgb, seed, blush=blush, spots=0.12 if inst.name == "orange" else 0.02))
-        v, f, uv = lathe(prof, 24)
-        if shape == "lemon":
-            v = rotate(v - [0, 0, 0.5], "y", np.pi / 2)
-        parts = [_part("body", (v, f, uv), look)]
-        top = v[:, 2].max()
-        if shape in ("apple", "pear"):
-            parts.append(_part("stem", lathe([(0, 0), (0.03, 0), (0.02, 0.18), (0, 0.18)], 8), brown))
-            parts[-1].vertices += [0.01, 0, top - 0.06]
-        elif inst.name == "orange":
-            parts.append(_part("calyx", lathe([(0, 0), (0.06, 0), (0.05, 0.02), (0, 0.02)], 10), Look((0.3, 0.45, 0.1), "organic")))
-            parts[-1].vertices += [0, 0, top - 0.012]
-        return parts, None, True
 
-    if shape == "banana":
-        s = np.linspace(0, 1, 16)
-        cl = np.stack([s - 0.5, 0.18 * (1 - (2 * s - 1) ** 2), 0.06 * (2 * s - 1) ** 2], 1)
-        radii = 0.11 * np.sin(np.pi * np.clip(s * 0.94 + 0.03, 0, 1)) ** 0.5
-        radii[-2:] = 0.025
-        tex = tex_bands(rgb, [(0.0, 0.05, (0.25, 0.2, 0.08)), (0.9, 1.01, (0.25, 0.2, 0.08))])
-        v, f, uv = sweep(cl, radii, 5)
-        parts = [_part("body", (v, f, uv), Look((1, 1, 1), mat, tex))]
-        hulls = [v[(uv[:, 1] >= a - 1e-6) & (uv[:, 1] <= b + 1e-6)] for a, b in ((0, 0.34), (0.33, 0.67), (0.66, 1))]
-        return parts, hulls, False
+# writing tools: a lathe body lying along x, with a clip
 
-    if shape in ("bowl", "plate", "cup", "cup_hex", "cup_tall", "mug", "can", "tube"):
-        R = ly / 2 if shape == "mug" else lx / 2
-        hulls: list[np.ndarray] = []
-        n_seg = 6 if shape == "cup_hex" else 36
-        if shape == "bowl":
-            t = np.linspace(0, 1, 9)
-            outer = [(R * (0.45 + 0.55 * math.sin(a * math.pi / 2)), lz * (1 - math.cos(a * math.pi / 2))) for a in t]
-            outer = [(R * 0.42, 0.0), (R * 0.42, lz * 0.04)] + outer[1:]
-            prof = shell_profile(outer, 0.006, 0.008)
-            look = Look(rgb, mat)
-            hulls += [np.array([(r * math.cos(a), r * math.sin(a), z) for r, z in [(R * 0.42, 0), (R * 0.42, 0.008)] for a in np.linspace(0, 2 * np.pi, 12)])]
-            hulls += lathe_sectors(outer[1:], 12, 2)
-        elif shape == "plate":
-            outer = [(R * 0.55, 0.0), (R * 0.6, lz * 0.3), (R * 0.72, lz * 0.35), (R * 0.97, lz * 0.9), (R, lz)]
-            prof = shell_profile(outer, 0.004, lz * 0.35)
-            look = Look(rgb, mat)
-            hulls = None  # type: ignore[assignment]
-        elif shape in ("cup", "cup_hex", "cup_tall"):
-            taper = 0.8 if shape != "cup_hex" else 0.9
-            outer = [(R * taper, 0.0), (R * (taper + 0.02), lz * 0.05)] + [(R * (taper + (1 - taper) * t), lz * t) for t in np.linspace(0.1, 1, 6)]
-            thick = 0.004 if shape == "cup_tall" else 0.005
-            prof = shell_profile(outer, thick, lz * 0.08)
-            if shape == "cup_tall":
-                vb = _profile_v(prof, lz * 0.35), _profile_v(prof, lz * 0.7)
-                look = Look((1, 1, 1), mat, tex_bands(rgb, [(vb[0], vb[1], (0.55, 0.4, 0.25))]))
-            else:
-                look = Look(rgb, mat)
-            hulls += [np.array([(r * math.cos(a), r * math.sin(a), z) for r, z in [(R * taper, 0), (R * taper, lz * 0.08)] for a in np.linspace(0, 2 * np.pi, 12)])]
-            hulls += lathe_sectors(outer[1:], 10, 2)
-        elif shape == "mug":
-            outer = [(R * 0.92, 0.0), (R * 0.97, lz * 0.04)] + [(R, lz * t) for t in (0.12, 0.5, 1.0)]
-            prof = shell_profile(outer, 0.005, lz * 0.06)
-            look = Look(rgb, mat)
-            hulls += [np.array([(r * math.cos(a), r * math.sin(a), z) for r, z in [(R * 0.92, 0), (R, lz * 0.06)] for a in np.linspace(0, 2 * np.pi, 12)])]
-            hulls += lathe_sectors(outer[1:], 10, 1)
-        elif shape == "can":
-            prof = [(0, 0.004), (R * 0.8, 0.004), (R * 0.85, 0.0), (R * 0.95, 0.006), (R, 0.015), (R, lz * 0.88),
-                    (R * 0.8, lz * 0.98), (R * 0.82, lz), (R * 0.75, lz * 0.99), (0, lz * 0.99)]
-            lo, hi = _vidx(prof, 4), _vidx(prof, 5)
-            accent = {"can_coke": (1, 1, 1), "can_coke_zero": (0.85, 0.05, 0.05), "can_pepsi": (0.85, 0.1, 0.1),
-                      "can_fanta": (0.1, 0.3, 0.8), "can_sprite": (0.95, 0.85, 0.1)}.get(inst.name, (1, 1, 1))
-            wave = (0.85, 0.05, 0.05) if inst.name == "can_coke_zero" else (1, 1, 1)
-            look = Look((1, 1, 1), mat, tex_can(rgb, accent, (lo, hi), wave_rgb=wave))
-            hulls = None  # type: ignore[assignment]
-        else:  # tube
-            prof = [(0, 0), (R * 0.97, 0), (R * 0.97, lz * 0.95), (R, lz * 0.955), (R, lz), (0, lz)]
-            lo, hi = _vidx(prof, 1), _vidx(prof, 2)
-            look = Look((1, 1, 1), mat, tex_tube(rgb, (lo, hi), lid=np.clip(np.asarray(rgb) * 0.6, 0, 1)))
-            hulls = None  # type: ignore[assignment]
-        v, f, uv = lathe(prof, n_seg, phase=np.pi / 6 if shape == "cup_hex" else 0.0)
-        parts = [_part("body", (v, f, uv), look)]
-        if shape == "cup_tall":  # lid
-            lid = lathe([(0, lz), (R * 1.02, lz), (R * 1.02, lz + 0.008), (R * 0.9, lz + 0.012), (0, lz + 0.012)], 36)
-            parts.append(_part("lid", lid, Look((0.9, 0.9, 0.88), "plastic")))
-            hulls.append(lid[0])
-        if shape == "mug":
-            hx = lx - 2 * R
-            major = lz * 0.28
-            minor = min(0.007, hx / 3)
-            hv, hf, huv = torus_arc(major, minor, -np.pi / 2, np.pi / 2, 14, 10)
-            hv = hv * [max(hx - minor, 0.005) / major, 1, 1] + [R - 0.003, 0, lz * 0.55]
-            parts.append(_part("handle", (hv, hf, huv), Look(rgb, mat)))
-            n = len(hv) - 2
-            for k in range(3):
-                hulls.append(hv[1:-1][int(k * n / 3): int((k + 1) * n / 3) + 12])
-        return parts, hulls, shape == "plate" and False
 
-    if shape in ("marker", "pen"):
-        L, D = lx, ly
-        r = D / 2
-        if shape == "marker":
-            prof = [(0, 0), (r * 0.5, 0), (r * 0.7, L * 0.04), (r * 0.9, L * 0.05), (r * 0.9, L * 0.62), (r, L * 0.63), (r, L), (0, L)]
-            v0 = _profile_v(prof, L * 0.3)
-            v1 = _profile_v(prof, L * 0.55)
-            vc = _profile_v(prof, L * 0.63)
-            tex = tex_bands((0.95, 0.95, 0.95), [(0, v0 - 0.1, rgb), (v0, v1, rgb), (vc, 1.01, rgb)])
-        else:
-            prof = [(0, 0), (r * 0.2, 0), (r * 0.85, L * 0.1), (r * 0.85, L * 0.12), (r * 0.8, L * 0.13), (r * 0.8, L * 0.96), (r * 0.6, L), (0, L)]
-            vt = _profile_v(prof, L * 0.12)
-            tex = tex_bands(rgb, [(0, vt, COLOR_RGB["silver"])])
-        v, f, uv = lathe(prof, 16)
-        v = rotate(v - [0, 0, L / 2], "y", np.pi / 2)
-        parts = [_part("body", (v, f, uv), Look((1, 1, 1), mat, tex))]
-        if shape == "pen":
-            clip = box((L * 0.3, r * 0.4, r * 0.5), (-L * 0.3, 0, r * 0.95))
-            parts.append(_part("clip", clip, Look(COLOR_RGB["silver"], "metal")))
-        else:
-            parts.append(_part("clip", box((L * 0.2, r * 0.3, r * 0.35), (-L * 0.3, 0, r * 1.05)), Look(rgb, mat)))
-        return parts, None, False
+def _stick(inst: Instance, prof, tex: np.ndarray) -> Part:
+    v, f, uv = lathe(prof, 16)
+    v = rotate(v - [0, 0, inst.dims[0] / 2], "y", np.pi / 2)
+    return _part("body", (v, f, uv), Look((1, 1, 1), inst.material, tex))
 
-    if shape in ("fork", "knife", "spoon"):
-        t = lz
-        if shape == "knife":
-            handle = box((lx * 0.45, ly * 0.75, t), (-lx * 0.275, 0, 0))
-            blade = box((lx * 0.55, ly * 0.9, t * 0.3), (lx * 0.225, ly * 0.05, -t * 0.35))
-            tip = lathe([(0, 0), (ly * 0.45, 0), (ly * 0.45, t * 0.3), (0, t * 0.3)], 16)
-            tip[0][:, 0] += lx * 0.5 - ly * 0.45
-            tip[0][:, 1] += ly * 0.05
-            tip[0][:, 2] -= t * 0.5
-            parts = [_part("handle", handle, Look(rgb, "plastic")), _part("blade", blade, Look((0.45, 0.46, 0.5), "metal")),
-                     _part("tip", tip, Look((0.45, 0.46, 0.5), "metal"))]
-        elif shape == "fork":
-            handle = box((lx * 0.6, ly * 0.45, t * 0.35), (-lx * 0.2, 0, -t * 0.3))
-            neck = box((lx * 0.12, ly * 0.9, t * 0.35), (lx * 0.15, 0, -t * 0.2))
-            parts = [_part("handle", handle, main), _part("neck", neck, main)]
-            for k in range(4):
-                tine = box((lx * 0.29, ly * 0.13, t * 0.3), (lx * 0.355, ly * (-0.39 + 0.26 * k), t * 0.1))
-                parts.append(_part(f"tine{k}", tine, main))
-        else:  # spoon
-            handle = box((lx * 0.62, ly * 0.3, t * 0.3), (-lx * 0.19, 0, t * 0.1))
-            bowl_prof = [(0, 0), (0.3, 0.02), (0.48, 0.12), (0.5, 0.2), (0.0, 0.2)]
-            bv, bf, buv = lathe(bowl_prof, 20)
-            bv = bv * [lx * 0.4 / 1.0 * 2, ly * 2, t * 0.6 / 0.2] + [lx * 0.3, 0, -t * 0.5]
-            parts = [_part("handle", handle, main), _part("bowl", (bv, bf, buv), main)]
-        return parts, None, False
 
-    if shape == "scissors":
-        ring_look = Look(rgb, mat)
-        blade_look = Look(COLOR_RGB["silver"], "metal")
-        parts = []
-        hulls = []
-        for k, sy in enumerate((-1, 1)):
-            tv, tf, tuv = torus_arc(ly * 0.2, lz * 0.35, 0, 2 * np.pi, 16, 8)
-            tv = rotate(tv, "x", np.pi / 2) * [1.3, 1, 1] + [-lx * 0.3, sy * ly * 0.24, 0]
-            parts.append(_part(f"ring{k}", (tv, tf, tuv), ring_look))
-            hulls.append(tv)
-            bl = box((lx * 0.55, ly * 0.12, lz * 0.25), (lx * 0.2, sy * ly * 0.04, sy * lz * 0.13))
-            bv = rotate(bl[0], "z", -sy * 0.08)
-            parts.append(_part(f"blade{k}", (bv, bl[1], bl[2]), blade_look))
-            hulls.append(bv)
-        return parts, hulls, False
+@shape("marker")
+def _marker(inst: Instance, seed: int) -> ShapeBuild:
+    L, D = inst.dims[:2]
+    r = D / 2
+    rgb = COLOR_RGB[inst.color]
+    prof = [(0, 0), (r * 0.5, 0), (r * 0.7, L * 0.04), (r * 0.9, L * 0.05), (r * 0.9, L * 0.62), (r, L * 0.63), (r, L), (0, L)]
+    v0 = _profile_v(prof, L * 0.3)
+    v1 = _profile_v(prof, L * 0.55)
+    vc = _profile_v(prof, L * 0.63)
+    tex = tex_bands((0.95, 0.95, 0.95), [(0, v0 - 0.1, rgb), (v0, v1, rgb), (vc, 1.01, rgb)])
+    clip = box((L * 0.2, r * 0.3, r * 0.35), (-L * 0.3, 0, r * 1.05))
+    return [_stick(inst, prof, tex), _part("clip", clip, _main_look(inst))], None, False
 
-    if shape == "book":
-        motif = {"book_scifi": "stars", "book_animals": "bird", "book_coding": "code", "book_cv": "eye",
-                 "book_mystery": "lens", "book_ripe": "fruit"}.get(inst.name, "stars")
-        c = 0.003
-        cover = Look((1, 1, 1), mat, tex_cover(rgb, motif, seed))
-        pages = Look((0.96, 0.94, 0.86), "paper", tex_flat((0.96, 0.94, 0.86), grain=0.05, seed=seed + 1))
-        plain = Look(rgb, mat)
-        parts = [
-            _part("bottom", box((lx, ly, c), (0, 0, -lz / 2 + c / 2)), plain),
-            _part("top", box((lx, ly, c), (0, 0, lz / 2 - c / 2), uv_sides=False), cover),
-            _part("spine", box((c * 2, ly, lz), (-lx / 2 + c, 0, 0)), plain),
-            _part("pages", box((lx - 4 * c, ly - 2 * c, lz - 2 * c), (c, 0, 0)), pages),
-        ]
-        return parts, [box((lx, ly, lz))[0]], False
 
-    if shape == "carton":
-        accent = {"juice_apple": (0.8, 0.1, 0.1), "juice_mango": (0.95, 0.75, 0.1), "juice_lemon": (0.95, 0.95, 0.3),
-                  "juice_berry": (0.6, 0.05, 0.3)}.get(inst.name, (1, 1, 1))
-        body = box((lx, ly, lz * 0.93), (0, 0, -lz * 0.035))
-        straw = lathe([(0, 0), (0.003, 0), (0.003, lz * 0.07), (0, lz * 0.07)], 8)
-        straw[0][:] += [lx * 0.25, 0, lz * 0.43]
-        parts = [_part("body", body, Look((1, 1, 1), mat, tex_carton(rgb, accent, seed))),
-                 _part("straw", straw, Look((0.95, 0.95, 0.95), "plastic"))]
-        return parts, [body[0]], False
+@shape("pen")
+def _pen(inst: Instance, seed: int) -> ShapeBuild:
+    L, D = inst.dims[:2]
+    r = D / 2
+    prof = [(0, 0), (r * 0.2, 0), (r * 0.85, L * 0.1), (r * 0.85, L * 0.12), (r * 0.8, L * 0.13), (r * 0.8, L * 0.96), (r * 0.6, L), (0, L)]
+    vt = _profile_v(prof, L * 0.12)
+    tex = tex_bands(COLOR_RGB[inst.color], [(0, vt, COLOR_RGB["silver"])])
+    clip = box((L * 0.3, r * 0.4, r * 0.5), (-L * 0.3, 0, r * 0.95))
+    return [_stick(inst, prof, tex), _part("clip", clip, Look(COLOR_RGB["silver"], "metal"))], None, False
 
-    if shape == "carton_gable":
-        hb = lz * 0.78
-        body = box((lx, ly, hb), (0, 0, hb / 2))
-        # gable roof: a prism along y plus a fin
-        g = np.array([[-lx / 2, -ly / 2, hb], [lx / 2, -ly / 2, hb], [0, -ly / 2, lz * 0.95],
-                      [-lx / 2, ly / 2, hb], [lx / 2, ly / 2, hb], [0, ly / 2, lz * 0.95]])
-        gf = np.array([[0, 2, 1], [3, 4, 5], [0, 1, 4], [0, 4, 3], [0, 3, 5], [0, 5, 2], [1, 2, 5], [1, 5, 4]])
-        if _signed_volume(g, gf) < 0:
-            gf = gf[:, ::-1]
-        fin = box((0.004, ly, lz * 0.06), (0, 0, lz * 0.97))
-        cap = lathe([(0, 0), (0.012, 0), (0.012, 0.012), (0, 0.012)], 16)
-        cap[0][:] = rotate(cap[0], "y", -np.pi / 4) + [lx * 0.2, 0, lz * 0.86]
-        tex = tex_carton(rgb, (0.15, 0.35, 0.85), seed)
-        parts = [_part("body", body, Look((1, 1, 1), mat, tex)),
-                 _part("gable", (g, gf, None), Look(rgb, mat)),
-                 _part("fin", fin, Look(rgb, mat)),
-                 _part("cap", cap, Look((0.15, 0.35, 0.85), "plastic"))]
-        return parts, [body[0], g, fin[0]], False
 
-    if shape == "keyboard":
-        base = box((lx, ly, lz * 0.6), (0, 0, -lz * 0.2))
-        top = box((lx * 0.97, ly * 0.92, lz * 0.4), (0, 0, lz * 0.3), uv_sides=False)
-        parts = [_part("base", base, Look(rgb, mat)), _part("keys", top, Look((1, 1, 1), mat, tex_keys()))]
-        return parts, [base[0], top[0]], False
+# cutlery: boxes (and a lathe) lying flat, x along the handle
 
-    if shape == "laptop":
-        logo = "apple" if inst.name == "laptop_mac" else "windows"
-        base = box((lx, ly, lz * 0.52), (0, 0, -lz * 0.24))
-        lid = box((lx * 0.995, ly * 0.99, lz * 0.44), (0, 0, lz * 0.28), uv_sides=False)
-        hinge = box((lx * 0.9, 0.004, lz * 0.5), (0, ly / 2 - 0.002, 0))
-        parts = [_part("base", base, main), _part("lid", lid, Look((1, 1, 1), mat, tex_lid(rgb, logo))),
-                 _part("hinge", hinge, Look((0.1, 0.1, 0.1), "plastic"))]
-        return parts, [base[0], lid[0]], False
 
-    if shape == "mouse":
-        zz = np.linspace(0, 1, 10)
-        prof = [(0, 0)] + [(0.5 * math.cos(0.5 * math.pi * z) ** 0.7 if z < 1 else 0.0, z) for z in zz]
-        prof[1] = (0.46, 0.0)
-        v, f, uv = lathe(prof, 28)
-        v = v * [1, 1, 1]
-        # egg-shaped footprint: narrower at the front (+y)
-        v[:, 0] *= 1 - 0.15 * (v[:, 1] / 0.5)
-        parts = [_part("body", (v, f, uv), main)]
-        wheel = lathe([(0, -0.04), (0.09, -0.04), (0.09, 0.04), (0, 0.04)], 12)
-        wheel[0][:] = rotate(wheel[0], "y", np.pi / 2) + [0, 0.18, 0.86]
-        seam = box((0.015, 0.3, 0.04), (0, 0.25, 0.86))
-        parts += [_part("wheel", wheel, Look((0.2, 0.2, 0.22), "plastic")), _part("seam", seam, Look((0.55, 0.55, 0.55), "plastic"))]
-        return parts, [v], False
+@shape("knife")
+def _knife(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, t = inst.dims
+    steel = (0.45, 0.46, 0.5)
+    handle = box((lx * 0.45, ly * 0.75, t), (-lx * 0.275, 0, 0))
+    blade = box((lx * 0.55, ly * 0.9, t * 0.3), (lx * 0.225, ly * 0.05, -t * 0.35))
+    tip = lathe([(0, 0), (ly * 0.45, 0), (ly * 0.45, t * 0.3), (0, t * 0.3)], 16)
+    tip[0][:, 0] += lx * 0.5 - ly * 0.45
+    tip[0][:, 1] += ly * 0.05
+    tip[0][:, 2] -= t * 0.5
+    parts = [_part("handle", handle, Look(COLOR_RGB[inst.color], "plastic")), _part("blade", blade, Look(steel, "metal")),
+             _part("tip", tip, Look(steel, "metal"))]
+    return parts, None, False
 
-    if shape == "sponge":
-        body = box((lx, ly, lz))
-        return [_part("body", body, Look((1, 1, 1), mat, tex_pores(rgb, seed)))], None, False
 
-    # fallback: a plain box
-    return [_part("body", box((lx, ly, lz)), main)], None, False
+@shape("fork")
+def _fork(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, t = inst.dims
+    main = _main_look(inst)
+    handle = box((lx * 0.6, ly * 0.45, t * 0.35), (-lx * 0.2, 0, -t * 0.3))
+    neck = box((lx * 0.12, ly * 0.9, t * 0.35), (lx * 0.15, 0, -t * 0.2))
+    parts = [_part("handle", handle, main), _part("neck", neck, main)]
+    for k in range(4):
+        tine = box((lx * 0.29, ly * 0.13, t * 0.3), (lx * 0.355, ly * (-0.39 + 0.26 * k), t * 0.1))
+        parts.append(_part(f"tine{k}", tine, main))
+    return parts, None, False
+
+
+@shape("spoon")
+def _spoon(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, t = inst.dims
+    main = _main_look(inst)
+    handle = box((lx * 0.62, ly * 0.3, t * 0.3), (-lx * 0.19, 0, t * 0.1))
+    bowl_prof = [(0, 0), (0.3, 0.02), (0.48, 0.12), (0.5, 0.2), (0.0, 0.2)]
+    bv, bf, buv = lathe(bowl_prof, 20)
+    bv = bv * [lx * 0.4 / 1.0 * 2, ly * 2, t * 0.6 / 0.2] + [lx * 0.3, 0, -t * 0.5]
+    return [_part("handle", handle, main), _part("bowl", (bv, bf, buv), main)], None, False
+
+
+@shape("scissors")
+def _scissors(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, lz = inst.dims
+    ring_look = _main_look(inst)
+    blade_look = Look(COLOR_RGB["silver"], "metal")
+    parts = []
+    hulls = []
+    for k, sy in enumerate((-1, 1)):
+        tv, tf, tuv = torus_arc(ly * 0.2, lz * 0.35, 0, 2 * np.pi, 16, 8)
+        tv = rotate(tv, "x", np.pi / 2) * [1.3, 1, 1] + [-lx * 0.3, sy * ly * 0.24, 0]
+        parts.append(_part(f"ring{k}", (tv, tf, tuv), ring_look))
+        hulls.append(tv)
+        bl = box((lx * 0.55, ly * 0.12, lz * 0.25), (lx * 0.2, sy * ly * 0.04, sy * lz * 0.13))
+        bv = rotate(bl[0], "z", -sy * 0.08)
+        parts.append(_part(f"blade{k}", (bv, bl[1], bl[2]), blade_look))
+        hulls.append(bv)
+    return parts, hulls, False
+
+
+_BOOK_MOTIF = {"book_scifi": "stars", "book_animals": "bird", "book_coding": "code", "book_cv": "eye",
+              "book_mystery": "lens", "book_ripe": "fruit"}
+
+
+@shape("book")
+def _book(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, lz = inst.dims
+    rgb, mat = COLOR_RGB[inst.color], inst.material
+    c = 0.003
+    cover = Look((1, 1, 1), mat, tex_cover(rgb, _BOOK_MOTIF.get(inst.name, "stars"), seed))
+    pages = Look((0.96, 0.94, 0.86), "paper", tex_flat((0.96, 0.94, 0.86), grain=0.05, seed=seed + 1))
+    plain = Look(rgb, mat)
+    parts = [
+        _part("bottom", box((lx, ly, c), (0, 0, -lz / 2 + c / 2)), plain),
+        _part("top", box((lx, ly, c), (0, 0, lz / 2 - c / 2), uv_sides=False), cover),
+        _part("spine", box((c * 2, ly, lz), (-lx / 2 + c, 0, 0)), plain),
+        _part("pages", box((lx - 4 * c, ly - 2 * c, lz - 2 * c), (c, 0, 0)), pages),
+    ]
+    return parts, [box((lx, ly, lz))[0]], False
+
+
+_JUICE_ACCENT = {"juice_apple": (0.8, 0.1, 0.1), "juice_mango": (0.95, 0.75, 0.1), "juice_lemon": (0.95, 0.95, 0.3),
+                "juice_berry": (0.6, 0.05, 0.3)}
+
+
+@shape("carton")
+def _carton(inst: Instance, seed: int) -> ShapeBuild:
+    """Juice box with a straw."""
+    lx, ly, lz = inst.dims
+    accent = _JUICE_ACCENT.get(inst.name, (1, 1, 1))
+    body = box((lx, ly, lz * 0.93), (0, 0, -lz * 0.035))
+    straw = lathe([(0, 0), (0.003, 0), (0.003, lz * 0.07), (0, lz * 0.07)], 8)
+    straw[0][:] += [lx * 0.25, 0, lz * 0.43]
+    parts = [_part("body", body, Look((1, 1, 1), inst.material, tex_carton(COLOR_RGB[inst.color], accent, seed))),
+             _part("straw", straw, Look((0.95, 0.95, 0.95), "plastic"))]
+    return parts, [body[0]], False
+
+
+@shape("carton_gable")
+def _carton_gable(inst: Instance, seed: int) -> ShapeBuild:
+    """Milk carton: box body, gable roof, fin and a screw cap."""
+    lx, ly, lz = inst.dims
+    rgb, mat = COLOR_RGB[inst.color], inst.material
+    hb = lz * 0.78
+    body = box((lx, ly, hb), (0, 0, hb / 2))
+    # gable roof: a prism along y plus a fin
+    g = np.array([[-lx / 2, -ly / 2, hb], [lx / 2, -ly / 2, hb], [0, -ly / 2, lz * 0.95],
+                  [-lx / 2, ly / 2, hb], [lx / 2, ly / 2, hb], [0, ly / 2, lz * 0.95]])
+    gf = np.array([[0, 2, 1], [3, 4, 5], [0, 1, 4], [0, 4, 3], [0, 3, 5], [0, 5, 2], [1, 2, 5], [1, 5, 4]])
+    if _signed_volume(g, gf) < 0:
+        gf = gf[:, ::-1]
+    fin = box((0.004, ly, lz * 0.06), (0, 0, lz * 0.97))
+    cap = lathe([(0, 0), (0.012, 0), (0.012, 0.012), (0, 0.012)], 16)
+    cap[0][:] = rotate(cap[0], "y", -np.pi / 4) + [lx * 0.2, 0, lz * 0.86]
+    tex = tex_carton(rgb, (0.15, 0.35, 0.85), seed)
+    parts = [_part("body", body, Look((1, 1, 1), mat, tex)),
+             _part("gable", (g, gf, None), Look(rgb, mat)),
+             _part("fin", fin, Look(rgb, mat)),
+             _part("cap", cap, Look((0.15, 0.35, 0.85), "plastic"))]
+    return parts, [body[0], g, fin[0]], False
+
+
+@shape("keyboard")
+def _keyboard(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, lz = inst.dims
+    base = box((lx, ly, lz * 0.6), (0, 0, -lz * 0.2))
+    top = box((lx * 0.97, ly * 0.92, lz * 0.4), (0, 0, lz * 0.3), uv_sides=False)
+    parts = [_part("base", base, _main_look(inst)), _part("keys", top, Look((1, 1, 1), inst.material, tex_keys()))]
+    return parts, [base[0], top[0]], False
+
+
+@shape("laptop")
+def _laptop(inst: Instance, seed: int) -> ShapeBuild:
+    lx, ly, lz = inst.dims
+    logo = "apple" if inst.name == "laptop_mac" else "windows"
+    base = box((lx, ly, lz * 0.52), (0, 0, -lz * 0.24))
+    lid = box((lx * 0.995, ly * 0.99, lz * 0.44), (0, 0, lz * 0.28), uv_sides=False)
+    hinge = box((lx * 0.9, 0.004, lz * 0.5), (0, ly / 2 - 0.002, 0))
+    parts = [_part("base", base, _main_look(inst)), _part("lid", lid, Look((1, 1, 1), inst.material, tex_lid(COLOR_RGB[inst.color], logo))),
+             _part("hinge", hinge, Look((0.1, 0.1, 0.1), "plastic"))]
+    return parts, [base[0], lid[0]], False
+
+
+@shape("mouse")
+def _mouse(inst: Instance, seed: int) -> ShapeBuild:
+    zz = np.linspace(0, 1, 10)
+    prof = [(0, 0)] + [(0.5 * math.cos(0.5 * math.pi * z) ** 0.7 if z < 1 else 0.0, z) for z in zz]
+    prof[1] = (0.46, 0.0)
+    v, f, uv = lathe(prof, 28)
+    v = v * [1, 1, 1]
+    # egg-shaped footprint: narrower at the front (+y)
+    v[:, 0] *= 1 - 0.15 * (v[:, 1] / 0.5)
+    parts = [_part("body", (v, f, uv), _main_look(inst))]
+    wheel = lathe([(0, -0.04), (0.09, -0.04), (0.09, 0.04), (0, 0.04)], 12)
+    wheel[0][:] = rotate(wheel[0], "y", np.pi / 2) + [0, 0.18, 0.86]
+    seam = box((0.015, 0.3, 0.04), (0, 0.25, 0.86))
+    parts += [_part("wheel", wheel, Look((0.2, 0.2, 0.22), "plastic")), _part("seam", seam, Look((0.55, 0.55, 0.55), "plastic"))]
+    return parts, [v], False
+
+
+@shape("sponge")
+def _sponge(inst: Instance, seed: int) -> ShapeBuild:
+    body = box(inst.dims)
+    return [_part("body", body, Look((1, 1, 1), inst.material, tex_pores(COLOR_RGB[inst.color], seed)))], None, False
 
 
 DENSITY = {  # rough kg / m^3 of the bounding box (hollow objects are light)

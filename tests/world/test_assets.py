@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
-from nsman.domain.catalogue import synhots
-from nsman.world.assets import MATERIAL_PARAMS, _signed_volume, build_asset, catalogue_assets, lathe
+from nsman.domain.catalogue import hots, synhots
+from nsman.world.assets import (
+    MATERIAL_PARAMS,
+    SHAPE_BUILDERS,
+    _signed_volume,
+    build_asset,
+    build_shape,
+    catalogue_assets,
+    lathe,
+)
 
 
 @pytest.fixture(scope="module")
@@ -83,3 +93,16 @@ def test_solid_bodies_are_watertight(assets):
             m.merge_vertices()
             assert m.is_watertight, f"{name}/{p.name}"
             assert m.volume > 0, f"{name}/{p.name}"
+
+
+def test_every_catalogue_shape_has_a_builder_and_unknown_shapes_are_named():
+    shapes = {i.shape for i in synhots()} | {i.shape for i in hots()}
+    assert shapes <= set(SHAPE_BUILDERS), shapes - set(SHAPE_BUILDERS)
+    inst = replace(synhots()["sponge_pink"], shape="teapot")
+    with pytest.raises(ValueError, match=r"sponge_pink.*'teapot'.*known shapes: .*apple.*sponge"):
+        build_shape(inst, 0)
+
+
+def test_only_fruit_rolls():
+    rolls = {a.instance.name for a in catalogue_assets(synhots()) if a.rolling}
+    assert rolls == {i.name for i in synhots() if i.shape in ("apple", "pear", "sphere", "lemon")}
