@@ -1,0 +1,240 @@
+"""Manipulation skills on perceived scenes: grasp, pick_and_place[rel], sort.
+
+Everything the controller is told comes from the robot's own RGB-D view through the
+:class:`~nsman.perception.scene_encoder.PerceivedScene` (boxes, top-down grasps): no simulator pose
+of an object reaches it. Heights are collision-aware: the transfer height clears the tallest
+perceived object by ``clearance``, the pre-grasp pose stands ``approach`` above the target's top.
+
+A skill returns a :class:`SkillOutcome` with the robot's own view of it (did the fingers stop on
+something); whether the task physically succeeded is judged by :mod:`nsman.robot.checks` from the
+simulator, by the trial, never by the skill.
+
+Primitive sequence: pre-grasp -> descend -> close -> lift -> move -> (descend) place -> release -> retreat.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from nsman.robot import panda
+from nsman.robot.control import ArmController, MotionError
+
+MIN_TCP_Z = 0.0155  # the fingertips sit 14.9 mm below the TCP: keep them just off the table
+PLACE_GAP = 0.035  # m between a placed object's box and its reference's
+EMPTY_GRIP = 0.004  # m: fingers closer than this hold nothing
+
+
+@dataclass(frozen=True)
+class GraspPose:
+    x: float
+    y: float
+    z: float
+    phi: float
+    width: float
+    quality: float
+    top: float  # perceived top of the object (m above the table)
+
+
+@dataclass
+class SkillOutcome:
+    ok: bool
+    stage: str = "done"  # where it stopped: perceive | plan | reach | grasp | place | done
+    message: str = ""
+    held: list[int] = field(default_factory=list)  # perceived ids the fingers closed on
+
+
+def metric_boxes(scene) -> np.ndarray:
+    """(N, 6) metric boxes (centre, size) of a scene graph's objects."""
+    ws = scene.workspace
+    out = np.zeros((len(scene.objects), 6))
+    for i, o in enumerate(scene.objects):
+        c, s = ws.metric_box(o.box)
+        out[i, :3], out[i, 3:] = c, s
+    return out
+
+
+def grasp_pose(perceived, obj_id: int) -> GraspPose:
+    """The perceived top-down grasp of detection ``obj_id`` as a 4-DoF TCP pose."""
+    i = perceived.index_of[obj_id]
+    o = perceived.objects[i]
+    top = float(metric_boxes(perceived)[i, 2] + metric_boxes(perceived)[i, 5] / 2)
+    if perceived.grasps is None:
+        raise ValueError("the perceived scene has no grasps (SceneEncoder grasp=none)")
+    x, y, phi, width, q = (float(v) for v in perceived.grasps[i])
+    z = o.grasp.position[2] if o.grasp is not None and o.grasp.position is not None else max(top - 0.02, 0.004)
+    return GraspPose(x, y, max(float(z), MIN_TCP_Z), phi, width, q, top)
+
+
+class Skills:
+    def __init__(self, controller: ArmController, clearance: float = 0.08, approach: float = 0.08,
+                 transfer_max: float = 0.32):
+        self.c = controller
+        self.clearance, self.approach, self.transfer_max = clearance, approach, transfer_max
+
+    @property
+    def world(self):
+        return self.c.world
+
+    # -- heights ----------------------------------------------------------------------------------
+    def transfer_height(self, perceived, held_height: float = 0.0) -> float:
+        tops = metric_boxes(perceived)
+        top = float((tops[:, 2] + tops[:, 5] / 2).max()) if len(tops) else 0.0
+        top = max(top, self.world.container.wall_height)
+        return min(max(top + self.clearance + held_height, 0.18), self.transfer_max)
+
+    # -- phases -----------------------------------------------------------------------------------
+    def to_work_pose(self) -> None:
+        """From the observe pose (arm out of view, behind) to the home pose above the base."""
+        q = self.c.commanded()
+        if abs(q[0] - panda.HOME[0]) > 0.3:
+            fold = panda.HOME.copy()
+            fold[0] = q[0]
+            self.c.move_joints(fold, settle=0.2)
+        self.c.move_joints(panda.HOME, settle=0.3)
+
+    def to_observe_pose(self) -> None:
+        q = self.c.commanded()
+        fold = panda.HOME.copy()
+        fold[0] = q[0]
+        self.c.move_joints(fold, settle=0.1)
+        fold[0] = panda.OBSERVE[0]
+        self.c.move_joints(fold, settle=0.1)
+        self.c.move_joints(panda.OBSERVE, settle=0.3)
+
+    def pick(self, perceived, obj_id: int) -> SkillOutcome:
+        """pre-grasp -> descend -> close -> lift to the transfer height."""
+        try:
+            g = grasp_pose(perceived, obj_id)
+        except (KeyError, ValueError) as e:
+            return SkillOutcome(False, "plan", f"no grasp for object {obj_id}: {e}")
+        if g.quality <= 0:
+            return SkillOutcome(False, "plan", f"object {obj_id}: no feasible top-down grasp (width {g.width * 100:.1f} cm)")
+        phi = self.c.best_phi(g.phi)
+        h = self.transfer_height(perceived)
+        pre = max(g.top + self.approach, g.z + 0.05)
+        try:
+            self.c.open()
+            self.c.move_to((g.x, g.y, max(h, pre)), phi, settle=0.3)
+            self.c.move_line((g.x, g.y, pre), phi, settle=0.2)
+            self.c.move_line((g.x, g.y, g.z), phi, speed=0.1, settle=0.3)
+        except MotionError as e:
+            return SkillOutcome(False, "reach", str(e))
+        self.c.close()
+        held = self.world.finger_opening > EMPTY_GRIP
+        try:
+            self.c.move_line((g.x, g.y, h + g.z), phi, speed=0.15, settle=0.3)
+        except MotionError as e:
+            return SkillOutcome(False, "reach", str(e))
+        if not held:
+            return SkillOutcome(False, "grasp", f"the fingers closed on nothing at object {obj_id}")
+        self._held = (obj_id, g, phi, h)
+        return SkillOutcome(True, "grasp", "", [obj_id])
+
+    def place_at(self, x: float, y: float, surface_z: float = 0.0, drop: float = 0.01) -> SkillOutcome:
+        """Carry the held object at the transfer height to (x, y) and lower it onto ``surface_z``."""
+        obj_id, g, phi, h = self._held
+        try:
+            self.c.move_to((x, y, h + g.z), phi, settle=0.3)
+            self.c.move_line((x, y, surface_z + g.z + drop), phi, speed=0.1, settle=0.3)
+        except MotionError as e:
+            return SkillOutcome(False, "place", str(e), [obj_id])
+        self.c.open()
+        try:
+            self.c.move_line((x, y, h + g.z), phi, speed=0.2, settle=0.2)
+        except MotionError as e:
+            return SkillOutcome(False, "place", f"retreat: {e}", [obj_id])
+        return SkillOutcome(True, "done", "", [obj_id])
+
+    def hold(self, seconds: float = 1.0) -> None:
+        self.c._run(seconds, self.c.commanded())
+
+    # -- the three action primitives --------------------------------------------------------------
+    def grasp(self, perceived, obj_id: int, hold: float = 1.0) -> SkillOutcome:
+        out = self.pick(perceived, obj_id)
+        if out.ok:
+            self.hold(hold)
+        return out
+
+    def pick_and_place(self, perceived, obj_id: int, ref_id: int, relation: str) -> SkillOutcome:
+        spot = placement(perceived, obj_id, ref_id, relation, self.world.container)
+        if spot is None:
+            return SkillOutcome(False, "plan", f"no free spot {relation} of object {ref_id} for object {obj_id}")
+        out = self.pick(perceived, obj_id)
+        if not out.ok:
+            return out
+        return self.place_at(*spot)
+
+    def sort(self, perceived, obj_ids) -> SkillOutcome:
+        cont = self.world.container
+        held = []
+        slots = container_slots(cont, len(obj_ids))
+        for k, oid in enumerate(obj_ids):
+            out = self.pick(perceived, oid)
+            if not out.ok:
+                out.held = held + out.held
+                return out
+            x, y = slots[k]
+            out = self.place_at(x, y, surface_z=cont.wall + 0.01, drop=0.015)
+            held.append(oid)
+            if not out.ok:
+                out.held = held
+                return out
+        return SkillOutcome(True, "done", "", held)
+
+
+def container_slots(cont, n: int) -> list[tuple[float, float]]:
+    """n drop points spread over the container floor (objects are dropped from just above it)."""
+    cx, cy = cont.centre
+    ix, iy = cont.inner
+    pts = [(cx - ix / 4, cy - iy / 4), (cx + ix / 4, cy + iy / 4), (cx - ix / 4, cy + iy / 4), (cx + ix / 4, cy - iy / 4), (cx, cy)]
+    return [pts[k % len(pts)] for k in range(n)]
+
+
+def placement(perceived, obj_id: int, ref_id: int, relation: str, container=None, gap: float = PLACE_GAP):
+    """A free table spot (x, y) where the held object's box would be ``relation`` of the reference's
+    (appendix rules, on perceived metric boxes), clear of every other perceived object; None if none."""
+    from nsman.domain.spatial import RELATIONS
+    from nsman.scene.relations import relation_tensor
+
+    B = metric_boxes(perceived)
+    i, j = perceived.index_of[obj_id], perceived.index_of[ref_id]
+    o, r = B[i], B[j]
+    ox, oy = o[3], o[4]
+    rx, ry = r[0], r[1]
+    hx, hy = r[3] / 2, r[4] / 2
+    cands: list[tuple[float, float]] = []
+    dx = hx + ox / 2 + gap
+    dy = hy + oy / 2 + gap
+    if relation == "left":
+        cands = [(rx - dx - s, ry + t) for s in (0, 0.03, 0.06) for t in (0, -0.04, 0.04)]
+    elif relation == "right":
+        cands = [(rx + dx + s, ry + t) for s in (0, 0.03, 0.06) for t in (0, -0.04, 0.04)]
+    elif relation in ("front", "closer"):
+        cands = [(rx + t, ry - dy - s) for s in (0, 0.03, 0.06) for t in (0, -0.02, 0.02)]
+    elif relation in ("behind", "further"):
+        cands = [(rx + t, ry + dy + s) for s in (0, 0.03, 0.06) for t in (0, -0.02, 0.02)]
+    elif relation == "next":
+        for a in np.linspace(0, 2 * math.pi, 12, endpoint=False):
+            cands.append((rx + math.cos(a) * (max(hx, hy) + max(ox, oy) / 2 + gap), ry + math.sin(a) * (max(hx, hy) + max(ox, oy) / 2 + gap)))
+    else:
+        return None
+    ws = perceived.workspace
+    others = [k for k in range(len(B)) if k != i]
+    rel_idx = RELATIONS.index(relation)
+    for x, y in cands:
+        if abs(x) + ox / 2 > ws.width / 2 - 0.06 or y - oy / 2 < 0.12 or y + oy / 2 > 0.62:
+            continue  # keep on the table, in the arm's reach
+        clear = all(abs(x - B[k, 0]) >= (ox + B[k, 3]) / 2 + 0.015 or abs(y - B[k, 1]) >= (oy + B[k, 4]) / 2 + 0.015
+                    for k in others)
+        if not clear:
+            continue
+        moved = B.copy()
+        moved[i, 0], moved[i, 1] = x, y
+        moved[i, 2] = o[5] / 2
+        nb = np.concatenate([moved[:, :3] / ws.scale, moved[:, 3:] / ws.scale], 1)
+        if relation_tensor(nb)[rel_idx, i, j]:
+            return (float(x), float(y))
+    return None
