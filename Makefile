@@ -29,7 +29,7 @@ demo: setup
 	$(PY) scripts/demo.py $(DEMO_ARGS)   # e.g. make demo DEMO_ARGS="--force --jobs 2"
 
 lint: setup
-	$(PY) -m ruff check nsman scripts tests
+	$(PY) -m ruff check nsman benchmarks scripts tests
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache

@@ -15,12 +15,21 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 
 import numpy as np
+import torch
 
+from nsman.checkpoint import load_module
+from nsman.data.features import SceneFeatures, detection_scene, feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
+from nsman.dsl.program import parse_program
 from nsman.dsl.sampling import random_program
+from nsman.models.components.concept_memory import ConceptMemory, hashing_embedder
+from nsman.models.components.grounders import Grounders
+from nsman.models.neural_backend import NeuralBackend
+from nsman.scene.dataset import questions_path, read_jsonl
 from nsman.scene.sample import LayoutConfig, sample_layout
 
 
@@ -65,20 +74,10 @@ def main(argv: list[str]) -> int:
 
 
 def _bench_neural(jobs, scenes, args) -> None:
-    import torch
-
-    from nsman.data.features import SceneFeatures
-    from nsman.dsl.backends.neural import NeuralBackend, detection_scene
-
     torch.set_num_threads(1)
     if args.grounders_ckpt:
-        from nsman.models.base import load_module
-
         grounders, source = load_module(args.grounders_ckpt).model, args.grounders_ckpt
     else:
-        from nsman.models.components.concept_memory import ConceptMemory, hashing_embedder
-        from nsman.models.components.grounders import Grounders
-
         torch.manual_seed(args.seed)
         memory = ConceptMemory("hashing", embedder=hashing_embedder).build()
         grounders = Grounders(1280, memory.dim, memory=memory, hyper_input="delta_zeta", hyper_hidden=128)
@@ -108,22 +107,12 @@ def _bench_neural(jobs, scenes, args) -> None:
 
 def _bench_dataset(args) -> None:
     """NeuralBackend on a dataset's ground-truth val programs over its cached detections."""
-    from pathlib import Path
-
-    import torch
-
-    from nsman.data.features import feature_cache_path, load_feature_cache
-    from nsman.dsl.backends.neural import NeuralBackend, detection_scene
-    from nsman.dsl.program import parse_program
-    from nsman.models.base import load_module
-    from nsman.questions.generate import read_jsonl
-
     torch.set_num_threads(1)
     root = Path(args.dataset)
     cache = load_feature_cache(feature_cache_path(root, args.encoder, args.segmentation, "val"))
     grounders = load_module(args.grounders_ckpt).model
     dets = {sid: detection_scene(f) for sid, f in cache.scenes.items()}
-    qs = [q for q in read_jsonl(root / "questions" / "val.jsonl") if q["scene_id"] in dets][: args.neural_programs]
+    qs = [q for q in read_jsonl(questions_path(root, "val")) if q["scene_id"] in dets][: args.neural_programs]
     jobs = [(parse_program(q["program"]), dets[q["scene_id"]]) for q in qs]
     runs = {}
     for batched in (True, False):

@@ -11,10 +11,10 @@ import time
 import numpy as np
 import torch
 
+from nsman.perception.encoders import WeightsError, make_encoder
+
 
 def _encoder(name: str, bf16: bool):
-    from nsman.perception.encoders import WeightsError, make_encoder
-
     try:
         return make_encoder(name, bf16=bf16), "imagenet" if name != "cnn" else "random"
     except WeightsError:

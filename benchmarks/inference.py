@@ -16,6 +16,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from nsman.dsl import execute
+from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.models.parser import Parser
+from nsman.scene.dataset import load_questions, load_scenes
+
 
 def _percentiles(lat: list[float]) -> tuple[float, float]:
     a = np.asarray(lat) * 1e3
@@ -35,12 +40,6 @@ def main(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
-    from nsman.data.questions import load_questions
-    from nsman.dsl import execute
-    from nsman.dsl.backends.symbolic import SymbolicBackend
-    from nsman.models.parser import Parser
-    from nsman.scene.io import load_scene
-
     root = Path(args.data_dir or Path("data") / args.data)
     ck = Path("checkpoints") / args.data
     tagger_ckpt = Path(args.tagger_ckpt or ck / "tagger.ckpt")
@@ -54,8 +53,7 @@ def main(argv: list[str]) -> int:
     except ValueError as e:
         print(f"error: {e}")
         return 2
-    scenes = {sid: load_scene(root / "scenes" / args.split / sid / "scene.json")
-              for sid in sorted({r["scene_id"] for r in records})}
+    scenes = load_scenes(root, args.split, {r["scene_id"] for r in records})
     for s in scenes.values():
         _ = s.relations, s.hyper_relations, s.attribute_arrays  # per-scene data, as a loaded scene's
     parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)

@@ -12,6 +12,9 @@ import os
 import random
 import time
 
+from nsman.questions.engine import QuestionEngine
+from nsman.questions.generate import sampled_scenes, scene_seed
+
 
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(prog="benchmark.py questions", description=__doc__.split("\n\n")[0])
@@ -25,9 +28,6 @@ def main(argv: list[str]) -> int:
             os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core
         except OSError:
             pass
-    from nsman.questions.engine import QuestionEngine
-    from nsman.questions.generate import sampled_scenes, scene_seed
-
     scenes = list(sampled_scenes(args.scenes, args.split, args.seed))
     engine = QuestionEngine()
     for s in scenes:  # warm the scenes' relation tensors: part of scene loading, not of question generation

@@ -10,11 +10,11 @@ from __future__ import annotations
 import argparse
 import time
 
+from nsman.scene.sample import LayoutConfig, sample_layout
+from nsman.world import render as R
+
 
 def _bench(width: int, height: int, n: int, k: int, shadows: bool) -> dict[str, float]:
-    from nsman.scene.sample import LayoutConfig, sample_layout
-    from nsman.world import render as R
-
     t0 = time.perf_counter()
     r = R.SceneRenderer(R.RenderConfig(width=width, height=height, shadows=shadows))
     build = time.perf_counter() - t0
@@ -45,7 +45,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--objects", type=int, default=8)
     ap.add_argument("--no-shadows", action="store_true")
     args = ap.parse_args(argv)
-    import mujoco
+    import mujoco  # after nsman.world.render, which defaults MUJOCO_GL before MuJoCo's first import
 
     print(f"MuJoCo {mujoco.__version__}, {args.objects} objects per scene, {args.scenes} scenes per size, "
           f"shadows {'off' if args.no_shadows else 'on'}, one process")

@@ -1,0 +1,49 @@
+"""Smoke runs of the benchmarks at tiny sizes, through their dispatcher ``scripts/benchmark.py``.
+
+Each run is a subprocess, as a user runs it; that also keeps MuJoCo's EGL context (render) and
+torch / triton (executor, features) out of the test process: importing triton after an EGL context
+exists segfaults in this environment.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from benchmarks import BENCHMARKS
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "scripts/benchmark.py", *args], cwd=ROOT, capture_output=True, text=True)
+
+
+def test_every_benchmark_module_is_listed():
+    assert {p.stem for p in (ROOT / "benchmarks").glob("*.py") if p.stem != "__init__"} == set(BENCHMARKS)
+    r = _run("--list")
+    assert r.returncode == 0, r.stderr
+    for name in BENCHMARKS:
+        assert f"  {name} " in r.stdout, name
+    r = _run("nope")
+    assert r.returncode == 2 and "unknown benchmark 'nope'" in r.stderr
+
+
+def test_executor_benchmark():
+    r = _run("executor", "--programs", "60", "--scenes", "3", "--neural-programs", "10")
+    assert r.returncode == 0, r.stderr
+    assert "symbolic executor (with trace): 60 programs" in r.stdout and "executions/s" in r.stdout
+    assert "neural executor (batched" in r.stdout and "speed-up" in r.stdout
+
+
+def test_features_benchmark():
+    r = _run("features", "--encoders", "cnn", "--n", "8", "--batch", "4")
+    assert r.returncode == 0, r.stderr
+    assert "| cnn | random | 64 |" in r.stdout
+
+
+def test_render_benchmark():
+    r = _run("render", "--scenes", "1", "--objects", "2")
+    assert r.returncode == 0, r.stderr
+    assert "320x240" in r.stdout and "640x480" in r.stdout and "scenes/s" in r.stdout
