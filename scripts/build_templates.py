@@ -1,8 +1,7 @@
-"""Writes ``templates/<family>.json``: the 295 sub-templates of Table 13 in 11 families.
+"""Writes ``nsman/questions/templates/<family>.json``: the 295 sub-templates of Table 13 in 11 families.
 
-The JSON files are the data the engine loads; this module is how they were authored (a test checks
-that the committed files equal its output, so edit here and rerun
-``python -m nsman.questions.build_templates``).
+The JSON files are the data the engine loads; this script is how they were authored (a test checks
+that the committed files equal its output, so edit here and rerun ``python scripts/build_templates.py``).
 
 Template text syntax (see :mod:`nsman.questions.template`): ``<C1>`` colour, ``<M1>`` material,
 ``<Y1>`` / ``<Y1s>`` category (singular / plural), ``<X1>`` open instance-level name, ``<L1>``
@@ -18,7 +17,9 @@ import json
 import sys
 from pathlib import Path
 
-TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from nsman.questions.template import TEMPLATE_DIR  # noqa: E402
 
 FAMILIES: dict[str, int] = {
     "compare_integer": 33, "comparison": 60, "zero_hop": 8, "one_hop": 15, "two_hop": 15,

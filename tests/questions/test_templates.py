@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import shutil
+from pathlib import Path
 
 import pytest
 
-from nsman.questions import build_templates
 from nsman.questions.template import (
     FAMILIES,
     TEMPLATE_DIR,
@@ -26,6 +27,11 @@ TASKS_OF = {
 }
 VQA_REF_GRASP = {"count", "exist", "query", "ref", "grasp"}
 
+_SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "build_templates.py"
+_spec = importlib.util.spec_from_file_location("build_templates", _SCRIPT)
+build_templates = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(build_templates)
+
 
 def test_table_13_counts_and_tasks():
     lib = default_templates()
@@ -41,7 +47,7 @@ def test_committed_files_match_builder():
     built = build_templates.build()
     for fam, doc in built.items():
         on_disk = (TEMPLATE_DIR / f"{fam}.json").read_text(encoding="utf-8")
-        assert on_disk == build_templates.render(doc), f"{fam}.json is stale: rerun python -m nsman.questions.build_templates"
+        assert on_disk == build_templates.render(doc), f"{fam}.json is stale: rerun python scripts/build_templates.py"
 
 
 def test_ref_and_grasp_phrasings_present():
