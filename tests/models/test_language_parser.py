@@ -93,7 +93,7 @@ def test_eval_task_parser_prints_table2_and_table4(trained, tiny_dataset, capsys
 
 
 def test_inference_benchmark_prints_rates(trained, tiny_dataset, capsys):
-    from nsman.models.bench import main
+    from benchmarks.inference import main
 
     root, tag, par = trained
     assert main(["--data-dir", str(tiny_dataset), "--n", "24", "--batch", "8", "--tagger-ckpt", tag["checkpoint"],
