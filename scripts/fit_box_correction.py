@@ -27,11 +27,10 @@ from pathlib import Path
 import numpy as np
 
 from nsman.perception import geometry
-from nsman.perception.extract import scene_dirs
 from nsman.perception.geometry import box_features, fit_box_correction, object_box, world_points
-from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import SceneEncoder
+from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, scene_dirs, workspace_from_meta
 from nsman.scene.graph import Workspace
 from nsman.scene.io import load_scene
 

@@ -27,14 +27,14 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from nsman.data.features import feature_cache_path, load_feature_cache
-from nsman.dsl.backends.neural import UNMATCHED_ID0, NeuralBackend, detection_scene
+from nsman.checkpoint import load_module
+from nsman.data.features import UNMATCHED_ID0, detection_scene, feature_cache_path, load_feature_cache
+from nsman.dsl.answers import answers_match
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import Type
-from nsman.eval.question_types import answers_match
-from nsman.models.base import load_module
-from nsman.questions.generate import read_jsonl
+from nsman.models.neural_backend import NeuralBackend
+from nsman.scene.dataset import read_jsonl
 from nsman.scene.graph import SceneGraph, SceneObject
 from nsman.scene.io import load_scene
 

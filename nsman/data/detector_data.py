@@ -9,12 +9,12 @@ import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from nsman.perception.images import read_rgbd
+from nsman.scene.dataset import read_rgbd
 
 
 class InstanceDataset(Dataset):
     def __init__(self, dataset_dir: str | Path, split: str, limit: int | None = None, min_area: int = 20, hflip: bool = False):
-        from nsman.perception.extract import scene_dirs
+        from nsman.scene.dataset import scene_dirs
 
         self.dirs = scene_dirs(Path(dataset_dir), split, limit)
         self.min_area, self.hflip = min_area, hflip

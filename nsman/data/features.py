@@ -19,10 +19,13 @@ from typing import Any
 
 import torch
 
+from nsman.checkpoint import InputError
+from nsman.scene.graph import SceneGraph, SceneObject
+
 FORMAT_VERSION = 1
 
 
-class FeatureCacheError(ValueError):
+class FeatureCacheError(InputError, ValueError):
     """A feature cache is missing or malformed; the message names the file and field."""
 
 
@@ -116,3 +119,34 @@ def load_feature_cache(path: str | Path) -> FeatureCache:
             raise FeatureCacheError(f"{where}.grasps: shape {tuple(grasps.shape)}, expected ({n}, 5)")
         scenes[sid] = SceneFeatures(sid, ids.long(), vis.float(), boxes.float(), None if grasps is None else grasps.float())
     return FeatureCache(meta=meta, scenes=scenes)
+
+
+def features_of(scene: SceneGraph, object_ids=None) -> SceneFeatures:
+    """The feature row of a perceived scene (``SceneEncoder.encode``'s :class:`PerceivedScene`: a scene
+    graph whose ``visual`` / ``grasps`` tensors travel with it): the one adapter from perception's
+    output to what the grounders read. ``object_ids``: the ground-truth id each detection was matched
+    to (feature caches; -1 unmatched); by default the scene's own ids (1..N in detection order)."""
+    n = len(scene)
+    ids = scene.ids if object_ids is None else object_ids
+    visual = getattr(scene, "visual", None)
+    grasps = getattr(scene, "grasps", None)
+    return SceneFeatures(
+        scene_id=scene.scene_id,
+        object_ids=torch.as_tensor(ids, dtype=torch.long).reshape(n),
+        visual=visual.float() if visual is not None else torch.zeros(n, 0),
+        boxes=torch.as_tensor(scene.boxes, dtype=torch.float32).reshape(n, 6),
+        grasps=None if grasps is None else torch.as_tensor(grasps, dtype=torch.float32).reshape(n, 5),
+    )
+
+
+UNMATCHED_ID0 = 1000  # ids of unmatched detections: 1000 + row (never a ground-truth id)
+
+
+def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneGraph:
+    """The scene graph of cached detections: ids = matched ground-truth ids, boxes = estimated boxes.
+    Attributes are unknown ("?"): only a NeuralBackend grounds this scene."""
+    objs = []
+    for j, (oid, box) in enumerate(zip(feats.object_ids.tolist(), feats.boxes.tolist())):
+        oid = int(oid) if oid >= 0 else UNMATCHED_ID0 + j
+        objs.append(SceneObject(id=oid, instance="?", category="?", color="?", material="?", box=tuple(box)))
+    return SceneGraph(objects=tuple(objs), scene_id=scene_id or feats.scene_id)

@@ -24,7 +24,7 @@ from nsman.perception.geometry import (
     world_to_crop_cell,
 )
 from nsman.perception.grasping import WIDTH_SCALE
-from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
+from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
 from nsman.scene.io import load_scene
 
 
@@ -33,8 +33,8 @@ def build_grasp_samples(dataset_dir: str | Path, split: str, spec: HeightmapSpec
     """-> heightmaps (M, C, C), targets (M, 4, C, C) [quality, cos, sin, width], annotations (M, 5) world, boxes (M, 6)."""
     from tqdm import tqdm
 
-    from nsman.eval.perception import annotated_grasp
-    from nsman.perception.extract import scene_dirs
+    from nsman.perception.grasping import annotated_grasp
+    from nsman.scene.dataset import scene_dirs
 
     dataset_dir = Path(dataset_dir)
     meta = load_meta(dataset_dir)

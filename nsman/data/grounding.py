@@ -29,7 +29,7 @@ from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.perception.relation_features import relation_features
-from nsman.questions.generate import read_jsonl
+from nsman.scene.dataset import read_jsonl
 from nsman.scene.graph import SceneGraph
 from nsman.scene.io import load_scene
 

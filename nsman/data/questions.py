@@ -14,31 +14,10 @@ from collections import defaultdict
 from pathlib import Path
 
 import lightning.pytorch as pl
+
 from torch.utils.data import DataLoader
 
-from nsman.questions.generate import read_jsonl
-
-REQUIRED = ("words", "tags", "abstract", "program_abstract", "args", "family", "template", "task", "answer")
-
-
-class QuestionDataError(ValueError):
-    """A question file is missing or a record lacks a field; the message names the file and record."""
-
-
-def load_questions(dataset_dir: str | Path, split: str) -> list[dict]:
-    path = Path(dataset_dir) / "questions" / f"{split}.jsonl"
-    if not path.is_file():
-        raise QuestionDataError(
-            f"{path}: no such question file; generate the dataset first (python scripts/generate_data.py data=<name>)"
-        )
-    records = read_jsonl(path)
-    for n, r in enumerate(records, 1):
-        missing = [k for k in REQUIRED if k not in r]
-        if missing:
-            raise QuestionDataError(f"{path}:{n}: record {r.get('id', '?')!r} lacks {', '.join(missing)}")
-        if len(r["words"]) != len(r["tags"]):
-            raise QuestionDataError(f"{path}:{n}: {len(r['words'])} words but {len(r['tags'])} tags")
-    return records
+from nsman.scene.dataset import load_questions
 
 
 def sample_uniform(records: list[dict], n: int | None, seed: int = 0, by: str = "template") -> list[dict]:

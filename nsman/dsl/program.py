@@ -66,6 +66,33 @@ class Program:
         return [(i, s.arg) for i, s in enumerate(self.steps) if s.arg is not None]
 
 
+def make_step(index: int, name: str, arg: str | None) -> Step:
+    """The checked step ``index`` of a program: a known primitive with an argument exactly when it takes
+    one (whitespace inside the argument collapsed). Raises ProgramParseError naming the step."""
+    prim = PRIMITIVES.get(name)
+    where = f"step {index} {name!r}"
+    if prim is None:
+        raise ProgramParseError(f"{where}: unknown primitive")
+    if arg is not None:
+        if "[" in arg or "]" in arg:
+            raise ProgramParseError(f"step {index}: argument {arg!r} contains a bracket")
+        arg = " ".join(arg.split())
+        if not arg:
+            raise ProgramParseError(f"{where}: empty argument []")
+    if prim.takes_arg and arg is None:
+        raise ProgramParseError(f"{where}: needs an argument, e.g. {name}[...]")
+    if not prim.takes_arg and arg is not None:
+        raise ProgramParseError(f"{where}: takes no argument, got [{arg}]")
+    return Step(name, arg)
+
+
+def program_of(steps: list[tuple[str, str | None]]) -> Program:
+    """The Program of (primitive, argument) pairs, each checked as :func:`parse_program` checks a token."""
+    if not steps:
+        raise ProgramParseError("empty program")
+    return Program(tuple(make_step(i, name, arg) for i, (name, arg) in enumerate(steps)))
+
+
 def parse_program(text: str) -> Program:
     if not isinstance(text, str) or not text.strip():
         raise ProgramParseError("empty program")
@@ -83,20 +110,7 @@ def parse_program(text: str) -> Program:
         if end < n and not text[end].isspace():
             bad = text[m.start(1):].split()[0]
             raise ProgramParseError(f"cannot parse token {bad!r} at character {m.start(1) + 1}")
-        name, arg = m.group(1), m.group(2)
-        prim = PRIMITIVES.get(name)
-        where = f"step {len(steps)} {name!r}"
-        if prim is None:
-            raise ProgramParseError(f"{where}: unknown primitive")
-        if arg is not None:
-            arg = " ".join(arg.split())
-            if not arg:
-                raise ProgramParseError(f"{where}: empty argument []")
-        if prim.takes_arg and arg is None:
-            raise ProgramParseError(f"{where}: needs an argument, e.g. {name}[...]")
-        if not prim.takes_arg and arg is not None:
-            raise ProgramParseError(f"{where}: takes no argument, got [{arg}]")
-        steps.append(Step(name, arg))
+        steps.append(make_step(len(steps), m.group(1), m.group(2)))
         pos = end
     if not steps:
         raise ProgramParseError("empty program")

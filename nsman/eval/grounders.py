@@ -21,16 +21,17 @@ import torch
 from omegaconf import DictConfig
 from torchmetrics.classification import BinaryF1Score
 
-from nsman.data.features import feature_cache_path, load_feature_cache
+from nsman.checkpoint import load_module
+from nsman.data.features import detection_scene, feature_cache_path, load_feature_cache
 from nsman.data.grounding import build_split
 from nsman.domain.spatial import HYPER_RELATIONS, RELATIONS
-from nsman.dsl.backends.neural import NeuralBackend, detection_scene
+from nsman.dsl.answers import answers_match
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTES
-from nsman.eval.question_types import TABLE2_COLUMNS, answers_match, column_of
-from nsman.models.base import load_module
-from nsman.questions.generate import read_jsonl
+from nsman.eval.question_types import TABLE2_COLUMNS, column_of
+from nsman.models.neural_backend import NeuralBackend
+from nsman.scene.dataset import read_jsonl
 from nsman.scene.io import load_scene
 
 

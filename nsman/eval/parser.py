@@ -15,16 +15,14 @@ from __future__ import annotations
 
 import time
 from collections import defaultdict
-from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
 
-from nsman.data.questions import load_questions
-from nsman.dsl import execute
-from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
-from nsman.models.base import require_file
-from nsman.scene.io import load_scene
+from nsman.checkpoint import require_file
+from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, column_of
+from nsman.scene.dataset import load_questions, load_scenes
 
 TRAIN_HINT = {"tagger_ckpt": "python train.py stage=tagger", "parser_ckpt": "python train.py stage=parser"}
 
@@ -37,8 +35,10 @@ def _pct(ok: int, n: int) -> float:
     return 100.0 * ok / n if n else float("nan")
 
 
-def score(records: list[dict], results: list, scenes: dict[str, Any], backend=None) -> dict[str, Any]:
-    """Execute parsed programs; per-column counts, exact-program and failure counts."""
+def score(records: list[dict], results: list, scenes: dict[str, Any], model) -> dict[str, Any]:
+    """Execute parsed programs (the most probable of each parse) through ``model`` (an
+    :class:`~nsman.models.nsman.NSMAN`: its backend grounds ``scenes``); per-column counts,
+    exact-program and failure counts."""
     by_col: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     by_kind: dict[str, list[int]] = defaultdict(lambda: [0, 0])
     exact = failed = 0
@@ -46,9 +46,9 @@ def score(records: list[dict], results: list, scenes: dict[str, Any], backend=No
         ok = False
         if res.ok:
             exact += res.program.tokens() == rec["program_tokens"] or _same_args(res, rec)
-            out = execute(res.program, scenes[rec["scene_id"]], backend, trace=False)
+            out = model.run(res, scenes[rec["scene_id"]], trace=False, guided=False)
             if out.ok:
-                ok = answers_match(out.answer_json(), rec["answer"])
+                ok = model.correct(out, rec["answer"])
             else:
                 failed += 1
         else:
@@ -87,10 +87,10 @@ def _table(title: str, rows: list[tuple[str, dict[str, float]]], cols) -> str:
 
 
 def make_backend(cfg: DictConfig):
-    """The NeuralBackend hook: ``task.backend`` (a ``_target_`` config) or None (SymbolicBackend)."""
+    """The NeuralBackend hook: ``task.backend`` (a ``_target_`` config), else the SymbolicBackend."""
     spec = cfg.task.get("backend")
     if not spec:
-        return None
+        return SymbolicBackend.default()
     from hydra.utils import instantiate
 
     return instantiate(spec)
@@ -100,6 +100,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
+    from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
 
     split = cfg.split
@@ -109,22 +110,20 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     records = load_questions(cfg.paths.dataset_dir, split)
     if cfg.task.get("n_questions"):
         records = records[: int(cfg.task.n_questions)]
-    scene_dir = Path(cfg.paths.dataset_dir) / "scenes" / split
-    scenes = {sid: load_scene(scene_dir / sid / "scene.json") for sid in sorted({r["scene_id"] for r in records})}
-    parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
-    backend = make_backend(cfg)
+    scenes = load_scenes(cfg.paths.dataset_dir, split, {r["scene_id"] for r in records})
+    model = NSMAN(Parser.from_checkpoints(tagger_ckpt, parser_ckpt), make_backend(cfg))
     words = [r["words"] for r in records]
 
     t0 = time.perf_counter()
-    parsed = parser.parse_batch(words)
+    parsed = model.parse_batch(words)
     t_parse = time.perf_counter() - t0
-    main = score(records, parsed, scenes, backend)
+    main = score(records, parsed, scenes, model)
     rows2 = [("Parser, GT perception", main["table2"])]
     out: dict[str, Any] = {"split": split, "n": main["n"], "table2": main["table2"], "exact_program": main["exact_program"],
                            "failed": main["failed"], "parse_seconds": t_parse}
     gt = None
     if split == "gen_test" or cfg.task.get("gt_tags_ablation", False):
-        gt = score(records, parser.parse_batch(words, tags=[r["tags"] for r in records]), scenes, backend)
+        gt = score(records, model.parse_batch(words, tags=[r["tags"] for r in records]), scenes, model)
         rows2.append(("Parser, GT perception + GT tags", gt["table2"]))
         out["gt_tags"] = {"table2": gt["table2"], "table4": gt["table4"], "exact_program": gt["exact_program"]}
     print(f"\n## Language parser on {data}/{split} ({main['n']} questions; programs executed on ground-truth scenes)\n")

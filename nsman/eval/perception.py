@@ -22,25 +22,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from nsman.perception.geometry import world_grasp_angle
-from nsman.perception.grasping import rectangle_match
-from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
+from nsman.perception.grasping import annotated_grasp, rectangle_match
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import SceneEncoder
+from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, scene_dirs, workspace_from_meta
 from nsman.scene.io import load_scene
 
 
 def _missing(path: str, cmd: str) -> str:
     return f"{path}: missing; train it with `{cmd}`"
-
-
-def annotated_grasp(camera, obj) -> np.ndarray | None:
-    """The scene.json grasp as (x, y, phi_world, width, quality), or None when absent."""
-    g = obj.grasp
-    if g is None or g.position is None:
-        return None
-    phi = world_grasp_angle(camera, g.u, g.v, g.angle, g.position[2])
-    return np.array([g.position[0], g.position[1], phi, g.width, g.quality])
 
 
 def run(cfg: Any) -> dict:
@@ -52,8 +42,6 @@ def run(cfg: Any) -> dict:
     meta = load_meta(dataset_dir)
     camera, ws = camera_from_meta(meta), workspace_from_meta(meta)
     split = cfg.get("split", "val")
-    from nsman.perception.extract import scene_dirs
-
     dirs = scene_dirs(dataset_dir, split, t.get("limit"))
     min_area = int(t.get("min_gt_area", 40))
     base = {"encoder": {"name": "none"}, "grasp": {"name": "none"}}

@@ -25,12 +25,15 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
+from nsman.checkpoint import MissingInput, load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
-from nsman.data.questions import load_questions
+from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, score
-from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, answers_match, column_of
-from nsman.models.base import MissingInput, require_file
-from nsman.scene.io import load_scene
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, column_of
+from nsman.models.neural_backend import NeuralBackend
+from nsman.models.nsman import NSMAN
+from nsman.models.parser import Parser
+from nsman.scene.dataset import load_questions, load_scenes
 
 TRAIN_HINT = {
     "tagger_ckpt": "python train.py stage=tagger",
@@ -63,29 +66,19 @@ def tally(records: list[dict], correct: list[bool]) -> dict[str, dict[str, float
 
 
 def full_pipeline(model, records: list[dict], parsed: list, cache) -> tuple[list[bool], int]:
-    """Execute parsed programs on the NeuralBackend over cached detections: (correct per record, failures)."""
+    """Execute parsed queries through the model (execution-guided: the first program of the beam that
+    executes) on the NeuralBackend over cached detections: (correct per record, failures)."""
     correct, failed = [], 0
     for rec, p in zip(records, parsed):
-        ok = False
-        if p.ok:
-            feats = cache.scenes.get(rec["scene_id"])
-            _, out, _, err = model.execute_first(p, feats if feats is not None else rec["scene_id"], trace=False)
-            if out is not None and out.ok:
-                ok = answers_match(out.answer_json(), rec["answer"])
-            else:
-                failed += 1
-        else:
-            failed += 1
-        correct.append(ok)
+        feats = cache.scenes.get(rec["scene_id"])
+        r = model.run(p, feats if feats is not None else rec["scene_id"], trace=False)
+        failed += not r.ok
+        correct.append(model.correct(r, rec["answer"]))
     return correct, failed
 
 
 def build_model(cfg: DictConfig, split: str):
     """(NSMAN over the split's feature cache, the cache) from the checkpoints named in ``task``."""
-    from nsman.dsl.backends.neural import NeuralBackend
-    from nsman.models.base import load_module
-    from nsman.models.nsman import NSMAN
-    from nsman.models.parser import Parser
 
     t, data = cfg.task, cfg.data.name
     grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data))
@@ -114,23 +107,24 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     words = [r["words"] for r in records]
 
     t0 = time.perf_counter()
-    parsed = model.parser.parse_batch(words, n_best=model.n_best)
+    parsed = model.parse_batch(words)
     t_parse = time.perf_counter() - t0
     t0 = time.perf_counter()
     correct, failed = full_pipeline(model, records, parsed, cache)
     t_exec = time.perf_counter() - t0
     main = tally(records, correct)
 
-    scene_dir = Path(cfg.paths.dataset_dir) / "scenes" / split
-    gt_scenes = {sid: load_scene(scene_dir / sid / "scene.json") for sid in sorted({r["scene_id"] for r in records})}
-    gt = score(records, parsed, gt_scenes, None)  # GT perception: parsed programs, SymbolicBackend
+    gt_scenes = load_scenes(cfg.paths.dataset_dir, split, {r["scene_id"] for r in records})
+    gt_model = model.with_backend(SymbolicBackend.default())  # GT perception: parsed programs on GT scene graphs
+    gt = score(records, parsed, gt_scenes, gt_model)
     out: dict[str, Any] = {"split": split, "n": len(records), "table2": main["table2"], "failed": failed,
                            "gt_perception": {"table2": gt["table2"], "table4": gt["table4"]},
                            "parse_seconds": t_parse, "execute_seconds": t_exec}
     rows2 = [("NS-MAN (full neural)", main["table2"]), ("GT perception", gt["table2"])]
     gt_tags = None
     if split == "gen_test" or cfg.task.get("gt_tags_ablation", False):
-        gt_tags = score(records, model.parser.parse_batch(words, tags=[r["tags"] for r in records]), gt_scenes, None)
+        greedy = model.with_backend(SymbolicBackend.default(), n_best=1)  # GT tags: greedy decoding, as in eval task=parser
+        gt_tags = score(records, greedy.parse_batch(words, tags=[r["tags"] for r in records]), gt_scenes, greedy)
         rows2.append(("GT perception + GT tags", gt_tags["table2"]))
         out["gt_perception_gt_tags"] = {"table2": gt_tags["table2"], "table4": gt_tags["table4"]}
 

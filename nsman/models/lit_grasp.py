@@ -9,7 +9,7 @@ import torch
 from torch.nn import functional as F
 
 from nsman.models.base import NSManModule
-from nsman.models.components.grconvnet import GRConvNet
+from nsman.perception.grconvnet import GRConvNet
 
 
 class LitGrasp(NSManModule):

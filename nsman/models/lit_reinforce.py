@@ -42,10 +42,14 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from nsman.models.base import NSManModule, load_module, require_file
-from nsman.models.components.arg_binder import bind
+from nsman.checkpoint import load_module, require_file
+from nsman.data.features import feature_cache_path, load_feature_cache
+from nsman.models.base import NSManModule
 from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.lit_parser import ParsedAbstract
+from nsman.models.neural_backend import NeuralBackend
+from nsman.models.nsman import NSMAN
+from nsman.models.parser import Parser
 
 
 class LitReinforce(NSManModule):
@@ -83,7 +87,7 @@ class LitReinforce(NSManModule):
 
             self.parser = instantiate(OmegaConf.create(dict(parser_module)))
         elif parser_ckpt is not None:
-            self.parser = load_module(require_file(parser_ckpt, "reinforce.parser_ckpt",
+            self.parser = load_module(require_file(parser_ckpt, "model.parser_ckpt",
                                                    "train it first: python train.py stage=parser"))
         else:
             raise ValueError("LitReinforce needs parser_ckpt (the parser stage's checkpoint) or parser_module")
@@ -92,7 +96,8 @@ class LitReinforce(NSManModule):
         self.acc = MeanMetric()
         self.reward = MeanMetric()
         self._queries: dict[str, Abstracted | None] = {}
-        self._frozen: dict[str, Any] = {}  # tagger, grounders backend, feature caches (not parameters)
+        self._tags: dict[str, list[str]] = {}  # question id -> the tagger's (or gold) tags, tagged once
+        self._frozen: dict[str, Any] = {}  # tagger, grounders, the NSMAN model (not parameters)
 
     # ------------------------------------------------------------------ a drop-in parser checkpoint
     @property
@@ -118,11 +123,8 @@ class LitReinforce(NSManModule):
     def setup(self, stage: str | None = None) -> None:
         if self._frozen or self.trainer is None or stage not in ("fit", "validate", None):
             return
-        from nsman.data.features import feature_cache_path, load_feature_cache
-        from nsman.dsl.backends.neural import NeuralBackend
-
         h = self.hparams
-        grounders = load_module(require_file(h.grounders_ckpt, "reinforce.grounders_ckpt",
+        grounders = load_module(require_file(h.grounders_ckpt, "model.grounders_ckpt",
                                              "train it first: python train.py stage=grounders"))
         for p in grounders.parameters():
             p.requires_grad_(False)
@@ -132,8 +134,9 @@ class LitReinforce(NSManModule):
             path = feature_cache_path(h.dataset_dir, enc, seg, split)
             require_file(path, None, f"extract it first: python scripts/extract_features.py encoder={enc} segmentation={seg}")
             feats.update(load_feature_cache(path).scenes)
-        self._frozen = {"grounders": grounders, "features": feats,
-                        "backend": NeuralBackend(grounders.model, feats, use_floor=bool(h.use_floor))}
+        # the one inference object over the parser being trained (greedy decoding) and the frozen grounders
+        backend = NeuralBackend(grounders.model, feats, use_floor=bool(h.use_floor))
+        self._frozen = {"grounders": grounders, "model": NSMAN(Parser(None, self.parser), backend, feats)}
         dm = self.trainer.datamodule
         records = list(dm.train_records) + [r for rs in dm.eval_records.values() for r in rs]
         self._tag(records)
@@ -143,14 +146,15 @@ class LitReinforce(NSManModule):
     def supervised_examples(self) -> list:
         """The parser stage's training programs as :class:`~nsman.models.lit_parser.Example` s: the same
         sample (``n_samples``, ``seed``, ``sample_by``, train split of its run config) of this dataset."""
-        from nsman.data.questions import load_questions, sample_uniform
+        from nsman.data.questions import sample_uniform
         from nsman.models.lit_parser import example_of
+        from nsman.scene.dataset import load_questions
 
         dm = (self.parser.run_config or {}).get("datamodule") or {}
         if "n_samples" not in dm:
             raise ValueError(f"{self.hparams.parser_ckpt}: the parser checkpoint's run config names no training "
                              "sample (datamodule.n_samples); retrain it (python train.py stage=parser) or set "
-                             "reinforce.supervised_weight=0")
+                             "model.supervised_weight=0")
         recs = sample_uniform(load_questions(self.hparams.dataset_dir, dm.get("train_split", "train")),
                               dm["n_samples"], int(dm.get("seed", 0)), dm.get("sample_by", "template"))
         return [example_of(r) for r in recs]
@@ -162,53 +166,34 @@ class LitReinforce(NSManModule):
         if self.hparams.use_gold_tags:
             tags = [r["tags"] for r in todo]
         else:
-            ckpt = require_file(self.hparams.tagger_ckpt, "reinforce.tagger_ckpt",
-                                "train it first: python train.py stage=tagger (or reinforce.use_gold_tags=true)")
+            ckpt = require_file(self.hparams.tagger_ckpt, "model.tagger_ckpt",
+                                "train it first: python train.py stage=tagger (or model.use_gold_tags=true)")
             tagger = self._frozen.get("tagger") or load_module(ckpt)
             self._frozen["tagger"] = tagger
             tags = tagger.predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):
+            self._tags[r["id"]] = list(t)
             try:
                 self._queries[r["id"]] = abstract(r["words"], list(t))
             except TagError:
                 self._queries[r["id"]] = None
 
     # ------------------------------------------------------------------ programs -> rewards
-    def _program(self, rec: dict, query: Abstracted, tokens: list[str], attention) -> Any:
-        from nsman.models.parser import build_program
-
-        bindings = bind(tokens, query.tokens, attention)
-        return build_program(tokens, rec["words"], {b.step: query.spans[b.position] for b in bindings})
-
-    def _correct(self, rec: dict, program) -> bool:
-        from nsman.dsl.backends.neural import detection_scene
-        from nsman.dsl.executor import execute
-        from nsman.eval.question_types import answers_match
-
-        feats = self._frozen["features"].get(rec["scene_id"])
-        if feats is None or program is None:
-            return False
-        scene = self._frozen.setdefault("scenes", {}).get(rec["scene_id"])
-        if scene is None:
-            scene = self._frozen["scenes"][rec["scene_id"]] = detection_scene(feats)
-        out = execute(program, scene, self._frozen["backend"], trace=False)
-        return out.ok and answers_match(out.answer_json(), rec["answer"])
-
     def rewards(self, records: list[dict], queries: list[Abstracted], ids: torch.Tensor, alpha: torch.Tensor) -> torch.Tensor:
         """1 per sampled program whose executed answer is the gold answer, else 0 (batched over questions)."""
-        vocab = self.parser.out_vocab
+        vocab, model = self.parser.out_vocab, self._frozen["model"]
         ids_l, att = ids.cpu().tolist(), alpha.detach().cpu().numpy()
         cache = self._frozen.setdefault("rewards", {})  # (question, program) -> reward: the grounders are frozen
         out = []
         for b, (rec, q) in enumerate(zip(records, queries)):
             toks = vocab.decode(ids_l[b])
             try:
-                prog = self._program(rec, q, toks, att[b, : len(toks), : len(q.tokens)]) if toks else None
+                prog = model.parser.program_of(rec["words"], q, toks, att[b, : len(toks), : len(q.tokens)]) if toks else None
             except ValueError:  # BindingError, ProgramParseError: no program, no reward
                 prog = None
             key = (rec["id"], str(prog))
             if key not in cache:
-                cache[key] = float(self._correct(rec, prog))
+                cache[key] = float(model.score_program(prog, rec["scene_id"], rec["answer"]))
             out.append(cache[key])
         return torch.tensor(out)
 
@@ -278,22 +263,14 @@ class LitReinforce(NSManModule):
 
     @torch.no_grad()
     def accuracy(self, records: list[dict]) -> list[bool]:
-        """Greedy parse + full neural execution: correct per record."""
-        queries = [self._queries.get(r["id"]) for r in records]
-        live = [i for i, q in enumerate(queries) if q is not None]
-        parsed = self.parser.parse_abstract([queries[i] for i in live]) if live else []
+        """Greedy parse (the tags of setup) + full neural execution through the NSMAN model: correct per record."""
+        model = self._frozen["model"]
+        live = [i for i, r in enumerate(records) if self._queries.get(r["id"]) is not None]
         ok = [False] * len(records)
-        for i, p in zip(live, parsed):
-            if p.error is not None or not p.tokens:
-                continue
-            rec, q = records[i], queries[i]
-            try:
-                from nsman.models.parser import build_program
-
-                prog = build_program(p.tokens, rec["words"], p.spans(q))
-            except ValueError:
-                continue
-            ok[i] = self._correct(rec, prog)
+        if live:
+            parsed = model.parse_batch([records[i]["words"] for i in live], [self._tags[records[i]["id"]] for i in live])
+            for i, p in zip(live, parsed):
+                ok[i] = model.correct(model.run(p, records[i]["scene_id"], trace=False), records[i]["answer"])
         return ok
 
     def on_fit_start(self) -> None:

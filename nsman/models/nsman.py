@@ -1,5 +1,9 @@
 """The NS-MAN model: language parser + program executor over grounded perception, one call.
 
+:class:`NSMAN` is the one inference object: the only code that runs text -> tags -> program ->
+execution -> answer. Evaluation (:mod:`nsman.eval.vqa`, :mod:`nsman.eval.parser`), REINFORCE's
+reward (:mod:`nsman.models.lit_reinforce`), the demo, the robot and the dialogue all call it.
+
     model = NSMAN.from_checkpoints("checkpoints/mini/tagger.ckpt", "checkpoints/mini/parser.ckpt",
                                    "checkpoints/mini/grounders.ckpt", features=cache.scenes)
     r = model.answer(cache["val_000000"], "Pick up the cyan mug left of the bowl.")
@@ -10,7 +14,7 @@
 A scene is given as
 
 - :class:`~nsman.data.features.SceneFeatures` (a feature-cache row: the detections the grounders see;
-  object ids = matched ground-truth ids, see :func:`~nsman.dsl.backends.neural.detection_scene`),
+  object ids = matched ground-truth ids, see :func:`~nsman.data.features.detection_scene`),
 - a :class:`~nsman.perception.scene_encoder.PerceivedScene` (``SceneEncoder.encode`` on RGB-D: its
   features travel with it; ids 1..N in detection order),
 - a :class:`~nsman.scene.graph.SceneGraph` or a scene id: its features are looked up in ``features``
@@ -28,22 +32,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import torch
-
-from nsman.data.features import SceneFeatures
+from nsman.data.features import SceneFeatures, detection_scene, features_of
+from nsman.dsl.answers import answers_match
 from nsman.dsl.executor import ActionRequest, ExecutionResult, Failure, execute
 from nsman.dsl.primitives import Type
 from nsman.dsl.program import Program
+from nsman.models.neural_backend import NeuralBackend
+from nsman.models.parser import Parser, ParseResult
 from nsman.scene.graph import SceneGraph
 
 SceneLike = SceneFeatures | SceneGraph | str
-PUNCT = "?.,;!"
-
-
-def unknown_message(words: list[str]) -> str:
-    words = [w for w in words if w not in PUNCT] or words
-    shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
-    return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
 
 
 @dataclass
@@ -122,7 +120,7 @@ class Result:
 class NSMAN:
     """Tagger + seq2seq + binder (:class:`~nsman.models.parser.Parser`) and a grounding backend.
 
-    ``backend`` is a :class:`~nsman.dsl.backends.neural.NeuralBackend` (the full neural pipeline) or
+    ``backend`` is a :class:`~nsman.models.neural_backend.NeuralBackend` (the full neural pipeline) or
     any Backend (``SymbolicBackend`` for GT perception); ``features`` maps scene ids to the cached
     detections the neural backend grounds.
     """
@@ -140,9 +138,6 @@ class NSMAN:
     def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path, grounders_ckpt: str | Path,
                          features: Mapping[str, SceneFeatures] | None = None, **backend_kw) -> NSMAN:
         """``parser_ckpt`` may be the ``parser`` or the ``reinforce`` stage's checkpoint."""
-        from nsman.dsl.backends.neural import NeuralBackend
-        from nsman.models.parser import Parser
-
         parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
         backend = NeuralBackend.from_checkpoint(grounders_ckpt, features, **backend_kw)
         return cls(parser, backend, features)
@@ -158,9 +153,7 @@ class NSMAN:
             return self._detections(scene), scene, None
         visual = getattr(scene, "visual", None)
         if isinstance(scene, SceneGraph) and visual is not None:  # a PerceivedScene: features travel with it
-            feats = SceneFeatures(scene.scene_id, torch.tensor(list(scene.ids), dtype=torch.long), visual.float(),
-                                  torch.tensor([o.box for o in scene.objects], dtype=torch.float32).reshape(-1, 6))
-            return scene, feats, None
+            return scene, features_of(scene), None
         sid = scene if isinstance(scene, str) else getattr(scene, "scene_id", None)
         if not self.neural:
             if isinstance(scene, SceneGraph):
@@ -173,30 +166,11 @@ class NSMAN:
         return self._detections(feats), feats, None
 
     def _detections(self, feats: SceneFeatures) -> SceneGraph:
-        from nsman.dsl.backends.neural import detection_scene
 
         hit = self._scenes.get(feats.scene_id)
         if hit is None or len(hit) != len(feats):
             hit = self._scenes[feats.scene_id] = detection_scene(feats)
         return hit
-
-    def known_words(self) -> set[str]:
-        """Words the model has seen: the parser's input vocabulary and every concept word (held-out ones too)."""
-        if not hasattr(self, "_known"):
-            from nsman.domain.vocabulary import vocabulary
-
-            vocab = getattr(self.parser.parser, "in_vocab", None)
-            known = set(vocab.tokens) if vocab is not None else set()
-            for cw in vocabulary().words():
-                known.update(str(cw.word).lower().split())
-            self._known = known
-        return self._known
-
-    def unknown_words(self, words: list[str]) -> bool:
-        """True when not one word of the query (punctuation aside) is known: nothing to parse."""
-        plain = [w for w in words if w not in PUNCT]
-        known = self.known_words()
-        return bool(plain) and not any(w in known for w in plain)
 
     # ------------------------------------------------------------------ answering
     def execute(self, program: Program, scene: SceneLike, trace: bool = True) -> tuple[ExecutionResult | None, SceneGraph | None, str | None]:
@@ -229,6 +203,32 @@ class NSMAN:
                 break
         return first
 
+    def with_backend(self, backend, n_best: int | None = None) -> NSMAN:
+        """The same parser over another backend (``SymbolicBackend()``: GT perception on GT scene graphs),
+        decoding with this model's beam width unless ``n_best`` is given."""
+        return NSMAN(self.parser, backend, n_best=self.n_best if n_best is None else n_best)
+
+    def parse_batch(self, texts: Sequence[str | list[str]], tags: Sequence[list[str]] | None = None) -> list[ParseResult]:
+        """Parse every query in one tagger + decoder pass (the beam's ``n_best`` programs); a query the
+        parser cannot read gets a ParseResult whose ``error`` says why (never a traceback)."""
+        texts = [t if isinstance(t, str | list) else str(t) for t in texts]
+        try:
+            return self.parser.parse_batch(list(texts), None if tags is None else [list(t) for t in tags], n_best=self.n_best)
+        except Exception as e:  # noqa: BLE001 - a user query never gives a traceback
+            return [ParseResult(t if isinstance(t, str) else " ".join(t), [], error=f"cannot parse the query: {type(e).__name__}: {e}")
+                    for t in texts]
+
+    def run(self, parsed: ParseResult, scene: SceneLike, trace: bool = True, guided: bool = True) -> Result:
+        """Execute one parse on its scene: with ``guided`` the first program of the beam that executes
+        (:meth:`execute_first`), else the most probable program only."""
+        r = Result(parsed.text, parsed.words, list(parsed.tags), parsed.program, error=parsed.error)
+        if r.error is None and r.program is not None:
+            if guided:
+                r.program, r.execution, r.scene, r.error = self.execute_first(parsed, scene, trace=trace)
+            else:
+                r.execution, r.scene, r.error = self.execute(parsed.program, scene, trace=trace)
+        return r
+
     def answer(self, scene: SceneLike, text: str | list[str], tags: list[str] | None = None, trace: bool = True) -> Result:
         return self.answer_batch([scene], [text], None if tags is None else [tags], trace=trace)[0]
 
@@ -238,21 +238,21 @@ class NSMAN:
         (the NeuralBackend runs one forward pass per grounder per program)."""
         if len(scenes) != len(texts):
             raise ValueError(f"answer_batch: {len(scenes)} scenes but {len(texts)} queries")
-        texts = [t if isinstance(t, str | list) else str(t) for t in texts]
-        try:
-            parsed = self.parser.parse_batch(list(texts), None if tags is None else [list(t) for t in tags], n_best=self.n_best)
-        except Exception as e:  # noqa: BLE001 - a user query never gives a traceback
-            return [Result(t if isinstance(t, str) else " ".join(t), error=f"cannot parse the query: {type(e).__name__}: {e}")
-                    for t in texts]
-        out = []
-        for scene, p in zip(scenes, parsed):
-            r = Result(p.text, p.words, list(p.tags), p.program, error=p.error)
-            if p.words and self.unknown_words(p.words):
-                r.program, r.error = None, unknown_message(p.words)
-            if r.error is None and r.program is not None:
-                r.program, r.execution, r.scene, r.error = self.execute_first(p, scene, trace=trace)
-            out.append(r)
-        return out
+        return [self.run(p, scene, trace=trace) for scene, p in zip(scenes, self.parse_batch(texts, tags))]
+
+    # ------------------------------------------------------------------ scoring (eval, REINFORCE's reward)
+    @staticmethod
+    def correct(result: Result, gold: Any) -> bool:
+        """Whether a Result's answer is the gold answer (:func:`nsman.dsl.answers.answers_match`)."""
+        return result.ok and answers_match(result.answer, gold)
+
+    def score_program(self, program: Program | None, scene: SceneLike, gold: Any) -> bool:
+        """Execute a program (e.g. one REINFORCE sampled and :meth:`Parser.program_of` bound) and
+        compare its answer with the gold one; no program, or any failure, scores False."""
+        if program is None:
+            return False
+        out, _, err = self.execute(program, scene, trace=False)
+        return err is None and out.ok and answers_match(out.answer_json(), gold)
 
 
 class _Bound:

@@ -21,27 +21,10 @@ from pathlib import Path
 
 import torch
 
-from nsman.dsl.program import Program, ProgramParseError, Step
-from nsman.models.components.arg_binder import slot_tag
+from nsman.domain.words import content_words, split_words
+from nsman.dsl.program import Program, ProgramParseError, program_of
+from nsman.models.components.arg_binder import bind, slot_tag
 from nsman.models.components.tags import Abstracted, TagError, abstract
-
-PUNCT = "?.,;!"
-
-
-def split_words(text: str) -> list[str]:
-    """Lower-case words with ``? . , ; !`` as their own tokens (the question engine's ``words``)."""
-    out: list[str] = []
-    for raw in str(text).lower().split():
-        lead: list[str] = []
-        while raw and raw[0] in PUNCT:
-            lead.append(raw[0])
-            raw = raw[1:]
-        trail: list[str] = []
-        while raw and raw[-1] in PUNCT:
-            trail.insert(0, raw[-1])
-            raw = raw[:-1]
-        out += lead + ([raw] if raw else []) + trail
-    return out
 
 
 @dataclass
@@ -104,9 +87,16 @@ def singular(phrase: str, tag: str | None) -> str:
     return _singular_of().get(phrase, phrase)
 
 
-def _unknown_message(words: list[str]) -> str:
-    shown = ", ".join(repr(w) for w in words[:6]) + (" ..." if len(words) > 6 else "")
-    return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
+def query_error(words: list[str], known: frozenset[str] | set[str]) -> str | None:
+    """Why a query cannot be parsed before any model runs, or None: it has no words (punctuation
+    aside), or not one of its words is ``known`` (the one known-words rule: :meth:`Parser.known_words`)."""
+    content = content_words(words)
+    if not content:
+        return "empty query: say what to find or do, e.g. 'pick up the red mug'"
+    if not any(w in known for w in content):
+        shown = ", ".join(repr(w) for w in content[:6]) + (" ..." if len(content) > 6 else "")
+        return f"I don't know any of these words: {shown}. Name an object by its category, colour or material."
+    return None
 
 
 class Parser:
@@ -120,7 +110,7 @@ class Parser:
 
     @classmethod
     def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
-        from nsman.models.base import load_module
+        from nsman.checkpoint import load_module
 
         return cls(load_module(tagger_ckpt) if tagger_ckpt else None, load_module(parser_ckpt))
 
@@ -149,11 +139,7 @@ class Parser:
         ]
         known = self.known_words()
         for r in results:
-            content = [w for w in r.words if w not in PUNCT]
-            if not content:
-                r.error = "empty query: say what to find or do, e.g. 'pick up the red mug'"
-            elif not any(w in known for w in content):
-                r.error = _unknown_message(content)
+            r.error = query_error(r.words, known)
         live = [r for r in results if r.error is None]
         if not live:
             return results
@@ -188,6 +174,13 @@ class Parser:
                     r.error = "cannot parse the query: the parser produced no program"
         return results
 
+    def program_of(self, words: list[str], query: Abstracted, tokens: list[str], attention) -> Program:
+        """The Program of one decoded (e.g. sampled) primitive sequence of an abstracted query: its slots
+        bound by the decoder's ``attention`` over the query (:func:`~nsman.models.components.arg_binder.bind`).
+        Raises ValueError (BindingError, ProgramParseError) when it is no program."""
+        bindings = bind(tokens, query.tokens, attention)
+        return build_program(tokens, words, {b.step: query.spans[b.position] for b in bindings}, self.singularise)
+
     def _build(self, r: ParseResult, p) -> tuple[Program | None, str | None]:
         """(program, None) of one decoding, or (None, why it is no program)."""
         if p.error is not None:
@@ -213,13 +206,4 @@ def build_program(tokens: list[str], words: list[str], arg_spans: dict[int, tupl
 
 
 def _program(tokens: list[str], args: dict[int, str]) -> Program:
-    steps = []
-    for i, tok in enumerate(tokens):
-        name = tok.split("[", 1)[0]
-        arg = args.get(i)
-        if arg is not None and ("[" in arg or "]" in arg):
-            raise ProgramParseError(f"step {i}: argument {arg!r} contains a bracket")
-        steps.append(str(Step(name, arg)))
-    from nsman.dsl.program import parse_program
-
-    return parse_program(" ".join(steps))
+    return program_of([(tok.split("[", 1)[0], args.get(i)) for i, tok in enumerate(tokens)])

@@ -2,7 +2,7 @@
 
 World frame = robot-base frame (DESIGN.md section 5), metres, z up from the table top; boxes are
 normalised with :meth:`Workspace.normalise_box`. The camera pose comes from the dataset's
-meta.json (:func:`nsman.perception.images.camera_from_meta`).
+meta.json (:func:`nsman.scene.dataset.camera_from_meta`).
 """
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from nsman.scene.camera import Camera
 from nsman.scene.graph import Workspace
-from nsman.world.camera import Camera
 
 
 def world_points(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:

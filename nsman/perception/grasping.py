@@ -1,6 +1,6 @@
 """Grasp synthesis backends: object -> g_n = (x_world, y_world, phi, width, quality) (paper, "Grasp Synthesis").
 
-- ``grconvnet``: GR-ConvNet (:mod:`nsman.models.components.grconvnet`, trained with ``python train.py
+- ``grconvnet``: GR-ConvNet (:mod:`nsman.perception.grconvnet`, trained with ``python train.py
   stage=grasp``) on the object's masked top-down heightmap; the best-quality cell, mapped to the world.
 - ``analytic``: the top-down antipodal search of :func:`nsman.world.grasp.plan_topdown` on the object's
   back-projected depth points (the annotation generator, on visible points only): the fallback.
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from nsman.perception.geometry import HeightmapSpec, crop_cell_to_world
+from nsman.perception.geometry import HeightmapSpec, crop_cell_to_world, world_grasp_angle
 from nsman.scene.graph import Workspace
 
 WIDTH_SCALE = 0.1  # GR-ConvNet width maps hold width / WIDTH_SCALE (metres)
@@ -44,7 +44,7 @@ class GRConvNetGrasps:
         if not ckpt or not Path(ckpt).is_file():
             raise FileNotFoundError(f"{ckpt}: no GR-ConvNet checkpoint; train it with `python train.py stage=grasp data=<name>` "
                                     "(or use grasp=analytic)")
-        from nsman.models.base import load_module
+        from nsman.checkpoint import load_module
 
         self.module = load_module(ckpt)
         self.spec = spec = spec or HeightmapSpec()
@@ -60,7 +60,7 @@ class GRConvNetGrasps:
 
 
 def decode_to_world(out: dict[str, torch.Tensor], boxes: np.ndarray, workspace: Workspace, spec: HeightmapSpec) -> np.ndarray:
-    from nsman.models.components.grconvnet import GRConvNet
+    from nsman.perception.grconvnet import GRConvNet
 
     r, c, phi, w, q = GRConvNet.decode(out)
     res = np.zeros((len(r), 5), np.float32)
@@ -116,3 +116,12 @@ def rectangle_match(pred, gt, iou_threshold: float = 0.25, angle_threshold: floa
         return False
     w_p, w_g = max(pred[3], 0.005), max(gt[3], 0.005)
     return rectangle_iou(grasp_rectangle(pred[0], pred[1], pred[2], w_p), grasp_rectangle(gt[0], gt[1], gt[2], w_g)) > iou_threshold
+
+
+def annotated_grasp(camera, obj) -> np.ndarray | None:
+    """The scene.json grasp as (x, y, phi_world, width, quality), or None when absent."""
+    g = obj.grasp
+    if g is None or g.position is None:
+        return None
+    phi = world_grasp_angle(camera, g.u, g.v, g.angle, g.position[2])
+    return np.array([g.position[0], g.position[1], phi, g.width, g.quality])

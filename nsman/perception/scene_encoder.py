@@ -27,8 +27,8 @@ import torch
 from nsman.perception.crops import masked_crops
 from nsman.perception.geometry import HeightmapSpec, object_box, object_heightmap, scene_heightmap, world_points
 from nsman.perception.segmentation import Segmentation, make_segmenter
+from nsman.scene.camera import Camera
 from nsman.scene.graph import Grasp, SceneGraph, SceneObject, Workspace
-from nsman.world.camera import Camera
 
 UNKNOWN = "?"
 

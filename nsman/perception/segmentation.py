@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nsman.scene.camera import Camera
 from nsman.scene.graph import Workspace
-from nsman.world.camera import Camera
 
 
 @dataclass
@@ -272,7 +272,7 @@ class MaskRCNNSegmenter:
 
         if not ckpt or not Path(ckpt).is_file():
             raise FileNotFoundError(f"{ckpt}: no Mask R-CNN checkpoint; train it with `python train.py stage=detector data=<name>`")
-        from nsman.models.base import load_module
+        from nsman.checkpoint import load_module
 
         self.module = load_module(ckpt)
         self.score_threshold = score_threshold

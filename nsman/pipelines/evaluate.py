@@ -13,11 +13,11 @@ from omegaconf import DictConfig
 
 
 def run(cfg: DictConfig) -> dict:
-    from nsman.models.base import user_input_errors
+    from nsman.checkpoint import InputError
 
     fn = get_method(cfg.task._target_)
     try:
         return fn(cfg)
-    except user_input_errors() as e:  # a missing checkpoint or cache: say which and how to make it
+    except InputError as e:  # a missing checkpoint or cache: say which and how to make it
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -136,15 +136,3 @@ def generate_questions(
         "short_of_target": short, "per_family": dict(Counter(r["family"] for r in records)),
         "disagreements": engine.stats.disagreements,
     }
-
-
-def read_jsonl(path: Path | str) -> list[dict]:
-    out = []
-    with open(path, encoding="utf-8") as f:
-        for n, line in enumerate(f, 1):
-            if line.strip():
-                try:
-                    out.append(json.loads(line))
-                except json.JSONDecodeError as e:
-                    raise ValueError(f"{path}:{n}: malformed JSON: {e.msg}") from None
-    return out

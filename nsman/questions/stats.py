@@ -6,9 +6,9 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from nsman.domain.vocabulary import vocabulary
-from nsman.questions.generate import read_jsonl
 from nsman.questions.template import FAMILIES, TASKS, default_templates
 from nsman.questions.text import pluralise
+from nsman.scene.dataset import read_jsonl
 
 TASK_LABEL = {"count": "VQA count", "exist": "VQA exist", "query": "VQA query", "compare_number": "VQA compare number",
               "compare_attribute": "VQA compare attribute", "ref": "REF", "grasp": "Grasp"}

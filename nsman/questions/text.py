@@ -5,9 +5,9 @@ from __future__ import annotations
 import random
 from collections.abc import Callable
 
+from nsman.domain.words import PUNCT
 from nsman.questions.template import Part
 
-PUNCT = frozenset("?.,;!")
 IRREGULAR_PLURAL = {
     "knife": "knives", "mouse": "mice", "scissors": "scissors", "pringles": "pringles", "milk": "milks",
 }

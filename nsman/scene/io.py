@@ -9,12 +9,13 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from nsman.checkpoint import InputError
 from nsman.scene.graph import Grasp, SceneGraph, SceneObject, Workspace
 
 FORMAT_VERSION = 1
 
 
-class SceneValidationError(ValueError):
+class SceneValidationError(InputError, ValueError):
     """A scene file or dict is malformed; the message names the source and the field."""
 
 

@@ -28,15 +28,15 @@ from typing import Any
 import numpy as np
 
 from nsman.domain.catalogue import synhots
+from nsman.scene.dataset import questions_path, scene_id, split_dir, validate_scene_dir
 from nsman.scene.graph import SceneGraph, Workspace
-from nsman.scene.io import SceneValidationError, atomic_write_text, load_scene, save_scene
+from nsman.scene.io import SceneValidationError, atomic_write_text, save_scene
 
 log = logging.getLogger(__name__)
 
 GENERATOR_VERSION = "nsman.world/1"
 SPLITS = ("train", "val", "gen_test")
 SPLIT_CODE = {"train": 1, "val": 2, "gen_test": 3}
-FILES = ("rgb.png", "depth.png", "mask.png", "scene.json")
 
 
 @dataclass(frozen=True)
@@ -104,10 +104,6 @@ class GenConfig:
         for k in ("out_dir", "workers", "progress", "questions", "splits"):
             d.pop(k)
         return d
-
-
-def scene_id(split: str, index: int) -> str:
-    return f"{split}_{index:06d}"
 
 
 def scene_rng(seed: int, split: str, index: int, attempt: int = 0) -> np.random.Generator:
@@ -211,42 +207,6 @@ def _init_worker() -> None:
 # validation
 
 
-def validate_scene_dir(path: str | os.PathLike, width: int | None = None, height: int | None = None) -> SceneGraph:
-    """Check a scene folder: files present, images readable with the right type/shape, mask ids
-    matching scene.json objects, 2D boxes and grasps filled. Errors name the file and field."""
-    import cv2
-
-    path = Path(path)
-    for f in FILES:
-        if not (path / f).is_file():
-            raise SceneValidationError(f"{path / f}: missing")
-    scene = load_scene(path / "scene.json")
-    rgb = cv2.imread(str(path / "rgb.png"), cv2.IMREAD_UNCHANGED)
-    depth = cv2.imread(str(path / "depth.png"), cv2.IMREAD_UNCHANGED)
-    mask = cv2.imread(str(path / "mask.png"), cv2.IMREAD_UNCHANGED)
-    if rgb is None or rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-        raise SceneValidationError(f"{path / 'rgb.png'}: expected an 8-bit RGB image")
-    h, w = rgb.shape[:2]
-    if (width and w != width) or (height and h != height):
-        raise SceneValidationError(f"{path / 'rgb.png'}: size {w}x{h}, expected {width}x{height}")
-    if depth is None or depth.dtype != np.uint16 or depth.shape != (h, w):
-        raise SceneValidationError(f"{path / 'depth.png'}: expected a {w}x{h} uint16 image (mm)")
-    if mask is None or mask.dtype != np.uint8 or mask.shape != (h, w):
-        raise SceneValidationError(f"{path / 'mask.png'}: expected a {w}x{h} uint8 instance-id image")
-    ids = set(np.unique(mask).tolist()) - {0}
-    known = {o.id for o in scene.objects}
-    if not ids <= known:
-        raise SceneValidationError(f"{path / 'mask.png'}: ids {sorted(ids - known)} are not objects of scene.json")
-    if not scene.objects:
-        raise SceneValidationError(f"{path / 'scene.json'}: objects: empty scene")
-    for i, o in enumerate(scene.objects):
-        if o.bbox2d is None:
-            raise SceneValidationError(f"{path / 'scene.json'}: objects[{i}].bbox2d: missing")
-        if o.grasp is None:
-            raise SceneValidationError(f"{path / 'scene.json'}: objects[{i}].grasp: missing")
-    return scene
-
-
 def _complete(path: Path, cfg: GenConfig) -> bool:
     try:
         validate_scene_dir(path, cfg.width, cfg.height)
@@ -263,7 +223,7 @@ def _complete(path: Path, cfg: GenConfig) -> bool:
 def camera_for(cfg: GenConfig):
     from dataclasses import replace
 
-    from nsman.world.camera import Camera
+    from nsman.scene.camera import Camera
 
     return replace(Camera(), width=cfg.width, height=cfg.height)
 
@@ -312,7 +272,7 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
 def pending(cfg: GenConfig, root: Path) -> list[tuple[str, int]]:
     todo = []
     for split, n in cfg.splits:
-        d = root / "scenes" / split
+        d = split_dir(root, split)
         d.mkdir(parents=True, exist_ok=True)
         for stale in d.glob(".*.tmp-*"):
             shutil.rmtree(stale, ignore_errors=True)
@@ -331,7 +291,7 @@ def generate_scenes(cfg: GenConfig) -> dict[str, Any]:
     todo = pending(cfg, root)
     total = sum(n for _, n in cfg.splits)
     log.info("%s: %d of %d scenes to render (%d workers)", root, len(todo), total, cfg.workers)
-    jobs = [(cfg, s, i, str(root / "scenes" / s)) for s, i in todo]
+    jobs = [(cfg, s, i, str(split_dir(root, s))) for s, i in todo]
     t0 = time.time()
     bar = None
     if cfg.progress:
@@ -369,8 +329,8 @@ def generate_question_files(cfg: GenConfig, root: Path) -> list[str]:
     for split, n in cfg.splits:
         if n == 0:
             continue
-        out = root / "questions" / f"{split}.jsonl"
-        generate_questions(scenes_dir=root / "scenes" / split, out_path=out, per_scene=cfg.per_scene, seed=cfg.seed, split=split)
+        out = questions_path(root, split)
+        generate_questions(scenes_dir=split_dir(root, split), out_path=out, per_scene=cfg.per_scene, seed=cfg.seed, split=split)
         done.append(str(out))
     return done
 
@@ -409,7 +369,7 @@ def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
     w, h = meta["camera"]["width"], meta["camera"]["height"]
     counts = {}
     for split, n in meta["splits"].items():
-        d = root / "scenes" / split
+        d = split_dir(root, split)
         names = sorted(p.name for p in d.iterdir()) if d.exists() else []
         expected = [scene_id(split, i) for i in range(n)]
         if names != expected:

@@ -26,9 +26,9 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from nsman.domain.catalogue import Catalogue, synhots  # noqa: E402
+from nsman.scene.camera import Camera  # noqa: E402
 from nsman.scene.graph import Grasp, SceneGraph, Workspace  # noqa: E402
 from nsman.world.assets import ObjectAsset, catalogue_assets  # noqa: E402
-from nsman.world.camera import Camera  # noqa: E402
 from nsman.world.grasp import plan_topdown  # noqa: E402
 
 MUJOCO_VERSION = "4.0.1"  # the one engine for rendering and, later, the robot
@@ -64,6 +64,14 @@ class RenderedScene:
     depth_mm: np.ndarray  # (H, W) uint16, 0 = no return
     mask: np.ndarray  # (H, W) uint8 instance ids (0 background)
     max_speed: float  # largest body speed at the end of settling (m/s), a settledness check
+
+
+def mujoco_quat(camera: Camera) -> np.ndarray:
+    """Orientation of a MuJoCo camera (looks along -z, y up) with the same view as ``camera``."""
+    R = camera.rotation * np.array([1.0, -1.0, -1.0])  # x right, y up, z backward
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, R.reshape(-1))
+    return q
 
 
 def _add_texture(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> None:
@@ -138,7 +146,7 @@ def build_spec(assets: tuple[ObjectAsset, ...], workspace: Workspace, cfg: Rende
     cam = wb.add_camera()
     cam.name = "rgbd"
     cam.pos = list(camera.pos)
-    cam.quat = camera.mujoco_quat()
+    cam.quat = mujoco_quat(camera)
     cam.fovy = camera.fovy
 
     for k, asset in enumerate(assets):

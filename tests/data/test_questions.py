@@ -5,7 +5,8 @@ from collections import Counter
 
 import pytest
 
-from nsman.data.questions import QuestionDataError, QuestionsDataModule, load_questions, sample_uniform
+from nsman.data.questions import QuestionsDataModule, sample_uniform
+from nsman.scene.dataset import QuestionDataError, load_questions
 
 
 def _record(i, family, template):

@@ -75,20 +75,20 @@ def curriculum(tmp_path_factory):
     root = tmp_path_factory.mktemp("run")
     data = _tiny_dataset(root / "data" / "tiny")
     out = {}
-    out["grounders"] = train(_compose("train", root, data, "stage=grounders", "grounders.encoder=synthetic", "grounders.segmentation=gt",
-                                      "grounders.text_model=hashing", "grounders.epochs=10"))
-    out["tagger"] = train(_compose("train", root, data, "stage=tagger", "tagger.arch=gru", "tagger.n_samples=200",
-                                   "tagger.epochs=8"))
-    out["parser"] = train(_compose("train", root, data, "stage=parser", "parser.n_programs=300", "parser.epochs=15",
-                                   "parser.hidden=96", "parser.embed=48"))
-    out["reinforce"] = train(_compose("train", root, data, "stage=reinforce", "reinforce.n_questions=64",
-                                      "reinforce.n_eval=40", "reinforce.epochs=1", "reinforce.batch_size=16"))
+    out["grounders"] = train(_compose("train", root, data, "stage=grounders", "datamodule.encoder=synthetic", "datamodule.segmentation=gt",
+                                      "model.text_model=hashing", "trainer.max_epochs=10"))
+    out["tagger"] = train(_compose("train", root, data, "stage=tagger", "model.arch=gru", "datamodule.n_samples=200",
+                                   "trainer.max_epochs=8"))
+    out["parser"] = train(_compose("train", root, data, "stage=parser", "datamodule.n_samples=300", "trainer.max_epochs=15",
+                                   "model.hidden=96", "model.embed=48"))
+    out["reinforce"] = train(_compose("train", root, data, "stage=reinforce", "datamodule.n_samples=64",
+                                      "datamodule.n_eval=40", "trainer.max_epochs=1", "datamodule.batch_size=16"))
     return root, data, out
 
 
 @pytest.mark.slow
 def test_reinforce_stage_writes_a_drop_in_parser_checkpoint(curriculum):
-    from nsman.models.base import load_module
+    from nsman.checkpoint import load_module
     from nsman.models.lit_reinforce import LitReinforce
     from nsman.models.parser import Parser
 

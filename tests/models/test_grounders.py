@@ -92,7 +92,7 @@ def test_concept_memory_embeds_values_words_and_new_concepts():
 
 
 def test_stage_trains_and_checkpoint_rebuilds_with_its_memory(trained):
-    from nsman.models.base import load_module
+    from nsman.checkpoint import load_module
 
     ckpt, _, metrics = trained
     for a in ("color", "material", "category"):

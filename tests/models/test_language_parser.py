@@ -8,10 +8,11 @@ from pathlib import Path
 import pytest
 import torch
 
+from nsman.checkpoint import load_module
+from nsman.domain.words import split_words
 from nsman.dsl import execute
-from nsman.models.base import load_module
 from nsman.models.lit_parser import LitParser, example_of
-from nsman.models.parser import Parser, split_words
+from nsman.models.parser import Parser
 from nsman.pipelines.evaluate import run as run_eval
 from nsman.pipelines.train import run as run_train
 from nsman.scene.io import load_scene
@@ -28,10 +29,10 @@ def _compose(name: str, root: Path, dataset: Path, *overrides: str):
 def trained(tiny_dataset, tmp_path_factory):
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("run")
-    tag = run_train(_compose("train", root, tiny_dataset, "stage=tagger", "tagger.arch=gru", "tagger.n_samples=200",
-                             "tagger.epochs=8", "tagger.batch_size=16"))
-    par = run_train(_compose("train", root, tiny_dataset, "stage=parser", "parser.n_programs=300", "parser.epochs=15",
-                             "parser.hidden=96", "parser.embed=48"))
+    tag = run_train(_compose("train", root, tiny_dataset, "stage=tagger", "model.arch=gru", "datamodule.n_samples=200",
+                             "trainer.max_epochs=8", "datamodule.batch_size=16"))
+    par = run_train(_compose("train", root, tiny_dataset, "stage=parser", "datamodule.n_samples=300", "trainer.max_epochs=15",
+                             "model.hidden=96", "model.embed=48"))
     return root, tag, par
 
 
@@ -49,7 +50,7 @@ def test_stages_train_and_checkpoints_rebuild_alone(trained, tiny_dataset):
 def test_parser_binds_words_and_gives_clear_messages(trained, tiny_dataset):
     root, tag, par = trained
     p = Parser.from_checkpoints(tag["checkpoint"], par["checkpoint"])
-    from nsman.data.questions import load_questions
+    from nsman.scene.dataset import load_questions
 
     recs = load_questions(tiny_dataset, "val")[:40]
     results = p.parse_batch([r["words"] for r in recs], tags=[r["tags"] for r in recs])

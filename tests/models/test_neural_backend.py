@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import torch
 
-from nsman.data.features import feature_cache_path, load_feature_cache
-from nsman.dsl.backends import NeuralBackend, SymbolicBackend
-from nsman.dsl.backends.neural import detection_scene
+from nsman.data.features import detection_scene, feature_cache_path, load_feature_cache
+from nsman.dsl.answers import answers_match
 from nsman.dsl.executor import execute
-from nsman.eval.question_types import answers_match
-from nsman.questions.generate import read_jsonl
+from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.models.neural_backend import NeuralBackend
+from nsman.scene.dataset import read_jsonl
 from nsman.scene.io import load_scene
 from tests.models.grounding_fixture import ENCODER, trained_tiny
 
@@ -196,7 +196,7 @@ def test_relax_unique_takes_near_misses_and_clear_leaders_only():
 
     import numpy as np
 
-    from nsman.dsl.backends.neural import NeuralGrounding
+    from nsman.models.neural_backend import NeuralGrounding
 
     g = NeuralGrounding.__new__(NeuralGrounding)
     g.b = SimpleNamespace(relax_unique=True, relax_empty=0.5, relax_lead=0.02)

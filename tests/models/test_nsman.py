@@ -12,11 +12,12 @@ import pytest
 import torch
 
 from nsman.data.features import SceneFeatures
+from nsman.domain.words import split_words
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.program import parse_program
 from nsman.models.components.seq2seq import SPECIALS, Vocab
 from nsman.models.nsman import NSMAN, Result
-from nsman.models.parser import ParseResult, split_words
+from nsman.models.parser import ParseResult, query_error
 from nsman.scene.sample import LayoutConfig, sample_layout
 
 
@@ -32,8 +33,9 @@ class StubParser:
         for t in texts:
             words = split_words(t) if isinstance(t, str) else list(t)
             r = ParseResult(t if isinstance(t, str) else " ".join(t), words, ["O"] * len(words))
-            if not words:
-                r.error = "empty query: say what to find or do"
+            r.error = query_error(words, frozenset(self.parser.in_vocab.tokens))  # the real Parser's rule
+            if r.error is not None:
+                pass
             elif t in self.programs:
                 beam = self.programs[t] if isinstance(self.programs[t], list) else [self.programs[t]]
                 r.program = parse_program(beam[0])
@@ -118,8 +120,8 @@ VISUAL_DIM = 12
 @pytest.fixture(scope="module")
 def neural_backend():
     """A real NeuralBackend over a tiny Grounders (hashing text model, untrained)."""
-    from nsman.dsl.backends.neural import NeuralBackend
     from nsman.models.lit_grounders import LitGrounders
+    from nsman.models.neural_backend import NeuralBackend
 
     torch.manual_seed(0)
     probe = LitGrounders(text_model="hashing")

@@ -7,11 +7,14 @@ import pytest
 import torch
 
 from nsman.data.features import SceneFeatures
-from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.models.components.seq2seq import SPECIALS
 from nsman.models.components.tags import CONCEPT_TAGS, abstract
+from nsman.models.lit_grounders import LitGrounders
 from nsman.models.lit_parser import LitParser
 from nsman.models.lit_reinforce import LitReinforce
+from nsman.models.neural_backend import NeuralBackend
+from nsman.models.nsman import NSMAN
+from nsman.models.parser import Parser
 
 WORDS = ["how", "many", "things", "are", "there", "?"]
 
@@ -23,7 +26,10 @@ def module():
     m = LitReinforce(parser_module=parser, lr=1e-2, samples_per_question=1)
     n = 5
     feats = SceneFeatures("s0", torch.arange(1, n + 1), torch.zeros(n, 4), torch.rand(n, 6))
-    m._frozen = {"features": {"s0": feats}, "backend": SymbolicBackend()}  # `scene count` grounds nothing
+    # `scene count` grounds nothing: tiny untrained grounders over the scene's (zero) features
+    probe = LitGrounders(text_model="hashing")
+    grounders = LitGrounders(visual_dim=4, text_dim=probe.memory.dim, text_model="hashing", joint_dim=8, spatial_dim=8)
+    m._frozen = {"model": NSMAN(Parser(None, m.parser), NeuralBackend(grounders.model, {"s0": feats}), {"s0": feats})}
     rec = {"id": "q0", "scene_id": "s0", "words": WORDS, "tags": ["O"] * 6, "answer": n, "task": "count"}
     m._queries = {"q0": abstract(WORDS, ["O"] * 6)}
     return m, rec

@@ -45,8 +45,8 @@ def test_rectangle_metric():
 
 
 def test_extract_features_writes_loadable_caches(tiny_dataset):
+    from nsman.data.extract import run
     from nsman.data.features import feature_cache_path, load_feature_cache
-    from nsman.perception.extract import run
 
     cfg = OmegaConf.create({"dataset_dir": str(tiny_dataset), "splits": ["train", "val"], "encoder": "cnn", "segmentation": "depth",
                             "grasp": "analytic", "batch_size": 16, "heightmap": {"cell": 0.004, "crop": 48}, "progress": False})

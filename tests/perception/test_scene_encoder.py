@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
-from nsman.perception.images import ImageError, camera_from_meta, load_meta, read_rgbd
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import UNKNOWN, SceneEncoder
+from nsman.scene.dataset import ImageError, camera_from_meta, load_meta, read_rgbd
 from nsman.scene.io import load_scene
 
 torch.set_num_threads(1)
@@ -74,7 +74,7 @@ def test_analytic_grasps_in_world_frame(scene):
 
 
 def _fake_ckpt(module, path):
-    from nsman.models.base import CONFIG_KEY
+    from nsman.checkpoint import CONFIG_KEY
 
     target = f"{type(module).__module__}.{type(module).__name__}"
     torch.save({"state_dict": module.state_dict(), CONFIG_KEY: {"module": {"_target_": target, **dict(module.hparams)}}}, path)

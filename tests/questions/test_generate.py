@@ -4,8 +4,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from nsman.questions.generate import generate_questions, read_jsonl, sampled_scenes
+from nsman.questions.generate import generate_questions, sampled_scenes
 from nsman.questions.stats import stats_markdown
+from nsman.scene.dataset import read_jsonl
 from nsman.scene.io import save_scene
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from nsman.scene.camera import Camera
 from nsman.scene.graph import Workspace
-from nsman.world.camera import Camera
 
 
 def test_workspace_in_view_at_both_sizes():

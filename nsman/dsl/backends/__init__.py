@@ -1,14 +1,10 @@
-"""Grounding backends: SymbolicBackend (ground truth + heuristics), NeuralBackend (trained grounders; lazy: imports torch)."""
+"""Grounding backends: the Backend protocol and the SymbolicBackend (ground truth + heuristics).
+
+The NeuralBackend (trained grounders over encoder features) implements the same protocol one layer
+up, with the models: :mod:`nsman.models.neural_backend` (the DSL never sees pixels or weights).
+"""
 
 from nsman.dsl.backends.base import Backend, Grounding, UnknownConcept
 from nsman.dsl.backends.symbolic import SymbolicBackend
 
-__all__ = ["Backend", "Grounding", "NeuralBackend", "SymbolicBackend", "UnknownConcept"]
-
-
-def __getattr__(name):  # NeuralBackend imports torch: only when asked for
-    if name == "NeuralBackend":
-        from nsman.dsl.backends.neural import NeuralBackend
-
-        return NeuralBackend
-    raise AttributeError(name)
+__all__ = ["Backend", "Grounding", "SymbolicBackend", "UnknownConcept"]

@@ -16,21 +16,13 @@ from typing import Any
 import torch
 from omegaconf import OmegaConf
 
-from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
-from nsman.perception.images import camera_from_meta, load_meta, read_rgbd, workspace_from_meta
+from nsman.data.features import FeatureCache, feature_cache_path, features_of, save_feature_cache
+from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, scene_dirs, workspace_from_meta
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import SceneEncoder
 from nsman.scene.io import load_scene
 
 log = logging.getLogger(__name__)
-
-
-def scene_dirs(dataset_dir: Path, split: str, limit: int | None = None) -> list[Path]:
-    root = dataset_dir / "scenes" / split
-    if not root.is_dir():
-        raise FileNotFoundError(f"{root}: no such split folder (generate the dataset: python scripts/generate_data.py data=<name>)")
-    dirs = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
-    return dirs[:limit] if limit else dirs
 
 
 def encoder_config(cfg: Any) -> dict:
@@ -61,14 +53,7 @@ def extract_split(encoder: SceneEncoder, dataset_dir: Path, split: str, camera, 
             obj_ids = s.gt_ids.astype(int)
         else:
             obj_ids, _, _ = match(s.masks, gt_masks(mask, ids), ids)
-        n = len(s)
-        scenes[s.scene_id] = SceneFeatures(
-            scene_id=s.scene_id,
-            object_ids=torch.as_tensor(obj_ids, dtype=torch.long).reshape(n),
-            visual=s.visual if s.visual is not None else torch.zeros(n, 0),
-            boxes=torch.as_tensor(s.boxes, dtype=torch.float32).reshape(n, 6),
-            grasps=None if s.grasps is None else torch.as_tensor(s.grasps, dtype=torch.float32).reshape(n, 5),
-        )
+        scenes[s.scene_id] = features_of(s, obj_ids)
     return FeatureCache(meta=meta, scenes=scenes)
 
 

@@ -1,7 +1,7 @@
 """NeuralBackend: grounding through the trained concept grounders over cached encoder features.
 
 Same interface as :class:`~nsman.dsl.backends.symbolic.SymbolicBackend`. The scene's objects are
-the detections of a :class:`~nsman.data.features.SceneFeatures` (:func:`detection_scene` builds the
+the detections of a :class:`~nsman.data.features.SceneFeatures` (:func:`~nsman.data.features.detection_scene` builds the
 scene graph whose object ids are the matched ground-truth ids, so answers compare with ground
 truth directly). Primitive semantics follow Table 1 of the paper:
 
@@ -34,25 +34,14 @@ from collections.abc import Mapping
 import numpy as np
 import torch
 
+from nsman.checkpoint import load_module
 from nsman.data.features import SceneFeatures
 from nsman.dsl.backends.base import UnknownConcept
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.dsl.program import Program
 from nsman.models.components.grounders import Grounders, location_scores
 from nsman.perception.relation_features import relation_features
-from nsman.scene.graph import SceneGraph, SceneObject
-
-UNMATCHED_ID0 = 1000  # ids of unmatched detections: 1000 + row (never a ground-truth id)
-
-
-def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneGraph:
-    """The scene graph of cached detections: ids = matched ground-truth ids, boxes = estimated boxes.
-    Attributes are unknown ("?"): only a NeuralBackend grounds this scene."""
-    objs = []
-    for j, (oid, box) in enumerate(zip(feats.object_ids.tolist(), feats.boxes.tolist())):
-        oid = int(oid) if oid >= 0 else UNMATCHED_ID0 + j
-        objs.append(SceneObject(id=oid, instance="?", category="?", color="?", material="?", box=tuple(box)))
-    return SceneGraph(objects=tuple(objs), scene_id=scene_id or feats.scene_id)
+from nsman.scene.graph import SceneGraph
 
 
 class NeuralBackend:
@@ -74,7 +63,6 @@ class NeuralBackend:
 
     @classmethod
     def from_checkpoint(cls, path, features: Mapping[str, SceneFeatures] | None = None, **kw) -> NeuralBackend:
-        from nsman.models.base import load_module
 
         return cls(load_module(path).model, features, **kw)
 
@@ -313,4 +301,4 @@ class NeuralGrounding:
         return self._record(others, self._hyp(hyper)[:, obj_m, obj_k], self.LOGIT_SCALE)
 
 
-__all__ = ["NeuralBackend", "NeuralGrounding", "detection_scene"]
+__all__ = ["NeuralBackend", "NeuralGrounding"]

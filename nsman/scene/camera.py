@@ -1,5 +1,8 @@
 """The fixed RGB-D camera: pinhole intrinsics, pose, projection (OpenCV convention in meta.json).
 
+Pure geometry (numpy only): perception projects and back-projects with it without importing the
+simulator; the renderer (:mod:`nsman.world.render`) turns it into a MuJoCo camera.
+
 World frame = robot-base frame (DESIGN.md section 5): x right, y away from the robot, z up from the
 table top. The camera sits above and behind the robot base and looks forward-down at the table.
 ``cam_to_world`` maps OpenCV camera coordinates (x right, y down, z forward) to the world frame;
@@ -47,15 +50,6 @@ class Camera:
         T[:3, :3] = self.rotation
         T[:3, 3] = self.pos
         return T
-
-    def mujoco_quat(self) -> np.ndarray:
-        """Orientation of a MuJoCo camera (looks along -z, y up) with the same view."""
-        import mujoco
-
-        R = self.rotation * np.array([1.0, -1.0, -1.0])  # x right, y up, z backward
-        q = np.zeros(4)
-        mujoco.mju_mat2Quat(q, R.reshape(-1))
-        return q
 
     def project(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World points (N, 3) -> pixel coordinates (N, 2) and depth along the optical axis (N,)."""

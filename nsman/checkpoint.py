@@ -1,0 +1,85 @@
+"""Self-describing checkpoints and input errors: the base of the stack (every layer may import it).
+
+A stage's LightningModule (:class:`nsman.models.base.NSManModule`) stores the resolved run config
+(and whatever the stage adds, e.g. its vocabulary) inside every checkpoint under
+:data:`CONFIG_KEY`, so :func:`load_module` rebuilds the module with no other file:
+``python eval.py ckpt_path=...`` needs nothing else. Perception loads its trained parts (GR-ConvNet,
+Mask R-CNN) through the same function without importing the model layer. torch is imported only
+when a checkpoint is read, so the light layers (scene files, the DSL) can raise these errors cheaply.
+
+Every error that means "a file the user must make or fix" derives from :class:`InputError`
+(here: :class:`MissingInput`, :class:`CheckpointError`; the feature cache's and the scene files'
+validation errors too), so entry points print it in one line, with no traceback.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    import torch
+
+CONFIG_KEY = "nsman_config"
+
+
+class InputError(Exception):
+    """A file the user must make or fix; the message names it (and, where known, what makes it)."""
+
+
+class CheckpointError(InputError, RuntimeError):
+    """A checkpoint is missing, unreadable or not an NS-MAN checkpoint; the message names the file."""
+
+
+class MissingInput(InputError, FileNotFoundError):
+    """A checkpoint or feature cache that a step needs does not exist; the message says what makes it."""
+
+
+def require_file(path: str | Path | None, key: str | None, make: str) -> str:
+    """``path`` when it is a file; else MissingInput "<key>: <path> does not exist; <make>"."""
+    if not path or not Path(path).is_file():
+        raise MissingInput(f"{key + ': ' if key else ''}{path} does not exist; {make}")
+    return str(path)
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    import torch
+
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"{path}: no such checkpoint")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
+        raise CheckpointError(f"{path}: cannot read checkpoint ({type(e).__name__}: {e})") from None
+
+
+def load_module(path: str | Path) -> torch.nn.Module:
+    """Rebuild a stage's module from its checkpoint alone (config + weights)."""
+    from hydra.utils import instantiate
+    from omegaconf import OmegaConf
+
+    ckpt = read_checkpoint(path)
+    cfg = ckpt.get(CONFIG_KEY)
+    if cfg is None or "module" not in cfg:
+        raise CheckpointError(f"{path}: not a self-describing NS-MAN checkpoint (no '{CONFIG_KEY}.module')")
+    module = instantiate(OmegaConf.create(cfg["module"]))
+    module.load_state_dict(ckpt["state_dict"])
+    if hasattr(module, "attach_run_config"):
+        module.attach_run_config(cfg)
+    module.eval()
+    return module
+
+
+def load_weights_into(module: torch.nn.Module, path: str | Path, strict: bool = False) -> None:
+    """Initialise ``module`` from an earlier stage's checkpoint (matching parameter names only)."""
+    state = read_checkpoint(path)["state_dict"]
+    own = module.state_dict()
+    matched = {k: v for k, v in state.items() if k in own and own[k].shape == v.shape}
+    if not matched:
+        raise CheckpointError(f"{path}: no parameter matches {type(module).__name__}")
+    module.load_state_dict(matched, strict=strict)
+
+
+__all__ = ["CONFIG_KEY", "CheckpointError", "InputError", "MissingInput", "load_module", "load_weights_into",
+           "read_checkpoint", "require_file"]
