@@ -12,23 +12,28 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def compose_config(name: str, root: Path, *overrides: str, dataset: Path | None = None,
-                   output_dir: Path | None = None) -> DictConfig:
+                   output_dir: Path | None = None, config_dir: Path | None = None,
+                   keep_hydra: bool = False) -> DictConfig:
     """``configs/<name>.yaml`` with ``overrides``, its paths under ``root`` (outputs in ``root/out``).
 
     For ``train`` the logger is CSV and progress bars are off unless the overrides say otherwise.
+    ``config_dir`` composes another config tree (default: the project's ``configs/``); ``keep_hydra``
+    keeps the ``hydra`` node (its run directory, the chosen option of every group).
     """
     extra = []
     if name == "train":
         extra = ["callbacks.progress=null"] + ([] if any(o.startswith("logger=") for o in overrides) else ["logger=csv"])
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+    with initialize_config_dir(str(config_dir or ROOT / "configs"), version_base="1.3"):
         cfg = compose(name, overrides=[*extra, *overrides], return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     with open_dict(cfg):
-        cfg.paths.root_dir = str(root)
-        cfg.paths.output_dir = str(output_dir or Path(root) / "out")
-        if dataset is not None:
-            cfg.paths.dataset_dir = str(dataset)
+        if "paths" in cfg:
+            cfg.paths.root_dir = str(root)
+            cfg.paths.output_dir = str(output_dir or Path(root) / "out")
+            if dataset is not None:
+                cfg.paths.dataset_dir = str(dataset)
         if name == "train":
             cfg.trainer.enable_progress_bar = False
-        del cfg["hydra"]
+        if not keep_hydra:
+            del cfg["hydra"]
     return cfg

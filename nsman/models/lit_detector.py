@@ -28,7 +28,7 @@ def build_maskrcnn(backbone: str = "resnet18", min_size: int = 240, max_size: in
     if backbone == "resnet50":
         return maskrcnn_resnet50_fpn(weights=None, weights_backbone=None, num_classes=num_classes, **kw)
     if backbone != "resnet18":
-        raise ValueError(f"detector.backbone: {backbone!r}; choose resnet18 (CPU) or resnet50 (paper)")
+        raise ValueError(f"model.backbone: {backbone!r}; choose resnet18 (CPU) or resnet50 (paper)")
     body = resnet18(weights=None, norm_layer=nn.BatchNorm2d)  # from scratch: BatchNorm must train
     bb = BackboneWithFPN(body, {"layer1": "0", "layer2": "1", "layer3": "2", "layer4": "3"}, [64, 128, 256, 512], width)
     return MaskRCNN(bb, num_classes=None, box_head=TwoMLPHead(width * 7 * 7, 256), box_predictor=FastRCNNPredictor(256, num_classes),

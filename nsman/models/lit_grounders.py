@@ -39,7 +39,7 @@ class LitGrounders(NSManModule):
 
     def feature_source(self, encoder: str | None = None, segmentation: str | None = None) -> tuple[str, str]:
         """(encoder, segmentation) of the feature caches to run on: the given ones, else those it was trained on."""
-        trained = (self.run_config or {}).get("grounders", {})
+        trained = (self.run_config or {}).get("datamodule") or {}
         return encoder or trained.get("encoder", "efficientnet_lite0"), segmentation or trained.get("segmentation", "gt")
 
     # ------------------------------------------------------------------ construction

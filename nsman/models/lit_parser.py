@@ -1,6 +1,6 @@
 """Stage ``parser``: the seq2seq program generator + tag-conditioned argument binding, from GT programs.
 
-``python train.py stage=parser parser.n_programs=300``: a small diverse split of training questions
+``python train.py stage=parser datamodule.n_samples=300``: a small diverse split of training questions
 (uniform over families / templates), ground-truth tags and programs. Loss: cross-entropy on the
 primitive sequence plus, at each slot step, cross-entropy of the tag-restricted attention toward
 the phrase the slot takes (``args[step]``), so the attention the binder reads points at arguments.

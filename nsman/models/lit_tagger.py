@@ -1,6 +1,6 @@
 """Stage ``tagger``: fine-tune the concept tagger on a small split of tagged questions.
 
-``python train.py stage=tagger tagger.n_samples=500 [tagger.arch=gru] [tagger.text_model=minilm]``.
+``python train.py stage=tagger datamodule.n_samples=500 [model.arch=gru] [model.text_model=minilm]``.
 Metric: entity-level F1 per evaluation split, logged ``val/f1`` and ``gen_test/f1``.
 
 Speed (CPU, one thread): ``precision="bf16"`` runs the transformer under bf16 autocast (training and
@@ -49,7 +49,7 @@ class LitTagger(NSManModule):
         if num_threads:
             torch.set_num_threads(num_threads)
         if arch not in TAGGERS:
-            raise ValueError(f"tagger.arch={arch!r}: choose one of {', '.join(TAGGERS)}")
+            raise ValueError(f"model.arch={arch!r}: choose one of {', '.join(TAGGERS)}")
         kwargs = ({"text_model": text_model, "freeze_embeddings": freeze_embeddings} if arch == "transformer"
                   else {"hidden": hidden})
         self.net = TAGGERS[arch](**kwargs)
@@ -57,9 +57,9 @@ class LitTagger(NSManModule):
         self.eval_splits = tuple(eval_splits)
         self.f1 = nn.ModuleDict({s: EntityF1() for s in self.eval_splits})
         if precision not in ("32", "bf16"):
-            raise ValueError(f"tagger.precision={precision!r}: choose 32 or bf16")
+            raise ValueError(f"model.precision={precision!r}: choose 32 or bf16")
         if lr_schedule not in (None, "linear"):
-            raise ValueError(f"tagger.lr_schedule={lr_schedule!r}: choose null or linear")
+            raise ValueError(f"model.lr_schedule={lr_schedule!r}: choose null or linear")
         self._phrases: dict[str, list[tuple[str, ...]]] | None = None  # training phrases per tag (augment)
         self._rng = random.Random(seed)
 

@@ -1,9 +1,18 @@
-"""Train one curriculum stage from a composed Hydra config.
+"""Train a curriculum stage, or an experiment's stages one after another, from a composed Hydra config.
 
-The stage config provides ``module`` and ``datamodule`` (instantiated with Hydra), the trainer,
-loggers and callbacks come from their config groups. After fitting, the stage's self-describing
-checkpoint (weights + resolved config) is written to ``<paths.ckpt_dir>/<stage_name>.ckpt``, the
-path later stages name in their config (``init_from`` or a stage-specific ``*_ckpt`` key).
+One stage (``python train.py stage=<name>``): the stage config (``configs/stage/<name>.yaml``) picks the
+``model`` (``configs/model/``) and the ``datamodule`` (``configs/datamodule/``), both instantiated with
+Hydra; the trainer, loggers and callbacks come from their config groups. After fitting, the stage's
+self-describing checkpoint (weights + resolved config, :func:`saved_config`) is written to
+``<paths.ckpt_dir>/<stage_name>.ckpt``, the path later stages name in their config (``init_from`` or a
+``model.*_ckpt`` key).
+
+An experiment (``python train.py experiment=<row>``, ``configs/experiment/``) sets ``stages``: the stage
+names in order, each with the values it sets over that stage's config. :func:`run` composes
+``train.yaml`` once per stage (``stage=<name>`` + the run's command line), merges those values, and
+trains it as above. A stage is skipped when its checkpoint exists and was trained with the same
+settings (model, datamodule, trainer, seed; paths aside), unless ``rerun=true`` or it reads the
+checkpoint of a stage this run trained; a checkpoint trained with other settings stops the run.
 """
 
 from __future__ import annotations
@@ -11,12 +20,16 @@ from __future__ import annotations
 import logging
 import sys
 from pathlib import Path
+from typing import Any
 
 import lightning.pytorch as pl
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, OmegaConf, open_dict
 
 log = logging.getLogger(__name__)
+
+CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"  # where train.py's @hydra.main reads them
+COMPARED = ("module", "datamodule", "trainer", "seed")  # the settings a checkpoint must share to be reused
 
 
 def _instantiate_group(cfg: DictConfig | None) -> list:
@@ -26,29 +39,38 @@ def _instantiate_group(cfg: DictConfig | None) -> list:
 
 
 def run(cfg: DictConfig) -> dict:
-    """Fit the stage; returns the final metrics and the checkpoint path.
+    """Fit the stage (or every stage of ``cfg.stages``); returns the final metrics and the checkpoint path
+    (for an experiment: ``{"stages": {name: that, or {"checkpoint": path, "skipped": True}}}``).
 
     A missing or malformed input (checkpoint of an earlier stage, feature cache, scene file) ends the run
     with one line naming it and the command that makes it, and exit code 2.
     """
-    from nsman.models.base import user_input_errors
+    from nsman.checkpoint import InputError
 
     try:
-        return _run(cfg)
-    except user_input_errors() as e:
+        return _run_stages(cfg) if cfg.get("stages") else _run(cfg)
+    except InputError as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2) from None
 
 
+def saved_config(cfg: DictConfig) -> dict[str, Any]:
+    """The resolved run config a checkpoint stores; the model's config under ``module``, the key
+    :func:`nsman.checkpoint.load_module` instantiates (and the name every checkpoint has used)."""
+    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved["module"] = resolved.pop("model")
+    return resolved
+
+
 def _run(cfg: DictConfig) -> dict:
     pl.seed_everything(cfg.seed, workers=True)
-    resolved = OmegaConf.to_container(cfg, resolve=True)
+    resolved = saved_config(cfg)
     datamodule = instantiate(cfg.datamodule)
-    module = instantiate(cfg.module)
+    module = instantiate(cfg.model)
     if hasattr(module, "attach_run_config"):
         module.attach_run_config(resolved)
     if cfg.get("init_from"):
-        from nsman.models.base import load_weights_into
+        from nsman.checkpoint import load_weights_into
 
         load_weights_into(module, cfg.init_from)
         log.info("initialised %s from %s", cfg.stage_name, cfg.init_from)
@@ -69,4 +91,100 @@ def _run(cfg: DictConfig) -> dict:
         print(f"checkpoint: {ckpt}")
     if metrics:
         print("final metrics: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
+    return out
+
+
+# ---------------------------------------------------------------------- experiments: stages in order
+def _run_stages(cfg: DictConfig) -> dict:
+    trained: set[str] = set()  # checkpoints this run wrote
+    out: dict[str, dict] = {}
+    for name in cfg.stages:
+        stage_cfg = compose_stage(cfg, name)
+        ckpt = Path(stage_cfg.paths.ckpt_dir) / f"{stage_cfg.stage_name}.ckpt"
+        why = _reason_to_train(stage_cfg, ckpt, trained, bool(cfg.get("rerun")))
+        if why is None:
+            print(f"stage {name}: skipped, {ckpt} exists with these settings (rerun=true retrains it)", flush=True)
+            out[name] = {"checkpoint": str(ckpt), "skipped": True}
+            continue
+        print(f"stage {name}: training ({why})", flush=True)
+        out[name] = _run(stage_cfg)
+        if "checkpoint" in out[name]:
+            trained.add(out[name]["checkpoint"])
+    return {"stages": out}
+
+
+def compose_stage(cfg: DictConfig, name: str) -> DictConfig:
+    """``train.yaml`` with ``stage=<name>`` and this run's command line (its ``stage=`` aside), the
+    experiment's values for that stage merged in, the run's paths, outputs under ``<output_dir>/<name>``."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        raise ValueError("stages: an experiment runs from a Hydra-composed config (python train.py experiment=...)")
+    hc = HydraConfig.get()
+    overrides = [o for o in hc.overrides.hydra if o.lstrip("+~").startswith("hydra.searchpath")]
+    overrides += [o for o in hc.overrides.task if not o.lstrip("+~").startswith("stage=")] + [f"stage={name}"]
+    config_name = hc.job.get("config_name") or "train"
+    if GlobalHydra.instance().is_initialized():  # inside train.py's @hydra.main
+        stage_cfg = compose(config_name, overrides=overrides)
+    else:  # composed by hand (tests/compose.py)
+        with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
+            stage_cfg = compose(config_name, overrides=overrides)
+    with open_dict(stage_cfg):
+        stage_cfg.paths = OmegaConf.to_container(cfg.paths, resolve=True)
+        stage_cfg.paths.output_dir = str(Path(cfg.paths.output_dir) / name)
+        stage_cfg.stages = None  # the checkpoint describes this stage's run
+    try:
+        return OmegaConf.merge(stage_cfg, cfg.stages[name] or {})
+    except Exception as e:  # an unknown key: name it where the user wrote it
+        raise ValueError(f"stages.{name}: {e}") from None
+
+
+def _reason_to_train(stage_cfg: DictConfig, ckpt: Path, trained: set[str], rerun: bool) -> str | None:
+    """Why the stage must train (None: its checkpoint can be reused)."""
+    if rerun:
+        return "rerun=true"
+    if not ckpt.exists():
+        return f"no {ckpt} yet"
+    reads = sorted(trained & set(_strings(OmegaConf.to_container(stage_cfg, resolve=True))))
+    if reads:
+        return f"it reads {', '.join(reads)}, trained above"
+    from nsman.checkpoint import CONFIG_KEY, InputError, read_checkpoint
+
+    changed = settings_changed(saved_config(stage_cfg), read_checkpoint(ckpt).get(CONFIG_KEY) or {})
+    if changed:
+        raise InputError(f"{ckpt} was trained with other settings ({'; '.join(changed[:6])}"
+                         f"{'; ...' if len(changed) > 6 else ''}): rerun=true retrains it (or move it away)")
+    return None
+
+
+def _strings(node: Any) -> list[str]:
+    if isinstance(node, dict):
+        return [s for v in node.values() for s in _strings(v)]
+    if isinstance(node, list):
+        return [s for v in node for s in _strings(v)]
+    return [node] if isinstance(node, str) else []
+
+
+def _is_path(key: str) -> bool:
+    return key.endswith(("_dir", "_ckpt")) or key == "init_from"
+
+
+def settings_changed(new: dict[str, Any], old: dict[str, Any]) -> list[str]:
+    """``model.lr: 0.002 -> 0.001`` for every setting of ``new`` (a :func:`saved_config`) that a
+    checkpoint's stored config ``old`` lacks or holds otherwise; paths aside, keys only ``old`` has
+    (what a module adds when it trains, e.g. its vocabulary) too."""
+    out: list[str] = []
+
+    def walk(a: Any, b: Any, path: str) -> None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k, v in a.items():
+                if not _is_path(str(k)):
+                    walk(v, b.get(k, "(absent)"), f"{path}.{k}")
+        elif a != b or (type(a) is not type(b) and not {type(a), type(b)} <= {int, float}):
+            out.append(f"{path}: {b!r} -> {a!r}")
+
+    for section in COMPARED:
+        walk(new.get(section), old.get(section, "(absent)"), "model" if section == "module" else section)
     return out

@@ -79,8 +79,8 @@ def trained_tiny(epochs: int = 20, text_model: str = "hashing") -> tuple[Path, P
 
         tmp = Path(tempfile.mkdtemp(prefix="nsman-grounders-"))
         data = build_tiny_dataset(tmp / "data" / "tiny")
-        cfg = compose_config("train", tmp, "stage=grounders", f"grounders.encoder={ENCODER}", "grounders.segmentation=gt",
-                             f"grounders.text_model={text_model}", f"grounders.epochs={epochs}", dataset=data)
+        cfg = compose_config("train", tmp, "stage=grounders", f"datamodule.encoder={ENCODER}", "datamodule.segmentation=gt",
+                             f"model.text_model={text_model}", f"trainer.max_epochs={epochs}", dataset=data)
         out = run(cfg)
         _TRAINED[key] = (Path(out["checkpoint"]), data, out["metrics"])
     return _TRAINED[key]

@@ -22,7 +22,7 @@ def test_grasp_stage_trains_and_loads(tmp_path, tiny_dataset):
     from nsman.perception.grasping import GRConvNetGrasps
     from nsman.scene.graph import Workspace
 
-    cfg = compose_stage(tmp_path, tiny_dataset, "grasp", "trainer.max_epochs=2", "grasp.channels=8")
+    cfg = compose_stage(tmp_path, tiny_dataset, "grasp", "trainer.max_epochs=2", "model.channels=8")
     out = run(cfg)
     assert "val/acc" in out["metrics"] or "val/loss" in out["metrics"]
     g = GRConvNetGrasps(out["checkpoint"])

@@ -2,10 +2,11 @@
 
 from pathlib import Path
 
+import pytest
 import torch
 
-from nsman.models.base import CheckpointError, load_module, load_weights_into
-from nsman.pipelines.train import run
+from nsman.checkpoint import CONFIG_KEY, CheckpointError, load_module, load_weights_into, read_checkpoint
+from nsman.pipelines.train import run, settings_changed
 from tests.compose import compose_config
 
 HERE = Path(__file__).resolve().parent
@@ -15,8 +16,14 @@ def compose_train(tmp_path, *overrides):
     return compose_config("train", tmp_path, f"hydra.searchpath=[file://{HERE / 'configs'}]", "stage=toy", *overrides)
 
 
+def run_experiment(tmp_path, *overrides):
+    """configs/experiment/toy_curriculum.yaml (tests/pipelines/configs): stage toy, then toy_tuned from its checkpoint."""
+    return run(compose_config("train", tmp_path, f"hydra.searchpath=[file://{HERE / 'configs'}]",
+                              "experiment=toy_curriculum", *overrides))
+
+
 def test_stage_trains_and_writes_a_self_describing_checkpoint(tmp_path):
-    cfg = compose_train(tmp_path, "toy.hidden=6", "callbacks.progress=null")
+    cfg = compose_train(tmp_path, "model.hidden=6", "callbacks.progress=null")
     out = run(cfg)
     assert out["metrics"]["val/loss"] < 0.5
     ckpt = Path(out["checkpoint"])
@@ -40,3 +47,51 @@ def test_missing_or_corrupt_checkpoint_is_named(tmp_path):
             assert str(p) in str(e) and msg in str(e)
         else:
             raise AssertionError("no error")
+
+
+def test_experiment_trains_its_stages_in_order_and_skips_what_exists(tmp_path, capsys):
+    ck = tmp_path / "checkpoints" / "mini"
+    out = run_experiment(tmp_path)["stages"]
+    assert list(out) == ["toy", "toy_tuned"] and not any(r.get("skipped") for r in out.values())
+    toy, tuned = load_module(ck / "toy.ckpt"), load_module(ck / "toy_tuned.ckpt")
+    assert toy.net[0].out_features == tuned.net[0].out_features == 6  # the experiment's value for each stage
+    cfg = read_checkpoint(ck / "toy_tuned.ckpt")[CONFIG_KEY]
+    assert cfg["stage_name"] == "toy_tuned" and cfg["trainer"]["max_epochs"] == 5 and cfg["init_from"] == str(ck / "toy.ckpt")
+    assert (tmp_path / "out" / "toy_tuned" / "csv").is_dir()  # each stage logs under <output_dir>/<stage>
+    capsys.readouterr()
+
+    again = run_experiment(tmp_path)["stages"]  # same settings: nothing to train
+    assert all(r.get("skipped") for r in again.values())
+    assert "stage toy: skipped" in capsys.readouterr().out
+
+    (ck / "toy.ckpt").unlink()  # a missing stage trains, and so does the stage that reads its checkpoint
+    third = run_experiment(tmp_path)["stages"]
+    assert not third["toy"].get("skipped") and not third["toy_tuned"].get("skipped")
+    assert "it reads" in capsys.readouterr().out
+
+    assert not any(r.get("skipped") for r in run_experiment(tmp_path, "rerun=true")["stages"].values())
+
+
+def test_experiment_stops_on_a_checkpoint_trained_otherwise(tmp_path, capsys):
+    run_experiment(tmp_path)
+    with pytest.raises(SystemExit) as e:  # the same stage asked with another learning rate
+        run_experiment(tmp_path, "+stages.toy.model.lr=0.01")
+    assert e.value.code == 2
+    err = capsys.readouterr().err
+    assert "toy.ckpt was trained with other settings (model.lr: 0.05 -> 0.01)" in err and "rerun=true" in err
+
+
+def test_experiment_names_an_unknown_stage_setting(tmp_path):
+    with pytest.raises(ValueError, match="stages.toy: .*nope"):
+        run_experiment(tmp_path, "+stages.toy.model.nope=1")
+
+
+def test_settings_changed_ignores_paths_and_what_a_module_adds():
+    new = {"module": {"lr": 0.1, "parser_ckpt": "/a/p.ckpt"}, "datamodule": {"dataset_dir": "/a", "n": 3},
+           "trainer": {"max_epochs": 2, "default_root_dir": "/a/out"}, "seed": 0}
+    old = {"module": {"lr": 0.1, "parser_ckpt": "/b/p.ckpt", "in_vocab": ["x"]}, "datamodule": {"dataset_dir": "/b", "n": 3},
+           "trainer": {"max_epochs": 2, "default_root_dir": "/b/out"}, "seed": 0}
+    assert settings_changed(new, old) == []
+    old["trainer"]["max_epochs"], old["seed"] = 3, 1
+    del old["datamodule"]["n"]
+    assert settings_changed(new, old) == ["datamodule.n: '(absent)' -> 3", "trainer.max_epochs: 3 -> 2", "seed: 1 -> 0"]

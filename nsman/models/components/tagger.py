@@ -84,7 +84,7 @@ class GloveGRUTagger(nn.Module):
         return self.out(h), valid
 
 
-# Architectures by name (``tagger.arch=transformer|gru``).
+# Architectures by name (``model.arch=transformer|gru`` of the tagger stage).
 TAGGERS: dict[str, type[nn.Module]] = {"transformer": TransformerTagger, "gru": GloveGRUTagger}
 
 

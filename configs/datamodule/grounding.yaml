@@ -1,0 +1,9 @@
+# (object, concept) pairs over a cached feature file (configs/stage/grounders.yaml).
+_target_: nsman.data.grounding.GroundingDataModule
+dataset_dir: ${paths.dataset_dir}
+encoder: efficientnet_lite0   # feature cache: data/<name>/features/<encoder>-<segmentation>/<split>.pt
+segmentation: depth           # depth (RGB-D alone, the default of scripts/extract_features.py) | gt | maskrcnn
+batch_size: 128               # positive (object, concept) pairs per attribute per step
+scenes_per_batch: 8
+seed: ${seed}
+max_scenes: null

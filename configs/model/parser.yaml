@@ -1,0 +1,14 @@
+# Seq2seq parser over the tag-abstracted query, with its answer-type head (configs/stage/parser.yaml).
+_target_: nsman.models.lit_parser.LitParser
+hidden: 256                # D_pi (the Bi-GRU has hidden/2 per direction)
+embed: 128
+dropout: 0.1
+lr: 2.0e-3
+attn_weight: 1.0           # weight of the slot-attention loss (binding supervision)
+word_dropout: 0.1          # plain words -> <UNK> during training (robustness to unseen phrasings)
+constrained: true          # grammar-constrained decoding: well-typed prefixes, every tagged phrase bound once
+answer_types: true         # answer-type head: a program may only end in a value type it gives >= answer_floor
+answer_weight: 1.0         # weight of its cross-entropy (the label: the type of the program's value)
+answer_floor: 0.1
+eval_splits: [val, gen_test]
+num_threads: 1

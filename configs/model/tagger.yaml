@@ -1,0 +1,13 @@
+# IOB concept tagger (configs/stage/tagger.yaml).
+_target_: nsman.models.lit_tagger.LitTagger
+arch: transformer          # transformer (pretrained token classifier) | gru (GloVe + Bi-GRU baseline)
+text_model: minilm         # minilm (offline, shipped) | distilbert-base-uncased (local HF cache only) | a model dir
+hidden: 128                # GRU baseline only
+freeze_embeddings: true    # transformer only: keep the pretrained (word-piece) embedding layer fixed (4x cheaper optimiser step)
+lr: null                   # null: 1.5e-4 transformer, 3e-3 gru
+eval_splits: [val, gen_test]
+num_threads: 1
+precision: bf16            # bf16: bf16 autocast for the transformer (training and predict_tags; fast on AMX CPUs) | 32
+lr_schedule: null          # linear: warm up over the first 10% of steps, then decay linearly to 0 | null: constant
+augment: 0.3               # probability per concept phrase of swapping in another training phrase of its tag
+seed: ${seed}

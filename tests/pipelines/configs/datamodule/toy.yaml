@@ -1,0 +1,3 @@
+_target_: tests.pipelines.toy_stage.ToyData
+n: 64
+seed: ${seed}

@@ -1,0 +1,3 @@
+_target_: tests.pipelines.toy_stage.ToyModule
+hidden: 8
+lr: 0.05
