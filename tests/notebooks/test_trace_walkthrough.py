@@ -1,0 +1,179 @@
+"""notebooks/trace_walkthrough.ipynb runs headless (nbclient, an ipykernel of this interpreter) on a
+tiny dataset made here: 2 val scenes rendered by MuJoCo, symbolic train / gen_test scenes, generated
+questions, a synthetic feature cache, and grounders / tagger / parser checkpoints trained for seconds.
+
+The notebook reads its parameters from ``NSMAN_NB_*`` environment variables, which the kernel
+inherits from this process. A cell that raises fails the test (nbclient's CellExecutionError); an
+extra cell appended here reports what the notebook computed, and the test checks it against the
+same model run in this process."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import nbclient  # noqa: E402
+import nbformat  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+NOTEBOOK = ROOT / "notebooks" / "trace_walkthrough.ipynb"
+KERNEL = "nsman-test-python"
+REPORT = "NSMAN_NB_REPORT "
+# Seconds of training each (2 shared CPU cores): enough for the parser to execute some val questions.
+STAGES = (
+    ("stage=grounders", "datamodule.encoder=synthetic", "datamodule.segmentation=gt", "model.text_model=hashing",
+     "trainer.max_epochs=10"),
+    ("stage=tagger", "model.arch=gru", "datamodule.n_samples=200", "datamodule.batch_size=16", "trainer.max_epochs=6",
+     "datamodule.n_eval=20"),
+    ("stage=parser", "datamodule.n_samples=200", "trainer.max_epochs=8", "model.hidden=64", "model.embed=32",
+     "datamodule.n_eval=20"),
+)
+
+
+def _dataset(root: Path) -> Path:
+    import torch
+
+    from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
+    from nsman.questions.generate import generate_questions, sampled_scenes
+    from nsman.scene.io import load_scene, save_scene
+    from nsman.world.dataset import write_scene
+    from nsman.world.render import RenderConfig, SceneRenderer
+    from tests.models.grounding_fixture import synthetic_visual
+
+    rng = np.random.default_rng(0)
+    renderer = SceneRenderer(RenderConfig(width=320, height=240))
+    try:
+        for split, n in {"train": 10, "val": 2, "gen_test": 2}.items():
+            cache = FeatureCache(meta={"encoder": "synthetic", "segmentation": "gt", "split": split, "dim": 0})
+            for scene in sampled_scenes(n, split, seed=0):
+                if split == "val":  # the notebook draws these: rgb.png + mask.png; the settled scene.json
+                    write_scene(renderer.render(scene), root / "scenes" / split)
+                    scene = load_scene(root / "scenes" / split / scene.scene_id / "scene.json")
+                else:
+                    save_scene(scene, root / "scenes" / split / scene.scene_id / "scene.json")
+                vis = synthetic_visual(scene, rng)
+                cache.scenes[scene.scene_id] = SceneFeatures(scene.scene_id, torch.tensor(scene.ids), vis,
+                                                             torch.tensor(scene.boxes, dtype=torch.float32))
+                cache.meta["dim"] = int(vis.shape[1])
+            save_feature_cache(cache, feature_cache_path(root, "synthetic", "gt", split))
+            generate_questions(root / "scenes" / split, root / "questions" / f"{split}.jsonl", per_scene=66, seed=0,
+                               split=split)
+    finally:
+        renderer.close()
+    return root
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """(dataset dir, checkpoint dir, val feature cache path) made by code in seconds."""
+    import torch
+
+    from nsman.data.features import feature_cache_path
+    from nsman.pipelines.train import run as train
+    from tests.compose import compose_config
+
+    torch.set_num_threads(1)
+    root = tmp_path_factory.mktemp("walkthrough")
+    data = _dataset(root / "data" / "tiny")
+
+    def stage(*overrides):
+        return train(compose_config("train", root, "logger=none", *overrides, dataset=data))
+
+    for overrides in STAGES:
+        stage(*overrides)
+    ckpts = root / "checkpoints" / "mini"
+    assert {"grounders.ckpt", "tagger.ckpt", "parser.ckpt"} <= {p.name for p in ckpts.iterdir()}
+    return data, ckpts, feature_cache_path(data, "synthetic", "gt", "val")
+
+
+@pytest.fixture
+def kernel(tmp_path, monkeypatch):
+    """A kernelspec that starts ipykernel on this interpreter (the venv's), found through JUPYTER_PATH."""
+    spec = tmp_path / "jupyter" / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"],
+        "display_name": "nsman test", "language": "python"}))
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    monkeypatch.setenv("MPLBACKEND", "module://matplotlib_inline.backend_inline")
+    monkeypatch.setenv("PYTHONHASHSEED", "0")
+    return KERNEL
+
+
+def _run(nb, kernel_name: str):
+    client = nbclient.NotebookClient(nb, kernel_name=kernel_name, timeout=120,
+                                     resources={"metadata": {"path": str(NOTEBOOK.parent)}})
+    client.execute()
+    return nb
+
+
+def _model_and_query(data: Path, ckpts: Path, features: Path):
+    """The model the notebook loads, and a val question it executes with an object-set step."""
+    from nsman.data.features import load_feature_cache
+    from nsman.models.nsman import NSMAN
+
+    cache = load_feature_cache(features)
+    model = NSMAN.from_checkpoints(ckpts / "tagger.ckpt", ckpts / "parser.ckpt", ckpts / "grounders.ckpt",
+                                   features=cache.scenes)
+    recs = [json.loads(line) for line in (data / "questions" / "val.jsonl").read_text().splitlines()]
+    recs = [r for r in recs if r["task"] in ("ref", "grasp")]
+    results = model.answer_batch([cache[r["scene_id"]] for r in recs], [r["question"] for r in recs])
+    for r, res in zip(recs, results):
+        if res.ok and len(res.trace) >= 3:
+            return model, cache, r
+    pytest.fail("the tiny parser executed no val ref / grasp question (fixture too small?)")
+
+
+def test_notebook_runs_headless_and_draws_the_trace(tiny_run, kernel, monkeypatch):
+    data, ckpts, features = tiny_run
+    model, cache, rec = _model_and_query(data, ckpts, features)
+    for key, value in {"DATASET": data, "CHECKPOINTS": ckpts, "PARSER_CKPT": "parser.ckpt", "FEATURES": features,
+                       "SCENE": rec["scene_id"], "QUERY": rec["question"], "FAIL_QUERY": ""}.items():
+        monkeypatch.setenv(f"NSMAN_NB_{key}", str(value))
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), "commit the notebook with outputs stripped"
+    nb.cells.append(nbformat.v4.new_code_cell(
+        "import json\n"
+        f"print({REPORT!r} + json.dumps({{'scene': SCENE_ID, 'query': QUERY, 'program': str(result.program),\n"
+        "    'panels': [[p.title, list(p.ids), p.failed] for p in panels], 'figure_axes': len(fig.axes),\n"
+        "    'masked': [int(np.isin(load_view(SCENE_ID)[1], p.ids).sum()) for p in panels],\n"
+        "    'fail_kind': failed.kind, 'fail_message': failed.message, 'fail_text': failed.text}))"))
+    _run(nb, kernel)
+
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs]
+    images = [o for o in outputs if o.output_type == "display_data" and "image/png" in o.get("data", {})]
+    assert len(images) >= 2, f"expected the scene and trace figures, got {len(images)} images"
+    text = "".join(o.get("text", "") for o in outputs if o.output_type == "stream")
+    report = json.loads(next(line for line in text.splitlines() if line.startswith(REPORT))[len(REPORT):])
+
+    # the notebook's trace is the one NSMAN gives for that query and scene, step by step, with the same objects
+    expected = model.answer(cache[rec["scene_id"]], rec["question"])
+    assert report["scene"] == rec["scene_id"] and report["query"] == rec["question"]
+    assert report["program"] == str(expected.program)
+    from nsman.eval.trace_figure import trace_panels
+
+    want = [[p.title, list(p.ids), p.failed] for p in trace_panels(expected.execution)]
+    assert report["panels"] == want and len(want) == len(expected.trace)
+    assert report["figure_axes"] >= len(want) + 1  # the RGB image, then one panel per step
+    # every object-set step's objects have pixels in mask.png (the val scenes are rendered, ids matched)
+    assert all(m > 0 for m, p in zip(report["masked"], want) if p[1])
+    assert "question:" in text and "program:" in text and expected.message in text
+    # a failing query, explained
+    assert report["fail_kind"] == "failure" and report["fail_message"]
+    assert "explained: " + report["fail_message"] in text
+
+
+def test_a_cell_that_raises_fails_the_run(tiny_run, kernel, monkeypatch, tmp_path):
+    data, _, features = tiny_run
+    monkeypatch.setenv("NSMAN_NB_DATASET", str(data))
+    monkeypatch.setenv("NSMAN_NB_FEATURES", str(features))
+    monkeypatch.setenv("NSMAN_NB_CHECKPOINTS", str(tmp_path / "no-checkpoints"))
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    with pytest.raises(nbclient.exceptions.CellExecutionError, match="make demo"):
+        _run(nb, kernel)
