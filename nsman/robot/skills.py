@@ -14,7 +14,6 @@ Primitive sequence: pre-grasp -> descend -> close -> lift -> move -> (descend) p
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -22,7 +21,7 @@ import numpy as np
 from nsman.robot import panda
 from nsman.robot.control import ArmController, MotionError
 
-MIN_TCP_Z = 0.0155  # the fingertips sit 14.9 mm below the TCP: keep them just off the table
+MIN_TCP_Z = 0.0145  # the fingertips sit 14.9 mm below the TCP: they brush the table top
 PLACE_GAP = 0.035  # m between a placed object's box and its reference's
 EMPTY_GRIP = 0.004  # m: fingers closer than this hold nothing
 
@@ -73,10 +72,15 @@ class Skills:
                  transfer_max: float = 0.32):
         self.c = controller
         self.clearance, self.approach, self.transfer_max = clearance, approach, transfer_max
-
+        self.phase = "idle"  # the motion primitive running now (videos, traces)
+        self.log: list[str] = []  # phases in order
     @property
     def world(self):
         return self.c.world
+
+    def _phase(self, name: str) -> None:
+        self.phase = name
+        self.log.append(name)
 
     # -- heights ----------------------------------------------------------------------------------
     def transfer_height(self, perceived, held_height: float = 0.0) -> float:
@@ -116,15 +120,19 @@ class Skills:
         h = self.transfer_height(perceived)
         pre = max(g.top + self.approach, g.z + 0.05)
         try:
+            self._phase(f"pre-grasp {obj_id}")
             self.c.open()
             self.c.move_to((g.x, g.y, max(h, pre)), phi, settle=0.3)
             self.c.move_line((g.x, g.y, pre), phi, settle=0.2)
+            self._phase(f"descend {obj_id}")
             self.c.move_line((g.x, g.y, g.z), phi, speed=0.1, settle=0.3)
         except MotionError as e:
             return SkillOutcome(False, "reach", str(e))
+        self._phase(f"close {obj_id}")
         self.c.close()
         held = self.world.finger_opening > EMPTY_GRIP
         try:
+            self._phase(f"lift {obj_id}")
             self.c.move_line((g.x, g.y, h + g.z), phi, speed=0.15, settle=0.3)
         except MotionError as e:
             return SkillOutcome(False, "reach", str(e))
@@ -137,12 +145,16 @@ class Skills:
         """Carry the held object at the transfer height to (x, y) and lower it onto ``surface_z``."""
         obj_id, g, phi, h = self._held
         try:
+            self._phase(f"move {obj_id}")
             self.c.move_to((x, y, h + g.z), phi, settle=0.3)
+            self._phase(f"place {obj_id}")
             self.c.move_line((x, y, surface_z + g.z + drop), phi, speed=0.1, settle=0.3)
         except MotionError as e:
             return SkillOutcome(False, "place", str(e), [obj_id])
+        self._phase(f"release {obj_id}")
         self.c.open()
         try:
+            self._phase("retreat")
             self.c.move_line((x, y, h + g.z), phi, speed=0.2, settle=0.2)
         except MotionError as e:
             return SkillOutcome(False, "place", f"retreat: {e}", [obj_id])
@@ -155,6 +167,7 @@ class Skills:
     def grasp(self, perceived, obj_id: int, hold: float = 1.0) -> SkillOutcome:
         out = self.pick(perceived, obj_id)
         if out.ok:
+            self._phase(f"hold {obj_id}")
             self.hold(hold)
         return out
 
@@ -193,48 +206,45 @@ def container_slots(cont, n: int) -> list[tuple[float, float]]:
     return [pts[k % len(pts)] for k in range(n)]
 
 
-def placement(perceived, obj_id: int, ref_id: int, relation: str, container=None, gap: float = PLACE_GAP):
+def placement(perceived, obj_id: int, ref_id: int, relation: str, container=None, gap: float = PLACE_GAP,
+              cell: float = 0.015):
     """A free table spot (x, y) where the held object's box would be ``relation`` of the reference's
-    (appendix rules, on perceived metric boxes), clear of every other perceived object; None if none."""
+    (appendix rules, on perceived metric boxes) by a margin of ``gap``, clear of every other perceived
+    object and within reach; the candidate of a grid nearest the reference wins. None if none."""
     from nsman.domain.spatial import RELATIONS
     from nsman.scene.relations import relation_tensor
 
+    if relation not in RELATIONS or relation in ("bigger", "smaller"):
+        return None  # not a placement: a size relation cannot be made true by moving
     B = metric_boxes(perceived)
     i, j = perceived.index_of[obj_id], perceived.index_of[ref_id]
     o, r = B[i], B[j]
     ox, oy = o[3], o[4]
-    rx, ry = r[0], r[1]
-    hx, hy = r[3] / 2, r[4] / 2
-    cands: list[tuple[float, float]] = []
-    dx = hx + ox / 2 + gap
-    dy = hy + oy / 2 + gap
-    if relation == "left":
-        cands = [(rx - dx - s, ry + t) for s in (0, 0.03, 0.06) for t in (0, -0.04, 0.04)]
-    elif relation == "right":
-        cands = [(rx + dx + s, ry + t) for s in (0, 0.03, 0.06) for t in (0, -0.04, 0.04)]
-    elif relation in ("front", "closer"):
-        cands = [(rx + t, ry - dy - s) for s in (0, 0.03, 0.06) for t in (0, -0.02, 0.02)]
-    elif relation in ("behind", "further"):
-        cands = [(rx + t, ry + dy + s) for s in (0, 0.03, 0.06) for t in (0, -0.02, 0.02)]
-    elif relation == "next":
-        for a in np.linspace(0, 2 * math.pi, 12, endpoint=False):
-            cands.append((rx + math.cos(a) * (max(hx, hy) + max(ox, oy) / 2 + gap), ry + math.sin(a) * (max(hx, hy) + max(ox, oy) / 2 + gap)))
-    else:
-        return None
     ws = perceived.workspace
-    others = [k for k in range(len(B)) if k != i]
-    rel_idx = RELATIONS.index(relation)
-    for x, y in cands:
-        if abs(x) + ox / 2 > ws.width / 2 - 0.06 or y - oy / 2 < 0.12 or y + oy / 2 > 0.62:
-            continue  # keep on the table, in the arm's reach
-        clear = all(abs(x - B[k, 0]) >= (ox + B[k, 3]) / 2 + 0.015 or abs(y - B[k, 1]) >= (oy + B[k, 4]) / 2 + 0.015
-                    for k in others)
-        if not clear:
+    xs = np.arange(-ws.width / 2 + 0.08 + ox / 2, ws.width / 2 - 0.08 - ox / 2 + 1e-9, cell)
+    ys = np.arange(0.16 + oy / 2, 0.62 - oy / 2 + 1e-9, cell)
+    if not len(xs) or not len(ys):
+        return None
+    X, Y = (a.reshape(-1) for a in np.meshgrid(xs, ys))
+    clear = np.ones(len(X), bool)
+    for k in range(len(B)):
+        if k == i:
             continue
-        moved = B.copy()
-        moved[i, 0], moved[i, 1] = x, y
-        moved[i, 2] = o[5] / 2
-        nb = np.concatenate([moved[:, :3] / ws.scale, moved[:, 3:] / ws.scale], 1)
-        if relation_tensor(nb)[rel_idx, i, j]:
-            return (float(x), float(y))
-    return None
+        clear &= (np.abs(X - B[k, 0]) >= (ox + B[k, 3]) / 2 + 0.02) | (np.abs(Y - B[k, 1]) >= (oy + B[k, 4]) / 2 + 0.02)
+    # the relation with a margin: test the candidate box grown by the gap on every side
+    grown = np.stack([X, Y, np.full(len(X), o[5] / 2), np.full(len(X), ox + 2 * gap), np.full(len(X), oy + 2 * gap),
+                      np.full(len(X), o[5])], 1)
+    exact = grown.copy()
+    exact[:, 3], exact[:, 4] = ox, oy
+    ri = RELATIONS.index(relation)
+    ok = np.zeros(len(X), bool)
+    ref = np.concatenate([r[:3] / ws.scale, r[3:] / ws.scale])
+    for n in np.flatnonzero(clear):
+        both = lambda b: np.stack([np.concatenate([b[:3] / ws.scale, b[3:] / ws.scale]), ref])  # noqa: E731
+        test = exact[n] if relation == "next" else grown[n]
+        ok[n] = relation_tensor(both(test))[ri, 0, 1] and relation_tensor(both(exact[n]))[ri, 0, 1]
+    if not ok.any():
+        return None
+    d = np.hypot(X - r[0], Y - r[1])
+    n = int(np.flatnonzero(ok)[np.argmin(d[ok])])
+    return (float(X[n]), float(Y[n]))

@@ -40,8 +40,8 @@ BASE_POS = (0.0, -0.04, 0.0)  # at the middle of the table's near edge (the tabl
 class Container:
     """An open box on a stand beside the table: inner extents, wall height and thickness (metres)."""
 
-    centre: tuple[float, float] = (0.655, 0.2)  # inner walls at |x| > 0.56: outside what the depth segmenter sees
-    inner: tuple[float, float] = (0.17, 0.20)
+    centre: tuple[float, float] = (0.42, 0.05)  # front-right, by the robot: easy reach, clear of the objects (y >= 0.2)
+    inner: tuple[float, float] = (0.16, 0.13)
     wall_height: float = 0.06
     wall: float = 0.008
     rgb: tuple[float, float, float] = (0.25, 0.3, 0.35)
@@ -58,7 +58,10 @@ class Container:
 class RobotConfig:
     width: int = 320
     height: int = 240
-    shadows: bool = False  # software EGL: ~0.8 s a frame with shadows, ~60 ms without
+    # the robot's perception frame is rendered as the dataset was (with shadows: the grounders were
+    # trained on such crops); video frames without (software EGL: ~0.8 s a frame with, ~60 ms without)
+    shadows: bool = True
+    video_shadows: bool = False
     settle_time: float = 0.6
     timestep: float = 0.002
     base: tuple[float, float, float] = BASE_POS
@@ -95,7 +98,6 @@ def robot_spec(cfg: RobotConfig, assets, workspace: Workspace) -> mujoco.MjSpec:
         g.material = "container"
         g.friction = [0.9, 0.005, 0.0001]
 
-    box("container_stand", (cx, cy, -0.02), (ix / 2 + t + 0.03, iy / 2 + t + 0.03, 0.02))
     box("container_floor", (cx, cy, t / 2), (ix / 2 + t, iy / 2 + t, t / 2))
     box("container_wall_l", (cx - ix / 2 - t / 2, cy, h / 2), (t / 2, iy / 2 + t, h / 2))
     box("container_wall_r", (cx + ix / 2 + t / 2, cy, h / 2), (t / 2, iy / 2 + t, h / 2))
@@ -140,6 +142,9 @@ class RobotWorld(SceneRenderer):
         self.tcp = name2id(m, mujoco.mjtObj.mjOBJ_SITE, panda.PREFIX + panda.TCP_SITE)
         robot_bodies = {name2id(m, mujoco.mjtObj.mjOBJ_BODY, panda.PREFIX + b) for b in panda.ARM_BODIES}
         self.robot_geom = np.isin(m.geom_bodyid, sorted(robot_bodies))
+        # the work cell's own geometry, filtered from the robot's depth: the arm and the container
+        self.own_geom = self.robot_geom | np.array([(mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) or "").startswith("container_")
+                                                    for g in range(m.ngeom)])
         self.finger_bodies = (name2id(m, mujoco.mjtObj.mjOBJ_BODY, panda.PREFIX + "panda0_leftfinger"),
                               name2id(m, mujoco.mjtObj.mjOBJ_BODY, panda.PREFIX + "panda0_rightfinger"))
         self.data.qpos[self.arm_qadr] = panda.OBSERVE
@@ -153,6 +158,7 @@ class RobotWorld(SceneRenderer):
                                "use MUJOCO_GL=egl or osmesa") from e
         self.cam_id = name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "rgbd")
         self.opt = mujoco.MjvOption()
+        self._castshadow = m.light_castshadow.copy()
         self._hold_arm()
 
     # -- arm state ------------------------------------------------------------------------------
@@ -191,14 +197,16 @@ class RobotWorld(SceneRenderer):
 
     # -- the robot's camera ---------------------------------------------------------------------
     def observe(self) -> tuple[np.ndarray, np.ndarray]:
-        """The robot's RGB-D view: rgb (H, W, 3) uint8, depth (H, W) uint16 mm with the robot's own
-        pixels (its geometry, known to it) set to 0 = no return. Object labels are not read."""
+        """The robot's RGB-D view: rgb (H, W, 3) uint8, depth (H, W) uint16 mm with the pixels of the
+        robot's own body and the container (geometry known to it) set to 0 = no return. Object labels
+        are not read."""
         mujoco.mj_forward(self.model, self.data)
+        self.model.light_castshadow[:] = self._castshadow
         rgb, depth, seg = self._images()
         is_geom = seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM)
         gid = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0], -1)
         own = np.zeros(gid.shape, bool)
-        own[gid >= 0] = self.robot_geom[gid[gid >= 0]]
+        own[gid >= 0] = self.own_geom[gid[gid >= 0]]
         valid = (depth > 0) & (depth < self.model.vis.map.zfar * self.model.stat.extent * 0.99) & ~own
         depth_mm = np.where(valid, np.clip(np.round(depth * 1000.0), 0, 65535), 0).astype(np.uint16)
         return rgb, depth_mm
@@ -206,6 +214,7 @@ class RobotWorld(SceneRenderer):
     def frame(self, camera: str | int | None = None, width: int | None = None, height: int | None = None) -> np.ndarray:
         """An RGB frame for videos (default: the robot camera)."""
         mujoco.mj_forward(self.model, self.data)
+        self.model.light_castshadow[:] = self._castshadow & self.rcfg.video_shadows
         r = self.renderer
         r.update_scene(self.data, camera=self.cam_id if camera is None else camera, scene_option=self.opt)
         return r.render().copy()

@@ -1,0 +1,359 @@
+"""Robot trials as in the paper (Tables 5 and 6): four splits, failure attribution, tables, videos.
+
+A trial: sample a layout of the split's scene kind (distractors sharing an attribute in every
+scene), settle it, write an instruction of the split's query kind on the ground-truth scene
+(:mod:`nsman.robot.instructions`), perceive the scene from the robot's own RGB-D render with the
+SceneEncoder, run ``model.answer(perceived, text)`` (NSMAN: parse -> program -> execution on the
+perceived scene), execute the resulting ActionRequest with the skills, and check the outcome
+physically (:mod:`nsman.robot.checks`).
+
+Failure attribution (:func:`attribute`), in pipeline order, from the executor's trace, the ground-truth
+scene graph and physics:
+
+- ``reasoning``: no program, or the predicted program run on the ground-truth scene graph with the
+  symbolic backend does not give the gold action (the program is wrong whatever perception does);
+- ``perception``: the program is right, but execution on the perceived scene failed (a Failure in
+  the trace: an empty / ambiguous ``unique`` ...) or its target detections are not the gold objects
+  (detections matched to ground truth by mask IoU; a missed object has no detection);
+- ``grasping``: the right objects were targeted but the physical check failed (not lifted / held,
+  relation not holding in the settled scene, object not in the container, IK unreachable).
+
+Ground truth is read only here, for scoring; the controller sees the perceived scene alone.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nsman.robot import checks
+from nsman.robot import instructions as ins
+from nsman.robot.env import robot_layout
+from nsman.robot.skills import SkillOutcome, Skills, placement
+
+SPLITS = (("simple", "scattered"), ("simple", "crowded"), ("complex", "scattered"), ("complex", "crowded"))
+TASKS = ("grasp", "pick_and_place", "sort")
+ENCODER_CFG = {  # as scripts/extract_features.py made the grounders' training features
+    "segmentation": {"name": "depth"},
+    "encoder": {"name": "efficientnet_lite0", "bf16": True},
+    "grasp": {"name": "analytic"},
+    "heightmap": {"cell": 0.004, "crop": 48},
+}
+
+
+@dataclass
+class TrialRecord:
+    task: str
+    query: str
+    scene: str
+    trial: int
+    scene_id: str
+    text: str = ""
+    gold_program: str = ""
+    program: str | None = None
+    parse_ok: bool = False  # predicted program == gold program (exact)
+    program_ok: bool = False  # predicted program gives the gold action on the GT scene graph
+    grounding_ok: bool = False  # ... and on the perceived scene it targets the gold objects
+    physical_ok: bool = False
+    outcome: str = "skipped"  # success | reasoning | perception | grasping | skipped
+    reason: str = ""
+    n_objects: int = 0
+    n_detections: int = 0
+    seconds: float = 0.0
+    sim_seconds: float = 0.0
+    phases: list[str] = field(default_factory=list)
+
+
+# ----------------------------------------------------------------------------------------------
+# attribution (pure: testable on hand-made cases)
+
+
+def detection_to_gt(perceived, gt_mask: np.ndarray, gt_ids, iou: float = 0.3) -> dict[int, int]:
+    """Perceived id -> ground-truth id (mask IoU >= iou, one-to-one, greedy by IoU)."""
+    pairs = []
+    for i, m in enumerate(perceived.masks):
+        for g in gt_ids:
+            gm = gt_mask == g
+            inter = int((m & gm).sum())
+            if inter:
+                pairs.append((inter / int((m | gm).sum()), perceived.objects[i].id, int(g)))
+    out, used = {}, set()
+    for v, pid, g in sorted(pairs, reverse=True):
+        if v < iou or pid in out or g in used:
+            continue
+        out[pid] = g
+        used.add(g)
+    return out
+
+
+def attribute(gold: dict, program_action: dict | None, perceived_action: dict | None, det_to_gt: dict[int, int],
+              physical_ok: bool | None, execution_failure: str | None = None) -> tuple[str, str]:
+    """(outcome, reason). ``program_action``: the predicted program's action on the GT scene graph
+    (None: no program / it failed there); ``perceived_action``: its action on the perceived scene (ids
+    of detections; None when execution failed, with ``execution_failure`` saying why)."""
+    if program_action is None or _norm(program_action) != _norm(gold):
+        return "reasoning", f"program gives {program_action} on the ground-truth scene, gold {gold}"
+    if perceived_action is None:
+        return "perception", f"execution on the perceived scene failed: {execution_failure}"
+    mapped = {**perceived_action, "targets": [det_to_gt.get(t, -1) for t in perceived_action["targets"]]}
+    if _norm(mapped) != _norm(gold):
+        return "perception", f"targets detections {perceived_action['targets']} = ground truth {mapped['targets']}, gold {gold['targets']}"
+    if not physical_ok:
+        return "grasping", "the physical check failed"
+    return "success", ""
+
+
+def _norm(a: dict) -> tuple:
+    t = list(a["targets"])
+    if a["action"] == "sort":
+        t = sorted(t)
+    return a["action"], tuple(t), a.get("relation")
+
+
+# ----------------------------------------------------------------------------------------------
+# one trial
+
+
+class TrialRunner:
+    """Runs trials of one task. ``model``: an NSMAN (``answer(scene, text)``). ``oracle``: None (the
+    full system), ``"parse"`` (the gold program executed by the model on the perceived scene:
+    perception + control) or ``"grounding"`` (the gold action given to the robot on the detections
+    matched to its targets, no model: segmentation + grasp synthesis + control only)."""
+
+    def __init__(self, model, task: str, world=None, encoder=None, seed: int = 0, oracle: str | None = None,
+                 video: Callable | None = None):
+        from nsman.perception.scene_encoder import SceneEncoder
+        from nsman.robot.world import RobotWorld
+
+        if task not in TASKS:
+            raise ValueError(f"task: {task!r} is not one of {', '.join(TASKS)}")
+        if oracle not in (None, "parse", "grounding"):
+            raise ValueError(f"oracle: {oracle!r} is not one of None, parse, grounding")
+        if model is None and oracle != "grounding":
+            raise ValueError("a model is needed unless oracle='grounding'")
+        self.model, self.task, self.seed, self.oracle = model, task, seed, oracle
+        self.encoder_cfg = ENCODER_CFG if oracle != "grounding" else {**ENCODER_CFG, "encoder": {"name": "none"}}
+        self.world = world or RobotWorld()
+        self.encoder = encoder or SceneEncoder(self.encoder_cfg, workspace=self.world.workspace)
+        self.video = video
+        self._engine = None
+
+    def instruction(self, scene, rng: random.Random, query: str):
+        if self.task == "grasp":
+            if self._engine is None:
+                from nsman.questions.engine import QuestionEngine
+
+                self._engine = QuestionEngine(balancer=ins._NoBalance())
+            return ins.grasp_instruction(scene, rng, query, self._engine)
+        if self.task == "pick_and_place":
+            return ins.pick_and_place_instruction(scene, rng, query, feasible=lambda a, b, r: placement(
+                scene, a, b, r) is not None and _reachable_pick(scene, a))
+        return ins.sort_instruction(scene, rng, query)
+
+    def run(self, query: str, scene_kind: str, k: int) -> TrialRecord:
+        from nsman.dsl.backends.symbolic import SymbolicBackend
+        from nsman.dsl.executor import execute
+
+        t0 = time.time()
+        code = {"simple": 0, "complex": 1}[query] * 2 + {"scattered": 0, "crowded": 1}[scene_kind]
+        sid = f"robot_{self.task}_{query}_{scene_kind}_{k:04d}"
+        w = self.world
+        instr = None
+        for attempt in range(20):  # a scene with a valid instruction of this kind
+            rng = np.random.default_rng(np.random.SeedSequence([self.seed, code, k, attempt, TASKS.index(self.task)]))
+            layout = robot_layout(rng, scene_kind, w, sid)
+            gt = w.render(layout)
+            from nsman.world.dataset import on_table
+
+            if not on_table(gt.scene, w.workspace):
+                continue
+            instr = self.instruction(gt.scene, random.Random(int(rng.integers(1 << 31))), query)
+            if instr is not None:
+                break
+        rec = TrialRecord(self.task, query, scene_kind, k, sid, n_objects=len(gt.scene))
+        if instr is None:
+            rec.reason = "no valid instruction in 20 scenes"
+            return rec
+        rec.text, rec.gold_program = instr.text, instr.program
+        # perception from the robot's own view
+        rgb, depth = w.observe()
+        perceived = self.encoder.encode(rgb, depth, w.camera, scene_id=sid)
+        rec.n_detections = len(perceived)
+        d2g = detection_to_gt(perceived, gt.mask, gt.scene.ids)
+        # language -> program -> execution on the perceived scene (the one NSMAN call)
+        if self.oracle == "grounding":
+            from nsman.dsl.executor import ActionRequest
+
+            g2d = {g: d for d, g in d2g.items()}
+            program, trace_steps = instr.program, []
+            missing = [t for t in instr.action["targets"] if t not in g2d]
+            failure = f"no detection of ground-truth object(s) {missing}" if missing else None
+            action = None if missing else ActionRequest(instr.action["action"], tuple(g2d[t] for t in instr.action["targets"]),
+                                                        instr.action["relation"])
+        elif self.oracle == "parse":
+            out, _graph, err = self.model.execute(_program(instr.program), perceived)
+            program = instr.program
+            failure = err or (None if out is None or out.ok else str(out.failure))
+            action = out.answer if out is not None and out.ok else None
+            trace_steps = [] if out is None else out.trace
+        else:
+            r = self.model.answer(perceived, instr.text)
+            program = None if r.program is None else str(r.program)
+            failure = r.message if not r.ok else None
+            action = r.action
+            trace_steps = r.trace
+        rec.program = program
+        rec.parse_ok = program == instr.program
+        prog_action = None
+        if program is not None:
+            g = execute(program, gt.scene, SymbolicBackend.default(), trace=False)
+            prog_action = g.answer_json() if g.ok else None
+        rec.program_ok = prog_action is not None and _norm(prog_action) == _norm(instr.action)
+        perceived_action = None
+        if action is not None and getattr(action, "action", None) == instr.action["action"]:
+            perceived_action = action.to_json()
+        elif action is not None:
+            failure = f"not a {instr.action['action']} action: {action}"
+        physical_ok = None
+        outcome, reason = attribute(instr.action, prog_action, perceived_action, d2g, None, failure)
+        if outcome == "grasping":  # the right targets: run the robot and judge physics
+            physical_ok, why, phases, sim = self.execute(action, perceived, gt.scene, instr, program, trace_steps)
+            rec.phases, rec.sim_seconds = phases, sim
+            outcome, reason = attribute(instr.action, prog_action, perceived_action, d2g, physical_ok, failure)
+            if not physical_ok:
+                reason = why
+        elif perceived_action is not None and self.video is not None:
+            # a wrong target is still executed on video (what the robot would do)
+            self.execute(action, perceived, gt.scene, instr, program, trace_steps)
+        rec.grounding_ok = outcome in ("success", "grasping")
+        rec.physical_ok = bool(physical_ok)
+        rec.outcome, rec.reason = outcome, reason
+        rec.seconds = time.time() - t0
+        return rec
+
+    def execute(self, action, perceived, gt_scene, instr, program, trace_steps) -> tuple[bool, str, list[str], float]:
+        from nsman.robot.control import ArmController, MotionError
+
+        w = self.world
+        c = ArmController(w)
+        sk = Skills(c)
+        gold = instr.action
+        names = {o.id: o.instance for o in gt_scene.objects}
+        monitor = None
+        if self.task == "grasp":
+            monitor = checks.LiftMonitor(w, names[gold["targets"][0]])
+        hooks = []
+        if monitor is not None:
+            hooks.append(monitor.sample)
+        if self.video is not None:
+            hooks.append(lambda: self.video(w, sk, instr, program))
+        c.on_step = (lambda: [h() for h in hooks]) if hooks else None
+        try:
+            sk.to_work_pose()
+            if action.action == "grasp":
+                out = sk.grasp(perceived, action.targets[0], hold=checks.HOLD + 0.2)
+            elif action.action == "pick_and_place":
+                out = sk.pick_and_place(perceived, action.targets[0], action.targets[1], action.relation)
+            else:
+                out = sk.sort(perceived, list(action.targets))
+        except MotionError as e:
+            out = SkillOutcome(False, "reach", str(e))
+        if self.task == "grasp":
+            held = monitor.held_for(c.period)
+            ok = held >= checks.HOLD
+            lifted = 100 * max(monitor.samples or [0])
+            why = "" if ok else f"{out.stage}: {out.message or f'lifted {lifted:.1f} cm, held {held:.1f} s'}"
+        elif self.task == "pick_and_place":
+            c.open()
+            checks.settle(w, 0.5)
+            S = checks.measure(w, gt_scene)
+            a, b = gold["targets"]
+            ok = bool(out.ok and checks.relation_holds(S, a, b, gold["relation"]))
+            why = "" if ok else (f"{out.stage}: {out.message}" if not out.ok else f"relation {gold['relation']} does not hold after placing")
+        else:
+            checks.settle(w, 0.5)
+            inside = checks.in_container(w, [names[t] for t in gold["targets"]])
+            ok = all(inside)
+            why = "" if ok else f"{out.stage}: {out.message} ({sum(inside)}/{len(inside)} in the container)"
+        return ok, why, sk.log, c.sim_time
+
+
+def _reachable_pick(scene, oid: int) -> bool:
+    o = scene.objects[scene.index_of[oid]]
+    return o.grasp is not None and o.grasp.quality > 0
+
+
+def _program(text: str):
+    from nsman.dsl.program import parse_program
+
+    return parse_program(text)
+
+
+# ----------------------------------------------------------------------------------------------
+# tables
+
+
+def pct(n: int, d: int) -> str:
+    return f"{100.0 * n / d:.1f}" if d else "-"
+
+
+def table5(records: list[TrialRecord]) -> str:
+    rows = ["| query | scene | #Trials | #Fail. | #Perc.Fail. | #Reas.Fail. | #Gr.Fail. |", "|---|---|---|---|---|---|---|"]
+
+    def row(q, s, rs):
+        n = len(rs)
+        f = [r for r in rs if r.outcome != "success"]
+        c = {k: sum(r.outcome == k for r in rs) for k in ("perception", "reasoning", "grasping")}
+        return (f"| {q} | {s} | {n} | {len(f)} ({pct(len(f), n)}%) | {c['perception']} ({pct(c['perception'], n)}%) | "
+                f"{c['reasoning']} ({pct(c['reasoning'], n)}%) | {c['grasping']} ({pct(c['grasping'], n)}%) |")
+
+    done = [r for r in records if r.outcome != "skipped"]
+    for q, s in SPLITS:
+        rows.append(row(q, s, [r for r in done if r.query == q and r.scene == s]))
+    rows.append(row("**total**", "", done))
+    return "\n".join(rows)
+
+
+def table6(records: list[TrialRecord], task: str) -> str:
+    rows = [f"| query | scene | #Trials | {task} Pars.Acc | {task} Succ.Rate |", "|---|---|---|---|---|"]
+    done = [r for r in records if r.outcome != "skipped"]
+    for q, s in (*SPLITS, ("**total**", "")):
+        rs = done if q == "**total**" else [r for r in done if r.query == q and r.scene == s]
+        rows.append(f"| {q} | {s} | {len(rs)} | {pct(sum(r.parse_ok for r in rs), len(rs))} | "
+                    f"{pct(sum(r.outcome == 'success' for r in rs), len(rs))} |")
+    return "\n".join(rows)
+
+
+def failure_causes(records: list[TrialRecord], top: int = 8) -> list[tuple[str, int]]:
+    from collections import Counter
+
+    c = Counter()
+    for r in records:
+        if r.outcome not in ("success", "skipped"):
+            key = r.reason.split(":")[0][:60]
+            c[f"{r.outcome}: {key}"] += 1
+    return c.most_common(top)
+
+
+def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, meta: dict[str, Any]) -> dict[str, str]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    table = table5(records) if task == "grasp" else table6(records, task)
+    name = "table5_grasp" if task == "grasp" else f"table6_{task}"
+    n = len([r for r in records if r.outcome != "skipped"])
+    secs = [r.seconds for r in records if r.outcome != "skipped"]
+    head = (f"# {'Table 5' if task == 'grasp' else 'Table 6'}: {task} trials ({n} trials, "
+            f"{np.mean(secs) if secs else 0:.1f} s per trial)\n\n" + "\n".join(f"- {k}: {v}" for k, v in meta.items()) + "\n\n")
+    causes = "\n\nMain failure causes:\n\n" + "\n".join(f"- {k}: {v}" for k, v in failure_causes(records))
+    md = out / f"{name}.md"
+    md.write_text(head + table + causes + "\n")
+    js = out / f"{name}.jsonl"
+    js.write_text("".join(json.dumps(asdict(r)) + "\n" for r in records))
+    return {"table": str(md), "records": str(js)}
