@@ -117,6 +117,17 @@ class IKSolver:
         self.calls["failed"] += 1
         return best, False
 
+    def solve_topdown(self, q0: np.ndarray, pos, phi: float, iters: int = 200) -> tuple[np.ndarray, bool, float]:
+        """A top-down grasp pose: a parallel gripper closing along phi or phi + pi is the same grasp;
+        tries phi first. Returns (q, converged, the phi used)."""
+        best = None
+        for a in (phi, phi + math.pi if phi < 0 else phi - math.pi):
+            q, ok = self.solve(q0, pos, topdown_rotation(a), iters)
+            if ok:
+                return q, True, a
+            best = best or (q, False, a)
+        return best
+
     def _solve_mink(self, q0, pos, R, iters):
         mink = self._mink
         full = self.data.qpos.copy()
@@ -143,8 +154,8 @@ class IKSolver:
         for _ in range(iters):
             p, Rc = self.fk(q)
             mujoco.mju_mat2Quat(qc, Rc.reshape(-1))
-            mujoco.mju_subQuat(dr, qe, qc)
-            err = np.concatenate([pos - p, 0.5 * dr])
+            mujoco.mju_subQuat(dr, qe, qc)  # in the current TCP frame; the Jacobian is in the world's
+            err = np.concatenate([pos - p, Rc @ dr])
             if np.linalg.norm(pos - p) < self.tol and np.linalg.norm(dr) < self.rot_tol:
                 return q, True
             mujoco.mj_jacSite(m, d, jac_p, jac_r, self.site)
