@@ -128,7 +128,7 @@ class TrialRunner:
     matched to its targets, no model: segmentation + grasp synthesis + control only)."""
 
     def __init__(self, model, task: str, world=None, encoder=None, seed: int = 0, oracle: str | None = None,
-                 video: Callable | None = None):
+                 video: Callable | None = None, encoder_cfg: dict | None = None):
         from nsman.perception.scene_encoder import SceneEncoder
         from nsman.robot.world import RobotWorld
 
@@ -139,7 +139,8 @@ class TrialRunner:
         if model is None and oracle != "grounding":
             raise ValueError("a model is needed unless oracle='grounding'")
         self.model, self.task, self.seed, self.oracle = model, task, seed, oracle
-        self.encoder_cfg = ENCODER_CFG if oracle != "grounding" else {**ENCODER_CFG, "encoder": {"name": "none"}}
+        base = encoder_cfg or ENCODER_CFG
+        self.encoder_cfg = base if oracle != "grounding" else {**base, "encoder": {"name": "none"}}
         self.world = world or RobotWorld()
         self.encoder = encoder or SceneEncoder(self.encoder_cfg, workspace=self.world.workspace)
         self.video = video
@@ -211,6 +212,8 @@ class TrialRunner:
             trace_steps = r.trace
         rec.program = program
         rec.parse_ok = program == instr.program
+        if self.video is not None:
+            self.video.still(rgb, instr.text, program, "perceive (robot RGB-D) + parse", n=8)
         prog_action = None
         if program is not None:
             g = execute(program, gt.scene, SymbolicBackend.default(), trace=False)
@@ -357,3 +360,29 @@ def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, me
     js = out / f"{name}.jsonl"
     js.write_text("".join(json.dumps(asdict(r)) + "\n" for r in records))
     return {"table": str(md), "records": str(js)}
+
+
+# ----------------------------------------------------------------------------------------------
+# the trained model
+
+
+def load_model(ckpt_dir: str | Path, n_best: int = 4):
+    """NSMAN from a checkpoint folder (tagger, reinforce or else parser, grounders), with the
+    SceneEncoder config the grounders' features were extracted with. Returns (model, encoder_cfg)."""
+    from nsman.models.base import load_module
+    from nsman.models.neural_backend import NeuralBackend
+    from nsman.models.nsman import NSMAN
+    from nsman.models.parser import Parser
+
+    d = Path(ckpt_dir)
+    need = {k: d / f"{k}.ckpt" for k in ("tagger", "grounders")}
+    parser_ckpt = d / "reinforce.ckpt" if (d / "reinforce.ckpt").is_file() else d / "parser.ckpt"
+    for p in (*need.values(), parser_ckpt):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")
+    grounders = load_module(need["grounders"])
+    encoder, segmentation = grounders.feature_source(None, None)
+    parser = Parser.from_checkpoints(need["tagger"], parser_ckpt)
+    backend = NeuralBackend(grounders.model, {}, use_floor=True, relax_unique=True)
+    cfg = {**ENCODER_CFG, "segmentation": {"name": segmentation}, "encoder": {"name": encoder, "bf16": True}}
+    return NSMAN(parser, backend, {}, n_best=n_best), cfg, str(parser_ckpt)

@@ -1,0 +1,100 @@
+"""Interactive NS-MAN with the simulated Panda: ``python scripts/interact.py [key=value ...]``.
+
+Shows the scene (the robot camera's view written to ``<out>/scene.png``, the detections listed),
+takes an instruction, parses and executes it with NSMAN on the robot's perceived scene and, when a
+step fails, says which and why and asks back (:class:`nsman.interact.Dialogue`); a completed action
+is carried out by the robot and the physical result reported. Lines: an instruction or an answer;
+``:scene [seed]`` new scene, ``:trace`` the last trace, ``:quit``.
+
+Arguments: ``ckpt_dir`` (checkpoints/mini), ``seed`` (0), ``scene`` (scattered | crowded),
+``robot`` (true: execute actions; false: only answer), ``script`` (a file of user lines: a scripted
+dialogue, echoed), ``out`` (outputs/interact).
+
+Python API: ``Dialogue(model, perceived_scene, act=env.execute).say("pick up the soda")``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+def main(argv: list[str] | None = None) -> int:
+    import imageio.v2 as iio
+
+    from nsman.interact import Dialogue
+    from nsman.robot.env import TabletopEnv
+    from nsman.robot.trials import load_model
+
+    args = {"ckpt_dir": "checkpoints/mini", "seed": "0", "scene": "scattered", "robot": "true", "script": None,
+            "out": "outputs/interact"}
+    for a in (sys.argv[1:] if argv is None else argv):
+        k, _, v = a.partition("=")
+        if k not in args:
+            raise SystemExit(f"interact: unknown argument {k!r} (known: {', '.join(args)})")
+        args[k] = v
+    model, enc_cfg, _ = load_model(args["ckpt_dir"])
+    env = TabletopEnv(encoder_cfg=enc_cfg)
+    out = Path(args["out"])
+    out.mkdir(parents=True, exist_ok=True)
+
+    def new_scene(seed: int):
+        env.reset(seed=seed, options={"scene": args["scene"], "work_pose": False})
+        perceived, rgb, _ = env.perceive(scene_id=f"interact_{seed}")
+        iio.imwrite(out / "scene.png", rgb)
+        print(f"scene {seed} ({args['scene']}): {len(perceived)} objects detected; the robot's view: {out / 'scene.png'}")
+        for o in perceived.objects:
+            (x, y, _z), _ = perceived.workspace.metric_box(o.box)
+            print(f"  object {o.id}: at x={x:+.2f} m, y={y:.2f} m")
+        return perceived
+
+    def act(req, scene):
+        if args["robot"] != "true":
+            return None
+        outcome = env.execute(req, scene)
+        env.skills.to_observe_pose()
+        return outcome
+
+    perceived = new_scene(int(args["seed"]))
+    dialogue = Dialogue(model, perceived, act=act)
+    lines = Path(args["script"]).read_text().splitlines() if args["script"] else None
+    last = None
+    while True:
+        if lines is not None:
+            if not lines:
+                break
+            text = lines.pop(0).strip()
+            print(f"you> {text}")
+        else:
+            try:
+                text = input("you> ").strip()
+            except EOFError:
+                break
+        if not text:
+            continue
+        if text in (":quit", ":q"):
+            break
+        if text.startswith(":scene"):
+            parts = text.split()
+            perceived = new_scene(int(parts[1]) if len(parts) > 1 else int(args["seed"]) + 1)
+            dialogue.reset(perceived)
+            continue
+        if text == ":trace":
+            print(last.result.format_trace() if last is not None and last.result is not None else "(no trace yet)")
+            continue
+        last = dialogue.say(text)
+        if last.program is not None:
+            print(f"      program: {last.program}")
+        print(f"robot> {last.text}")
+    env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

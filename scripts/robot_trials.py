@@ -1,0 +1,93 @@
+"""Robot trials (the paper's Tables 5 and 6): ``python scripts/robot_trials.py task=grasp trials=200``.
+
+Arguments (key=value): ``task`` = grasp | pick_and_place | sort; ``trials`` (total, split evenly over
+the four splits {simple, complex} x {scattered, crowded}); ``ckpt_dir`` (default checkpoints/mini:
+tagger, reinforce or parser, grounders); ``oracle`` = none | parse | grounding (parse: the gold
+program on the perceived scene; grounding: the gold action on matched detections, no model);
+``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1).
+``--video [PATH]``: also record the first trial of the run as a GIF (default docs/media/robot_<task>.gif).
+
+Prints the table (Table 5 for grasp: failures attributed to perception / reasoning / grasping; Table 6
+for pick_and_place and sort: parsing accuracy and success rate) and writes it to
+``<out_dir>/table5_grasp.md`` / ``table6_<task>.md`` with the per-trial records (``.jsonl``).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+
+
+def parse_args(argv: list[str]) -> dict:
+    args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "oracle": "none", "seed": "0",
+            "out_dir": "outputs/tables", "threads": "1", "video": None}
+    it = iter(range(len(argv)))
+    for i in it:
+        a = argv[i]
+        if a == "--video":
+            nxt = argv[i + 1] if i + 1 < len(argv) and "=" not in argv[i + 1] and not argv[i + 1].startswith("--") else ""
+            args["video"] = nxt
+            if nxt:
+                next(it)
+            continue
+        if "=" not in a:
+            raise SystemExit(f"robot_trials: expected key=value or --video, got {a!r}")
+        k, v = a.split("=", 1)
+        if k not in args:
+            raise SystemExit(f"robot_trials: unknown argument {k!r} (known: {', '.join(args)})")
+        args[k] = v
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    from nsman.robot.trials import SPLITS, TASKS, TrialRunner, load_model, table5, table6, write_outputs
+    from nsman.robot.video import VideoRecorder
+
+    a = parse_args(sys.argv[1:] if argv is None else argv)
+    task, n = a["task"], int(a["trials"])
+    if task not in TASKS:
+        raise SystemExit(f"robot_trials: task={task!r} is not one of {', '.join(TASKS)}")
+    torch.set_num_threads(int(a["threads"]))
+    oracle = None if a["oracle"] == "none" else a["oracle"]
+    model, enc_cfg, parser_ckpt = (None, None, None)
+    if oracle != "grounding":
+        model, enc_cfg, parser_ckpt = load_model(a["ckpt_dir"])
+    video = VideoRecorder() if a["video"] is not None else None
+    runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg)
+    per = [n // 4 + (1 if k < n % 4 else 0) for k in range(4)]
+    records = []
+    t0 = time.time()
+    for (q, s), m in zip(SPLITS, per):
+        for k in range(m):
+            r = runner.run(q, s, k)
+            records.append(r)
+            print(f"[{len(records)}/{n}] {q}/{s} #{k}: {r.outcome:<10} {r.seconds:5.1f} s  {r.text}"
+                  + (f"\n      program: {r.program}\n      gold:    {r.gold_program}\n      why: {r.reason}" if r.outcome != "success" else ""),
+                  flush=True)
+            if video is not None and runner.video is not None:
+                path = Path(a["video"] or f"docs/media/robot_{task}.gif")
+                video.save(path)
+                print(f"video: {path} ({len(video.frames)} frames)")
+                runner.video = None
+    done = [r for r in records if r.outcome != "skipped"]
+    meta = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt,
+            "trials run": len(done), "skipped (no valid instruction)": len(records) - len(done),
+            "wall time": f"{time.time() - t0:.0f} s", "machine": "CPU, MuJoCo software EGL"}
+    paths = write_outputs(records, task, a["out_dir"], meta)
+    print()
+    print(table5(records) if task == "grasp" else table6(records, task))
+    print(f"\nwritten: {paths['table']} ({len(done)} trials, {sum(r.seconds for r in done) / max(1, len(done)):.1f} s per trial)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
