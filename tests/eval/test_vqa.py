@@ -48,22 +48,16 @@ def test_missing_checkpoint_is_a_clear_message(tmp_path, capsys):
 
 # ---------------------------------------------------------------------- the whole curriculum, tiny
 def _tiny_dataset(root: Path) -> Path:
-    from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
-    from nsman.questions.generate import generate_questions, sampled_scenes
+    from nsman.questions.generate import sampled_scenes
     from nsman.scene.io import save_scene
-    from tests.models.grounding_fixture import synthetic_visual
+    from tests.models.grounding_fixture import write_synthetic_split
 
     rng = np.random.default_rng(0)
     for split, n in {"train": 10, "val": 3, "gen_test": 3}.items():
-        cache = FeatureCache(meta={"encoder": "synthetic", "segmentation": "gt", "split": split, "dim": 0})
-        for scene in sampled_scenes(n, split, seed=0):
+        scenes = list(sampled_scenes(n, split, seed=0))
+        for scene in scenes:
             save_scene(scene, root / "scenes" / split / scene.scene_id / "scene.json")
-            vis = synthetic_visual(scene, rng)
-            cache.scenes[scene.scene_id] = SceneFeatures(scene.scene_id, torch.tensor(scene.ids), vis,
-                                                         torch.tensor(scene.boxes, dtype=torch.float32))
-            cache.meta["dim"] = int(vis.shape[1])
-        save_feature_cache(cache, feature_cache_path(root, "synthetic", "gt", split))
-        generate_questions(root / "scenes" / split, root / "questions" / f"{split}.jsonl", per_scene=66, seed=0, split=split)
+        write_synthetic_split(root, split, scenes, rng)
     return root
 
 

@@ -38,6 +38,22 @@ def synthetic_visual(scene, rng, noise: float = 0.1, extra: int = 8) -> torch.Te
     return torch.from_numpy(out)
 
 
+def write_synthetic_split(root: Path, split: str, scenes, rng, per_scene: int = 66) -> None:
+    """The synthetic feature cache (GT boxes, :func:`synthetic_visual` features) and generated questions of
+    one split of scenes whose scene.json files are already under ``root``."""
+    from nsman.questions.generate import generate_questions
+
+    cache = FeatureCache(meta={"encoder": ENCODER, "segmentation": "gt", "split": split, "dim": 0})
+    for scene in scenes:
+        vis = synthetic_visual(scene, rng)
+        cache.scenes[scene.scene_id] = SceneFeatures(scene.scene_id, torch.tensor(scene.ids), vis,
+                                                     torch.tensor(scene.boxes, dtype=torch.float32))
+        cache.meta["dim"] = int(vis.shape[1])
+    save_feature_cache(cache, feature_cache_path(root, ENCODER, "gt", split))
+    generate_questions(root / "scenes" / split, root / "questions" / f"{split}.jsonl", per_scene=per_scene, seed=0,
+                       split=split)
+
+
 def build_tiny_dataset(root: Path, n_train: int = 40, n_val: int = 12, programs_per_scene: int = 30, seed: int = 0) -> Path:
     rng = np.random.default_rng(seed)
     for split, n in (("train", n_train), ("val", n_val)):

@@ -37,33 +37,25 @@ STAGES = (
 
 
 def _dataset(root: Path) -> Path:
-    import torch
-
-    from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
-    from nsman.questions.generate import generate_questions, sampled_scenes
+    from nsman.questions.generate import sampled_scenes
     from nsman.scene.io import load_scene, save_scene
     from nsman.world.dataset import write_scene
     from nsman.world.render import RenderConfig, SceneRenderer
-    from tests.models.grounding_fixture import synthetic_visual
+    from tests.models.grounding_fixture import write_synthetic_split
 
     rng = np.random.default_rng(0)
     renderer = SceneRenderer(RenderConfig(width=320, height=240))
     try:
         for split, n in {"train": 10, "val": 2, "gen_test": 2}.items():
-            cache = FeatureCache(meta={"encoder": "synthetic", "segmentation": "gt", "split": split, "dim": 0})
+            scenes = []
             for scene in sampled_scenes(n, split, seed=0):
                 if split == "val":  # the notebook draws these: rgb.png + mask.png; the settled scene.json
                     write_scene(renderer.render(scene), root / "scenes" / split)
                     scene = load_scene(root / "scenes" / split / scene.scene_id / "scene.json")
                 else:
                     save_scene(scene, root / "scenes" / split / scene.scene_id / "scene.json")
-                vis = synthetic_visual(scene, rng)
-                cache.scenes[scene.scene_id] = SceneFeatures(scene.scene_id, torch.tensor(scene.ids), vis,
-                                                             torch.tensor(scene.boxes, dtype=torch.float32))
-                cache.meta["dim"] = int(vis.shape[1])
-            save_feature_cache(cache, feature_cache_path(root, "synthetic", "gt", split))
-            generate_questions(root / "scenes" / split, root / "questions" / f"{split}.jsonl", per_scene=66, seed=0,
-                               split=split)
+                scenes.append(scene)
+            write_synthetic_split(root, split, scenes, rng)
     finally:
         renderer.close()
     return root
