@@ -152,14 +152,12 @@ def show_trace(data: str) -> None:
     import torch
 
     torch.set_num_threads(1)
+    from nsman.checkpoint import load_module
     from nsman.data.features import feature_cache_path, load_feature_cache
-    from nsman.data.questions import load_questions
-    from nsman.dsl.backends.neural import NeuralBackend
-    from nsman.eval.question_types import answers_match
-    from nsman.models.base import load_module
+    from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
-    from nsman.scene.io import load_scene
+    from nsman.scene.dataset import load_questions, load_scenes
 
     ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
     grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
@@ -173,11 +171,11 @@ def show_trace(data: str) -> None:
     records = load_questions(ds, "val")
     rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in cache.scenes), records[0])
     result = model.answer(cache[rec["scene_id"]], rec["question"])
-    gt = load_scene(ds / "scenes" / "val" / rec["scene_id"] / "scene.json")
-    result.scene = gt  # name the (matched) objects by their ground-truth instance in the trace
+    # name the (matched) objects by their ground-truth instance in the trace
+    result.scene = load_scenes(ds, "val", [rec["scene_id"]])[rec["scene_id"]]
     print(f"## One question, end to end (scene {rec['scene_id']}, detections {enc}-{seg})\n")
     print(result.format())
-    print(f"gold answer: {rec['answer']}; {'correct' if answers_match(result.answer, rec['answer']) else 'wrong'}")
+    print(f"gold answer: {rec['answer']}; {'correct' if NSMAN.correct(result, rec['answer']) else 'wrong'}")
     print("\nA query the model cannot carry out is answered with a message, not a traceback:")
     for q in ("", "florp zindle?"):
         print(f"  {q!r:<18} -> {model.answer(cache[rec['scene_id']], q).message}")

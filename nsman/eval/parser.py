@@ -22,6 +22,8 @@ from omegaconf import DictConfig
 from nsman.checkpoint import require_file
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, column_of
+from nsman.models.nsman import NSMAN
+from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions, load_scenes
 
 TRAIN_HINT = {"tagger_ckpt": "python train.py stage=tagger", "parser_ckpt": "python train.py stage=parser"}
@@ -100,9 +102,6 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
-    from nsman.models.nsman import NSMAN
-    from nsman.models.parser import Parser
-
     split = cfg.split
     data = cfg.data.name
     parser_ckpt = _need(cfg.task.parser_ckpt, "parser_ckpt", data)

@@ -44,12 +44,15 @@ from torchmetrics import MeanMetric
 
 from nsman.checkpoint import load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
+from nsman.data.questions import sample_uniform
 from nsman.models.base import NSManModule
+from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
-from nsman.models.lit_parser import ParsedAbstract
+from nsman.models.lit_parser import ParsedAbstract, example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
+from nsman.scene.dataset import load_questions
 
 
 class LitReinforce(NSManModule):
@@ -146,10 +149,6 @@ class LitReinforce(NSManModule):
     def supervised_examples(self) -> list:
         """The parser stage's training programs as :class:`~nsman.models.lit_parser.Example` s: the same
         sample (``n_samples``, ``seed``, ``sample_by``, train split of its run config) of this dataset."""
-        from nsman.data.questions import sample_uniform
-        from nsman.models.lit_parser import example_of
-        from nsman.scene.dataset import load_questions
-
         dm = (self.parser.run_config or {}).get("datamodule") or {}
         if "n_samples" not in dm:
             raise ValueError(f"{self.hparams.parser_ckpt}: the parser checkpoint's run config names no training "
@@ -237,7 +236,6 @@ class LitReinforce(NSManModule):
 
     def rewarded_types(self, records: list[dict], ids: torch.Tensor, rewards: torch.Tensor) -> dict[str, frozenset]:
         """Question id -> the value types of its sampled programs that earned the reward."""
-        from nsman.models.components.answer_type import answer_type
 
         out: dict[str, set] = {}
         for rec, row, r in zip(records, ids.cpu().tolist(), rewards.tolist()):
@@ -251,8 +249,6 @@ class LitReinforce(NSManModule):
         (``rewarded``), else every type its gold answer can be a value of
         (:func:`~nsman.models.components.answer_type.types_of_answer`: an integer is a count or an
         object); None when no question is taggable."""
-        from nsman.models.components.answer_type import set_nll, types_of_answer
-
         live = [(r, self._queries[r["id"]]) for r in records if self._queries.get(r["id"]) is not None]
         if not live:
             return None

@@ -21,10 +21,14 @@ from pathlib import Path
 
 import torch
 
+from nsman.checkpoint import load_module
+from nsman.domain.vocabulary import vocabulary
 from nsman.domain.words import content_words, split_words
 from nsman.dsl.program import Program, ProgramParseError, program_of
 from nsman.models.components.arg_binder import bind, slot_tag
 from nsman.models.components.tags import Abstracted, TagError, abstract
+from nsman.models.components.text_models import embed_phrases
+from nsman.questions.text import pluralise
 
 
 @dataclass
@@ -46,8 +50,6 @@ class ParseResult:
 
     def arg_embeddings(self, text_model: str = "minilm") -> dict[int, torch.Tensor]:
         """Concept embedding of every bound argument, by program step."""
-        from nsman.models.components.text_models import embed_phrases
-
         if self.program is None or not self.arg_spans:
             return {}
         steps = sorted(self.arg_spans)
@@ -64,9 +66,6 @@ def _singular_of() -> dict[str, str]:
     engine's own rule on the lexicon (training and held-out word forms alike: it is morphology, it
     says nothing about what a word means), so ``filter_category[books]`` becomes ``[book]``.
     """
-    from nsman.domain.vocabulary import vocabulary
-    from nsman.questions.text import pluralise
-
     out: dict[str, str] = {}
     for cw in vocabulary().words():
         if cw.kind in ("category", "open"):
@@ -80,8 +79,6 @@ def singular(phrase: str, tag: str | None) -> str:
     """The singular lexicon form of a CAT phrase, else the phrase as written."""
     if tag != "CAT":
         return phrase
-    from nsman.domain.vocabulary import vocabulary
-
     if vocabulary().resolve(("category", "open"), phrase) is not None:
         return phrase
     return _singular_of().get(phrase, phrase)
@@ -110,15 +107,11 @@ class Parser:
 
     @classmethod
     def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
-        from nsman.checkpoint import load_module
-
         return cls(load_module(tagger_ckpt) if tagger_ckpt else None, load_module(parser_ckpt))
 
     def known_words(self) -> frozenset[str]:
         """Words the parser has met: its input vocabulary and the training concept words."""
         if self._known is None:
-            from nsman.domain.vocabulary import vocabulary
-
             lexicon = {w for cw in vocabulary().words(heldout=False) for w in cw.word.split()}
             self._known = frozenset(set(self.parser.in_vocab.tokens) | lexicon)
         return self._known
