@@ -58,7 +58,7 @@ class TrialRecord:
     text: str = ""
     gold_program: str = ""
     program: str | None = None
-    parse_ok: bool = False  # predicted program == gold program (exact)
+    parse_ok: bool = False  # predicted program == gold program (exact, up to argument wording)
     program_ok: bool = False  # predicted program gives the gold action on the GT scene graph
     grounding_ok: bool = False  # ... and on the perceived scene it targets the gold objects
     physical_ok: bool = False
@@ -108,6 +108,27 @@ def attribute(gold: dict, program_action: dict | None, perceived_action: dict | 
     if not physical_ok:
         return "grasping", "the physical check failed"
     return "success", ""
+
+
+STEP_KINDS = {"filter_color": ("color",), "filter_material": ("material",), "filter_category": ("category", "open"),
+              "relate": ("relation",), "pick_and_place": ("relation",), "locate": ("location",), "hyper_relate": ("hyper",)}
+
+
+def canonical_program(program: str) -> str:
+    """The program with every argument as its concept value ('apple juice' -> juice_apple,
+    'bigger than' -> bigger): parsing accuracy compares programs up to argument wording."""
+    from nsman.domain.vocabulary import vocabulary
+    from nsman.dsl.program import Step, parse_program
+
+    vocab = vocabulary()
+    steps = []
+    for st in parse_program(program).steps:
+        arg = st.arg
+        if arg is not None and st.name in STEP_KINDS:
+            hits = [c.concept for c in vocab.lookup_any(arg) if c.kind in STEP_KINDS[st.name]]
+            arg = hits[0] if hits else arg
+        steps.append(str(Step(st.name, arg)))
+    return " ".join(steps)
 
 
 def _norm(a: dict) -> tuple:
@@ -211,7 +232,7 @@ class TrialRunner:
             action = r.action
             trace_steps = r.trace
         rec.program = program
-        rec.parse_ok = program == instr.program
+        rec.parse_ok = program is not None and canonical_program(program) == canonical_program(instr.program)
         if self.video is not None:
             self.video.still(rgb, instr.text, program, "perceive (robot RGB-D) + parse", n=8)
         prog_action = None
@@ -369,7 +390,7 @@ def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, me
 def load_model(ckpt_dir: str | Path, n_best: int = 4):
     """NSMAN from a checkpoint folder (tagger, reinforce or else parser, grounders), with the
     SceneEncoder config the grounders' features were extracted with. Returns (model, encoder_cfg)."""
-    from nsman.models.base import load_module
+    from nsman.checkpoint import load_module
     from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
