@@ -34,9 +34,8 @@ from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import Type
 from nsman.models.neural_backend import NeuralBackend
-from nsman.scene.dataset import read_jsonl
+from nsman.scene.dataset import load_scenes, questions_path, read_jsonl
 from nsman.scene.graph import SceneGraph, SceneObject
-from nsman.scene.io import load_scene
 
 
 def oracle_scene(gt: SceneGraph, feats, boxes: str = "gt") -> SceneGraph:
@@ -150,8 +149,8 @@ def main() -> None:
         enc, seg = module.feature_source(args.encoder, args.segmentation)
     ds = Path(args.dataset)
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, args.split))
-    questions = read_jsonl(ds / "questions" / f"{args.split}.jsonl")
-    gts = {sid: load_scene(ds / "scenes" / args.split / sid / "scene.json") for sid in cache.scenes}
+    questions = read_jsonl(questions_path(ds, args.split))
+    gts = load_scenes(ds, args.split, cache.scenes)
     det = {sid: detection_scene(f) for sid, f in cache.scenes.items()}
     or_gt = {sid: oracle_scene(gts[sid], f, "gt") for sid, f in cache.scenes.items()}
     or_est = {sid: oracle_scene(gts[sid], f, "est") for sid, f in cache.scenes.items()}

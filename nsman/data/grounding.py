@@ -29,7 +29,7 @@ from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.perception.relation_features import relation_features
-from nsman.scene.dataset import read_jsonl
+from nsman.scene.dataset import questions_path, read_jsonl, scene_dir
 from nsman.scene.graph import SceneGraph
 from nsman.scene.io import load_scene
 
@@ -100,7 +100,7 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
     vocab = vocab or vocabulary()
     keys = {a: {k: i for i, k in enumerate(attribute_keys(vocab, a))} for a in ATTRIBUTES}
     programs: dict[str, list[str]] = {}
-    qpath = dataset_dir / "questions" / f"{split}.jsonl"
+    qpath = questions_path(dataset_dir, split)
     if with_positives and qpath.is_file():
         for q in read_jsonl(qpath):
             programs.setdefault(q["scene_id"], []).append(q["program"])
@@ -112,7 +112,7 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
     row0 = 0
     for sid in sids:
         feats = cache.scenes[sid]
-        scene = load_scene(dataset_dir / "scenes" / split / sid / "scene.json")
+        scene = load_scene(scene_dir(dataset_dir, split, sid) / "scene.json")
         ids = [int(i) for i in feats.object_ids]
         row_of = {oid: row0 + j for j, oid in enumerate(ids) if oid >= 0}
         for oid in ids:

@@ -31,8 +31,7 @@ from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTES
 from nsman.eval.question_types import TABLE2_COLUMNS, column_of
 from nsman.models.neural_backend import NeuralBackend
-from nsman.scene.dataset import read_jsonl
-from nsman.scene.io import load_scene
+from nsman.scene.dataset import load_scenes, questions_path, read_jsonl
 
 
 @torch.no_grad()
@@ -89,10 +88,10 @@ def run(cfg: DictConfig) -> dict:
     split = build_split(dataset_dir, split_name, cache, with_positives=False)
     perc = perception_metrics(module, split)
 
-    questions = read_jsonl(dataset_dir / "questions" / f"{split_name}.jsonl")
+    questions = read_jsonl(questions_path(dataset_dir, split_name))
     if t.get("max_questions"):
         questions = questions[: int(t.max_questions)]
-    scenes = {sid: load_scene(dataset_dir / "scenes" / split_name / sid / "scene.json") for sid in {q["scene_id"] for q in questions}}
+    scenes = load_scenes(dataset_dir, split_name, {q["scene_id"] for q in questions})
     rule = str(t.get("filter_rule", "rivals"))
     backends = {"symbolic": SymbolicBackend(),
                 "neural": NeuralBackend(module.model, cache.scenes, use_floor=bool(t.use_floor), filter_rule=rule)}
