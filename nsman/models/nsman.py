@@ -166,7 +166,6 @@ class NSMAN:
         return self._detections(feats), feats, None
 
     def _detections(self, feats: SceneFeatures) -> SceneGraph:
-
         hit = self._scenes.get(feats.scene_id)
         if hit is None or len(hit) != len(feats):
             hit = self._scenes[feats.scene_id] = detection_scene(feats)
