@@ -2,7 +2,8 @@
 
 Arguments (key=value): ``task`` = grasp | pick_and_place | sort; ``trials`` (total, split evenly over
 the four splits {simple, complex} x {scattered, crowded}); ``ckpt_dir`` (default checkpoints/mini:
-tagger, reinforce or parser, grounders); ``oracle`` = none | parse | grounding (parse: the gold
+tagger, reinforce or parser, grounders); ``parser`` (another parser checkpoint, e.g. the
+manipulation fine-tune ``checkpoints/mini/parser_manip.ckpt``); ``oracle`` = none | parse | grounding (parse: the gold
 program on the perceived scene; grounding: the gold action on matched detections, no model);
 ``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1).
 ``--video [PATH]``: also record the first trial of the run as a GIF (default docs/media/robot_<task>.gif).
@@ -26,7 +27,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 
 def parse_args(argv: list[str]) -> dict:
-    args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "oracle": "none", "seed": "0",
+    args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "parser": None, "oracle": "none", "seed": "0",
             "out_dir": "outputs/tables", "threads": "1", "video": None}
     it = iter(range(len(argv)))
     for i in it:
@@ -60,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
     oracle = None if a["oracle"] == "none" else a["oracle"]
     model, enc_cfg, parser_ckpt = (None, None, None)
     if oracle != "grounding":
-        model, enc_cfg, parser_ckpt = load_model(a["ckpt_dir"])
+        model, enc_cfg, parser_ckpt = load_model(a["ckpt_dir"], parser=a["parser"])
     video = VideoRecorder() if a["video"] is not None else None
     runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg)
     per = [n // 4 + (1 if k < n % 4 else 0) for k in range(4)]

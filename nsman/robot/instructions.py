@@ -40,6 +40,7 @@ class Instruction:
     action: dict  # {"action", "targets" (GT ids), "relation"}
     query: str  # simple | complex
     family: str = ""
+    record: dict | None = None  # the question-engine style record (words, tags, args): parser fine-tuning
 
 
 def graspable(o) -> bool:
@@ -59,24 +60,77 @@ def _run(program: str, scene: SceneGraph):
     return r.answer_json() if r.ok else None
 
 
-def describe_unique(scene: SceneGraph, oid: int, rng: random.Random) -> tuple[str, str] | None:
-    """(phrase, program steps) naming object ``oid`` by the fewest attributes that make it unique."""
+TAG = {"color": "COL", "material": "MAT", "category": "CAT", "open": "CAT", "relation": "REL", "location": "LOC"}
+
+
+@dataclass
+class Expr:
+    """A tagged phrase and its program steps: tokens are (word, IOB tag, program step of a concept's
+    first word or None, concept kind, concept value)."""
+
+    steps: list[str]
+    toks: list[tuple[str, str, int | None, str | None, str | None]]
+
+    @staticmethod
+    def words(text: str) -> list[tuple]:
+        return [(w, "O", None, None, None) for w in text.split()]
+
+    @staticmethod
+    def concept(kind: str, value: str, step: int, rng: random.Random) -> list[tuple]:
+        ws = _word(kind, value, rng).split()
+        t = TAG[kind]
+        return [(ws[0], f"B-{t}", step, kind, value)] + [(w, f"I-{t}", None, None, None) for w in ws[1:]]
+
+    def shifted(self, k: int) -> list[tuple]:
+        return [(w, t, None if s is None else s + k, kd, v) for w, t, s, kd, v in self.toks]
+
+
+def record_of(steps: list[str], toks: list[tuple], family: str) -> dict:
+    """A question-engine style record (words, tags, args, programs) of a tagged instruction."""
+    from nsman.domain.words import split_words
+    from nsman.dsl.program import parse_program
+
+    words, tags, args = [], [], []
+    for w, t, step, kind, value in toks:
+        if step is not None:
+            args.append([len(words), None, kind, value, step])
+        words.append(w.lower())
+        tags.append(t)
+    for a in args:  # a concept phrase ends where its I- tags end
+        e = a[0] + 1
+        while e < len(tags) and tags[e].startswith("I-"):
+            e += 1
+        a[1] = e
+    text = " ".join(words)
+    text = text[0].upper() + text[1:] + "."
+    words = words + ["."]
+    tags = tags + ["O"]
+    assert split_words(text) == words, (split_words(text), words)
+    prog = parse_program(" ".join(steps))
+    args.sort(key=lambda a: a[4])
+    return {"family": family, "template": f"robot/{family}", "task": family, "question": text, "words": words,
+            "tags": tags, "program": str(prog), "program_tokens": prog.tokens(), "program_abstract": prog.abstract_tokens(),
+            "args": args, "split": "train", "split_kind": None}
+
+
+def describe_unique(scene: SceneGraph, oid: int, rng: random.Random) -> Expr | None:
+    """Object ``oid`` named by the fewest attributes that make it unique (category always named)."""
     o = scene.objects[scene.index_of[oid]]
     for k in (1, 2, 3):
-        subsets = [c for c in combinations(ATTR_ORDER, k) if "category" in c or k == 3]
+        subsets = [c for c in combinations(ATTR_ORDER, k) if "category" in c]
         rng.shuffle(subsets)
         for attrs in subsets:
             attrs = tuple(a for a in ATTR_ORDER if a in attrs)
-            prog = "scene " + " ".join(f"filter_{a}[{o.attribute(a)}]" for a in attrs) + " unique"
-            r = execute(prog, scene, trace=False)
+            steps = ["scene"] + [f"filter_{a}[{o.attribute(a)}]" for a in attrs] + ["unique"]
+            r = execute(" ".join(steps), scene, trace=False)
             if r.ok and r.answer == oid:
-                words = [_word(a, o.attribute(a), rng) for a in attrs]
-                return " ".join(words), prog
+                toks = [t for i, a in enumerate(attrs) for t in Expr.concept(a, o.attribute(a), i + 1, rng)]
+                return Expr(steps, toks)
     return None
 
 
-def describe_relational(scene: SceneGraph, oid: int, rng: random.Random) -> tuple[str, str] | None:
-    """(phrase, steps) naming ``oid`` by its category and a relation to a uniquely named anchor."""
+def describe_relational(scene: SceneGraph, oid: int, rng: random.Random) -> Expr | None:
+    """``oid`` named by its category (and colour) and a relation to a uniquely named anchor."""
     o = scene.objects[scene.index_of[oid]]
     anchors = [a.id for a in scene.objects if a.id != oid]
     rng.shuffle(anchors)
@@ -88,11 +142,13 @@ def describe_relational(scene: SceneGraph, oid: int, rng: random.Random) -> tupl
         rng.shuffle(rels)
         for rel in rels:
             for attrs in (("category",), ("color", "category")):
-                prog = f"{anchor[1]} relate[{rel}] " + " ".join(f"filter_{a}[{o.attribute(a)}]" for a in attrs) + " unique"
-                r = execute(prog, scene, trace=False)
+                n = len(anchor.steps)
+                steps = anchor.steps + [f"relate[{rel}]"] + [f"filter_{a}[{o.attribute(a)}]" for a in attrs] + ["unique"]
+                r = execute(" ".join(steps), scene, trace=False)
                 if r.ok and r.answer == oid:
-                    words = " ".join(_word(a, o.attribute(a), rng) for a in attrs)
-                    return f"{words} {_word('relation', rel, rng)} the {anchor[0]}", prog
+                    toks = [t for i, a in enumerate(attrs) for t in Expr.concept(a, o.attribute(a), n + 1 + i, rng)]
+                    toks += Expr.concept("relation", rel, n, rng) + Expr.words("the") + anchor.toks
+                    return Expr(steps, toks)
     return None
 
 
@@ -100,12 +156,12 @@ def _ref(scene, oid, query, rng):
     return describe_unique(scene, oid, rng) if query == "simple" else describe_relational(scene, oid, rng)
 
 
-PP_PHRASES = ("put the {a} {rel} the {b}", "place the {a} {rel} the {b}", "move the {a} {rel} the {b}",
-              "pick up the {a} and put it {rel} the {b}")
-SORT_SIMPLE = ("put all the {set} objects in the box", "sort the {set} objects into the container",
-               "put every {set} object into the box")
-SORT_COMPLEX = ("put everything of the same {attr} as the {b} in the box",
-                "sort all objects with the same {attr} as the {b} into the container")
+PP_VERBS = ("put the", "place the", "move the", "set the", "pick up the {a} and put it")
+SORT_SIMPLE = (("put all the", "objects in the box"), ("sort the", "objects into the container"),
+               ("put every", "object into the box"), ("move all", "things to the box"))
+SORT_COMPLEX = (("put everything of the same {attr} as the", "in the box"),
+                ("sort all objects with the same {attr} as the", "into the container"),
+                ("move every object that has the same {attr} as the", "to the box"))
 
 
 def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str, feasible=None) -> Instruction | None:
@@ -126,12 +182,19 @@ def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str
                 ra, rb = _ref(scene, a.id, query, rng), describe_unique(scene, b.id, rng)
                 if ra is None or rb is None:
                     continue
-                prog = f"{ra[1]} {rb[1]} pick_and_place[{rel}]"
+                steps = ra.steps + rb.steps + [f"pick_and_place[{rel}]"]
                 want = {"action": "pick_and_place", "targets": [a.id, b.id], "relation": rel}
-                if _run(prog, scene) != want:
+                if _run(" ".join(steps), scene) != want:
                     continue
-                text = PP_PHRASES[rng.randrange(len(PP_PHRASES))].format(a=ra[0], rel=_word("relation", rel, rng), b=rb[0])
-                return Instruction(text[0].upper() + text[1:] + ".", prog, want, query, "pick_and_place")
+                verb = PP_VERBS[rng.randrange(len(PP_VERBS))]
+                if "{a}" in verb:
+                    pre, post = verb.split("{a}")
+                    toks = Expr.words(pre) + ra.toks + Expr.words(post)
+                else:
+                    toks = Expr.words(verb) + ra.toks
+                toks += Expr.concept("relation", rel, len(steps) - 1, rng) + Expr.words("the") + rb.shifted(len(ra.steps))
+                rec = record_of(steps, toks, "pick_and_place")
+                return Instruction(rec["question"], rec["program"], want, query, "pick_and_place", rec)
     return None
 
 
@@ -155,22 +218,23 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
             if not min_set <= len(members) <= max_set or not all(graspable(o) for o in members):
                 continue
             if query == "simple":
-                prog = f"scene filter_{attr}[{ref.attribute(attr)}] sort"
-                phrase = SORT_SIMPLE[rng.randrange(len(SORT_SIMPLE))]
+                steps = ["scene", f"filter_{attr}[{ref.attribute(attr)}]", "sort"]
+                pre, post = SORT_SIMPLE[rng.randrange(len(SORT_SIMPLE))]
                 if attr == "category":
-                    text = f"put every {_word('category', ref.category, rng)} in the box"
-                else:
-                    text = phrase.format(set=_word(attr, ref.attribute(attr), rng))
+                    post = post.replace("objects", "").replace("object", "").replace("things", "").strip()
+                toks = Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng) + Expr.words(post)
             else:
                 rb = describe_unique(scene, ref.id, rng)
                 if rb is None:
                     continue
-                prog = f"{rb[1]} same_{attr} sort"
-                text = SORT_COMPLEX[rng.randrange(len(SORT_COMPLEX))].format(attr=attr.replace("color", "colour"), b=rb[0])
+                steps = rb.steps + [f"same_{attr}", "sort"]
+                pre, post = SORT_COMPLEX[rng.randrange(len(SORT_COMPLEX))]
+                toks = Expr.words(pre.format(attr=attr)) + rb.toks + Expr.words(post)
             want = {"action": "sort", "targets": sorted(o.id for o in members), "relation": None}
-            if _run(prog, scene) != want:
+            if _run(" ".join(steps), scene) != want:
                 continue
-            return Instruction(text[0].upper() + text[1:] + ".", prog, want, query, "sort")
+            rec = record_of(steps, toks, "sort")
+            return Instruction(rec["question"], rec["program"], want, query, "sort", rec)
     return None
 
 
@@ -188,7 +252,7 @@ def grasp_instruction(scene: SceneGraph, rng: random.Random, query: str, engine=
         tid = rec["answer"]["targets"][0]
         if not graspable(scene.objects[scene.index_of[tid]]):
             continue
-        return Instruction(rec["question"], rec["program"], rec["answer"], query, rec["family"])
+        return Instruction(rec["question"], rec["program"], rec["answer"], query, rec["family"], rec)
     return None
 
 

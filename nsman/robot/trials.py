@@ -387,9 +387,10 @@ def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, me
 # the trained model
 
 
-def load_model(ckpt_dir: str | Path, n_best: int = 4):
-    """NSMAN from a checkpoint folder (tagger, reinforce or else parser, grounders), with the
-    SceneEncoder config the grounders' features were extracted with. Returns (model, encoder_cfg)."""
+def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None = None):
+    """NSMAN from a checkpoint folder (tagger, ``parser`` or else reinforce or else parser, grounders),
+    with the SceneEncoder config the grounders' features were extracted with.
+    Returns (model, encoder_cfg, the parser checkpoint used)."""
     from nsman.checkpoint import load_module
     from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
@@ -397,13 +398,13 @@ def load_model(ckpt_dir: str | Path, n_best: int = 4):
 
     d = Path(ckpt_dir)
     need = {k: d / f"{k}.ckpt" for k in ("tagger", "grounders")}
-    parser_ckpt = d / "reinforce.ckpt" if (d / "reinforce.ckpt").is_file() else d / "parser.ckpt"
+    parser_ckpt = Path(parser) if parser else d / "reinforce.ckpt" if (d / "reinforce.ckpt").is_file() else d / "parser.ckpt"
     for p in (*need.values(), parser_ckpt):
         if not p.is_file():
             raise FileNotFoundError(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")
     grounders = load_module(need["grounders"])
     encoder, segmentation = grounders.feature_source(None, None)
-    parser = Parser.from_checkpoints(need["tagger"], parser_ckpt)
+    lang = Parser.from_checkpoints(need["tagger"], parser_ckpt)
     backend = NeuralBackend(grounders.model, {}, use_floor=True, relax_unique=True)
     cfg = {**ENCODER_CFG, "segmentation": {"name": segmentation}, "encoder": {"name": encoder, "bf16": True}}
-    return NSMAN(parser, backend, {}, n_best=n_best), cfg, str(parser_ckpt)
+    return NSMAN(lang, backend, {}, n_best=n_best), cfg, str(parser_ckpt)

@@ -1,4 +1,4 @@
-"""Robot fixtures: one RobotWorld per module (compiling the model takes ~1-2 s) and hand-placed layouts."""
+"""Robot fixtures: one RobotWorld per module (compiling the model takes ~1-2 s) and a SceneEncoder."""
 
 from __future__ import annotations
 
@@ -7,22 +7,6 @@ import os
 import pytest
 
 os.environ.setdefault("MUJOCO_GL", "egl")
-
-
-def fixed_layout(objects, scene_id: str = "fixed"):
-    """A layout from [(instance, x, y, yaw), ...] (catalogue instances, metres in the robot frame)."""
-    from nsman.domain.catalogue import synhots
-    from nsman.scene.graph import SceneGraph, SceneObject, Workspace
-
-    cat = {i.name: i for i in synhots()}
-    ws = Workspace()
-    objs = []
-    for k, (name, x, y, yaw) in enumerate(objects, 1):
-        inst = cat[name]
-        lx, ly, lz = inst.dims
-        objs.append(SceneObject(id=k, instance=name, category=inst.category, color=inst.color, material=inst.material,
-                                box=ws.normalise_box((x, y, lz / 2), (lx, ly, lz)), pose=(x, y, lz / 2, yaw)))
-    return SceneGraph(objects=tuple(objs), workspace=ws, scene_id=scene_id)
 
 
 @pytest.fixture(scope="module")

@@ -6,10 +6,9 @@ import pytest
 
 from nsman.robot import checks
 from nsman.robot.control import ArmController
+from nsman.robot.freeform import fixed_layout
 from nsman.robot.skills import Skills
 from nsman.robot.trials import attribute, detection_to_gt
-
-from .conftest import fixed_layout
 
 pytestmark = pytest.mark.slow
 
