@@ -5,6 +5,7 @@ defaults:
   - paths: default
   - hydra: default
   - task: vqa
+  - model: null            # a baseline (san | rn | film | nsvqa): task=vqa scores it (nsman/eval/baselines.py)
   - optional experiment: null
 
 task_name: eval

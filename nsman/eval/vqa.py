@@ -1,5 +1,7 @@
 """``python eval.py data=mini split=val|gen_test`` (task ``vqa``, eval.yaml's default): the whole NS-MAN model.
 
+(With ``model=san|rn|film|nsvqa`` the same task scores that baseline instead: :mod:`nsman.eval.baselines`.)
+
 Full neural pipeline: every question is parsed (tagger -> seq2seq -> binder) and its program runs on
 the NeuralBackend over the split's cached detections (:class:`nsman.models.nsman.NSMAN`); REF /
 Grasp answers are object ids, and a detection's id is the ground-truth id it was matched to
@@ -18,7 +20,6 @@ Returns the numbers as a dict.
 from __future__ import annotations
 
 import time
-from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
@@ -29,7 +30,7 @@ from nsman.checkpoint import MissingInput, load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, score
-from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, column_of
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
@@ -44,25 +45,6 @@ TRAIN_HINT = {
 
 def need(path: str, key: str, data_name: str) -> str:
     return require_file(path, key, f"train it first: {TRAIN_HINT[key]} data={data_name}")
-
-
-def tally(records: list[dict], correct: list[bool]) -> dict[str, dict[str, float]]:
-    """Accuracy (%) per Table-2 column and per Table-4 held-out kind (``split_kind``), with Overall."""
-    by_col: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    by_kind: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    for rec, ok in zip(records, correct):
-        for key in (column_of(rec["task"]), "Overall"):
-            by_col[key][0] += bool(ok)
-            by_col[key][1] += 1
-        for kind in (rec.get("split_kind") or []) + ["Overall"]:
-            by_kind[kind][0] += bool(ok)
-            by_kind[kind][1] += 1
-
-    def pct(c):
-        return 100.0 * c[0] / c[1] if c[1] else float("nan")
-
-    return {"table2": {c: pct(by_col[c]) for c in (*TABLE2_COLUMNS, "Overall")},
-            "table4": {c: pct(by_kind[c]) for c in (*TABLE4_COLUMNS, "Overall")}}
 
 
 def full_pipeline(model, records: list[dict], parsed: list, cache) -> tuple[list[bool], int]:
@@ -94,6 +76,10 @@ def build_model(cfg: DictConfig, split: str):
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
+    if cfg.get("model") is not None:  # eval.py task=vqa model=san|rn|film|nsvqa: a baseline's rows
+        from nsman.eval.baselines import run_model
+
+        return run_model(cfg)
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
     split, data = cfg.split, cfg.data.name
     try:
