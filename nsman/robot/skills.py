@@ -24,6 +24,7 @@ from nsman.robot.control import ArmController, MotionError
 MIN_TCP_Z = 0.0145  # the fingertips sit 14.9 mm below the TCP: they brush the table top
 PLACE_GAP = 0.035  # m between a placed object's box and its reference's
 EMPTY_GRIP = 0.004  # m: fingers closer than this hold nothing
+REACH_TOL = 0.02  # m: the TCP this far from the grasp pose after descending was blocked
 
 
 @dataclass(frozen=True)
@@ -128,6 +129,10 @@ class Skills:
             self.c.move_line((g.x, g.y, g.z), phi, speed=0.1, settle=0.3)
         except MotionError as e:
             return SkillOutcome(False, "reach", str(e))
+        err = float(np.linalg.norm(self.world.tcp_pos - np.array([g.x, g.y, g.z])))
+        if err > REACH_TOL:
+            return SkillOutcome(False, "reach", f"the fingers did not reach the grasp pose of object {obj_id} "
+                                                f"(off by {100 * err:.1f} cm: blocked)")
         self._phase(f"close {obj_id}")
         self.c.close()
         held = self.world.finger_opening > EMPTY_GRIP
@@ -138,12 +143,16 @@ class Skills:
             return SkillOutcome(False, "reach", str(e))
         if not held:
             return SkillOutcome(False, "grasp", f"the fingers closed on nothing at object {obj_id}")
-        self._held = (obj_id, g, phi, h)
+        # the grasp point's offset from the perceived box centre: a placed object's centre goes to the spot
+        B = metric_boxes(perceived)[perceived.index_of[obj_id]]
+        self._held = (obj_id, g, phi, h, (g.x - B[0], g.y - B[1]))
         return SkillOutcome(True, "grasp", "", [obj_id])
 
     def place_at(self, x: float, y: float, surface_z: float = 0.0, drop: float = 0.01) -> SkillOutcome:
-        """Carry the held object at the transfer height to (x, y) and lower it onto ``surface_z``."""
-        obj_id, g, phi, h = self._held
+        """Carry the held object at the transfer height so that its centre comes over (x, y), and lower
+        it onto ``surface_z``."""
+        obj_id, g, phi, h, (ox, oy) = self._held
+        x, y = x + ox, y + oy
         try:
             self._phase(f"move {obj_id}")
             self.c.move_to((x, y, h + g.z), phi, settle=0.3)
