@@ -64,7 +64,13 @@ def relation_holds(scene: SceneGraph, obj_id: int, ref_id: int, relation: str) -
 
 
 def in_container(world, instances) -> list[bool]:
-    return [world.container.contains(world.object_pos(world.index[name])) for name in instances]
+    """Each object rests in the container: its mesh's centre inside the walls, its lowest point below the rim."""
+    out = []
+    for name in instances:
+        v = world.world_vertices(world.index[name])
+        lo, hi = v.min(0), v.max(0)
+        out.append(world.container.contains((lo + hi) / 2, bottom=lo[2]))
+    return out
 
 
 def settle(world, seconds: float = 0.5) -> None:

@@ -220,8 +220,9 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
             if query == "simple":
                 steps = ["scene", f"filter_{attr}[{ref.attribute(attr)}]", "sort"]
                 pre, post = SORT_SIMPLE[rng.randrange(len(SORT_SIMPLE))]
-                if attr == "category":
-                    post = post.replace("objects", "").replace("object", "").replace("things", "").strip()
+                if attr == "category":  # "put every mug in the box"
+                    pre = pre.split()[0] + " every"
+                    post = " ".join(post.split()[1:])
                 toks = Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng) + Expr.words(post)
             else:
                 rb = describe_unique(scene, ref.id, rng)

@@ -41,17 +41,19 @@ class Container:
     """An open box on a stand beside the table: inner extents, wall height and thickness (metres)."""
 
     centre: tuple[float, float] = (0.42, 0.05)  # front-right, by the robot: easy reach, clear of the objects (y >= 0.2)
-    inner: tuple[float, float] = (0.16, 0.13)
+    inner: tuple[float, float] = (0.20, 0.16)
     wall_height: float = 0.06
     wall: float = 0.008
     rgb: tuple[float, float, float] = (0.25, 0.3, 0.35)
 
-    def contains(self, xyz) -> bool:
-        """A point (an object's centre) inside the walls and below the rim."""
+    def contains(self, xyz, bottom: float | None = None) -> bool:
+        """An object whose centre ``xyz`` is inside the walls (in xy) and whose lowest point
+        ``bottom`` (default: the centre's z) is below the rim: it rests in the container."""
         x, y, z = (float(v) for v in xyz)
         cx, cy = self.centre
         ix, iy = self.inner
-        return abs(x - cx) < ix / 2 and abs(y - cy) < iy / 2 and z < self.wall_height + 0.02
+        low = z if bottom is None else float(bottom)
+        return abs(x - cx) < ix / 2 and abs(y - cy) < iy / 2 and low < self.wall_height
 
 
 @dataclass(frozen=True)
