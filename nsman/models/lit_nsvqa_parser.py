@@ -188,8 +188,11 @@ class LitNSVQAReinforce(FitTimer, NSManModule):
 
             self.parser = instantiate(OmegaConf.create(dict(parser_module)))
         elif parser_ckpt is not None:
-            self.parser = load_module(require_file(parser_ckpt, "model.parser_ckpt",
-                                                   "train it first: python train.py stage=nsvqa_parser"))
+            loaded = load_module(require_file(parser_ckpt, "model.parser_ckpt",
+                                              "train it first: python train.py stage=nsvqa_parser"))
+            self.parser = getattr(loaded, "parser", loaded)  # an nsvqa_reinforce checkpoint continues
+            if self.parser is not loaded and loaded._parser_module is not None:
+                self.parser.attach_run_config({"module": loaded._parser_module})
         else:
             raise ValueError("LitNSVQAReinforce needs parser_ckpt (the nsvqa_parser checkpoint) or parser_module")
         self._parser_module = dict(self.parser.run_config["module"]) if self.parser.run_config else None

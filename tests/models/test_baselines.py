@@ -174,3 +174,18 @@ def test_majority_answer_and_closed_scoring():
     assert closed["table2"]["REF"] is None and closed["n"] == 3
     assert closed["table2"]["Overall"] == pytest.approx(100 / 3)
     assert math.isnan(closed["table2"]["Query"])
+
+
+def test_nsvqa_reward_is_the_executed_answer_on_the_gt_scene(toy_scene):
+    from nsman.models.components.baselines.nsvqa_seq2seq import SPECIALS
+    from nsman.models.lit_nsvqa_parser import LitNSVQAParser, LitNSVQAReinforce
+
+    parser = LitNSVQAParser(in_vocab=list(SPECIALS) + ["how", "many", "mugs"],
+                            out_vocab=list(SPECIALS) + ["scene", "count", "exist", "filter_category[mug]"])
+    m = LitNSVQAReinforce(parser_module=parser)
+    m._scenes = {"toy": toy_scene}
+    rec = {"id": "q", "scene_id": "toy", "answer": 1, "task": "count"}
+    assert m.score(rec, ["scene", "filter_category[mug]", "count"]) == 1.0  # one mug in the toy scene
+    assert m.score(rec, ["scene", "count"]) == 0.0  # 5 objects, not 1
+    assert m.score(rec, ["count"]) == 0.0  # ill-typed: a Failure
+    assert m.score(rec, []) == 0.0
