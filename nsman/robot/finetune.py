@@ -105,14 +105,18 @@ def run(args: dict) -> dict:
     held = make_pairs(20, int(args["per_scene"]), seed=2000)
     print(f"pairs: {len(train)} training ({len(set(r['scene_id'] for r in train))} scenes), {len(held)} held-out "
           f"({time.time() - t0:.0f} s)")
-    replay = []
-    qfile = Path(args["data"]) / "questions" / "train.jsonl"
-    if qfile.is_file() and int(args["replay"]) > 0:
-        rows = [json.loads(line) for line in qfile.read_text().splitlines() if line.strip()]
+    replay, val = [], []
+    qdir = Path(args["data"]) / "questions"
+    if (qdir / "train.jsonl").is_file() and int(args["replay"]) > 0:
+        rows = [json.loads(line) for line in (qdir / "train.jsonl").read_text().splitlines() if line.strip()]
         random.Random(0).shuffle(rows)
         replay = rows[: int(args["replay"])]
+    if (qdir / "val.jsonl").is_file():  # the dataset's own questions: is their parsing kept?
+        rows = [json.loads(line) for line in (qdir / "val.jsonl").read_text().splitlines() if line.strip()]
+        random.Random(1).shuffle(rows)
+        val = rows[:500]
     before = parse_accuracy(parser, held)
-    before_replay = parse_accuracy(parser, replay[:300]) if replay else float("nan")
+    before_val = parse_accuracy(parser, val) if val else float("nan")
     examples = [example_of(r) for r in train + replay]
     new = grow_vocabulary(lit, sorted({t for e in examples for t in e.query.tokens}))
     print(f"vocabulary: +{len(new)} words ({', '.join(new[:12])}{' ...' if len(new) > 12 else ''})")
@@ -127,22 +131,23 @@ def run(args: dict) -> dict:
             opt.zero_grad()
             loss.backward()
             opt.step()
-            tot += float(loss) * len(examples[i:i + bs])
+            tot += float(loss.detach()) * len(examples[i:i + bs])
         print(f"epoch {ep + 1}: loss {tot / len(examples):.3f}", flush=True)
     lit.eval()
     parser._known = None
     after = parse_accuracy(parser, held)
-    after_replay = parse_accuracy(parser, replay[300:600] if len(replay) >= 600 else replay[:300]) if replay else float("nan")
+    after_val = parse_accuracy(parser, val) if val else float("nan")
     # a self-describing LitParser checkpoint: the parser stage's config with the grown vocabulary
     ck = read_checkpoint(d / "parser.ckpt")
     ck["state_dict"] = {k: v.detach().clone() for k, v in lit.state_dict().items()}
     ck[CONFIG_KEY]["module"]["in_vocab"] = list(lit.in_vocab.tokens)
     ck[CONFIG_KEY]["finetune"] = {"source": str(src), "pairs": len(train), "replay": len(replay), "epochs": int(args["epochs"]),
-                                  "held_out_parse_acc": [before, after]}
+                                  "held_out_parse_acc": [before, after], "dataset_val_parse_acc": [before_val, after_val]}
     out = Path(args["out"] or d / "parser_manip.ckpt")
     torch.save(ck, out)
     res = {"source": str(src), "pairs": len(train), "held_out": len(held), "held_out_acc_before": before,
-           "held_out_acc_after": after, "replay_acc_before": before_replay, "replay_acc_after_(other questions)": after_replay,
+           "held_out_acc_after": after, "dataset_val_acc_before": before_val, "dataset_val_acc_after": after_val,
+           "dataset_val_questions": len(val),
            "out": str(out), "seconds": time.time() - t0}
     print(json.dumps(res, indent=1))
     return res

@@ -157,11 +157,13 @@ def _ref(scene, oid, query, rng):
 
 
 PP_VERBS = ("put the", "place the", "move the", "set the", "pick up the {a} and put it")
-SORT_SIMPLE = (("put all the", "objects in the box"), ("sort the", "objects into the container"),
-               ("put every", "object into the box"), ("move all", "things to the box"))
-SORT_COMPLEX = (("put everything of the same {attr} as the", "in the box"),
-                ("sort all objects with the same {attr} as the", "into the container"),
-                ("move every object that has the same {attr} as the", "to the box"))
+# sort needs no container word (the container is fixed); the trained tagger tags "box" / "container" as a
+# category (a juice box), which no sort program binds, so the phrasings avoid them
+SORT_SIMPLE = (("put away all the", "objects"), ("tidy up the", "objects"), ("put away every", "object"),
+               ("clear away all", "things"), ("pack up the", "things"))
+SORT_COMPLEX = (("put away everything of the same {attr} as the", ""),
+                ("tidy up all objects with the same {attr} as the", ""),
+                ("clear away every object that has the same {attr} as the", ""))
 
 
 def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str, feasible=None) -> Instruction | None:
@@ -220,17 +222,17 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
             if query == "simple":
                 steps = ["scene", f"filter_{attr}[{ref.attribute(attr)}]", "sort"]
                 pre, post = SORT_SIMPLE[rng.randrange(len(SORT_SIMPLE))]
-                if attr == "category":  # "put every mug in the box"
-                    pre = pre.split()[0] + " every"
-                    post = " ".join(post.split()[1:])
-                toks = Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng) + Expr.words(post)
+                if attr == "category":  # "put away every mug"
+                    pre = " ".join(pre.split()[:2]) + " every"
+                    post = ""
+                toks = Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng) + (Expr.words(post) if post else [])
             else:
                 rb = describe_unique(scene, ref.id, rng)
                 if rb is None:
                     continue
                 steps = rb.steps + [f"same_{attr}", "sort"]
                 pre, post = SORT_COMPLEX[rng.randrange(len(SORT_COMPLEX))]
-                toks = Expr.words(pre.format(attr=attr)) + rb.toks + Expr.words(post)
+                toks = Expr.words(pre.format(attr=attr)) + rb.toks + (Expr.words(post) if post else [])
             want = {"action": "sort", "targets": sorted(o.id for o in members), "relation": None}
             if _run(" ".join(steps), scene) != want:
                 continue
