@@ -5,7 +5,9 @@ the four splits {simple, complex} x {scattered, crowded}); ``ckpt_dir`` (default
 tagger, reinforce or parser, grounders); ``parser`` (another parser checkpoint, e.g. the
 manipulation fine-tune ``checkpoints/mini/parser_manip.ckpt``); ``oracle`` = none | parse | grounding (parse: the gold
 program on the perceived scene; grounding: the gold action on matched detections, no model);
-``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1).
+``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1); ``resume=true`` keeps
+the trials already recorded in ``out_dir`` (the table is rewritten after every trial; splits run
+round-robin, so a run cut short stays balanced).
 ``--video [PATH]``: also record the first trial of the run as a GIF (default docs/media/robot_<task>.gif).
 
 Prints the table (Table 5 for grasp: failures attributed to perception / reasoning / grasping; Table 6
@@ -28,7 +30,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 def parse_args(argv: list[str]) -> dict:
     args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "parser": None, "oracle": "none", "seed": "0",
-            "out_dir": "outputs/tables", "threads": "1", "video": None}
+            "out_dir": "outputs/tables", "threads": "1", "video": None, "resume": "false"}
     it = iter(range(len(argv)))
     for i in it:
         a = argv[i]
@@ -65,23 +67,44 @@ def main(argv: list[str] | None = None) -> int:
     video = VideoRecorder() if a["video"] is not None else None
     runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg)
     per = [n // 4 + (1 if k < n % 4 else 0) for k in range(4)]
+    # round-robin over the splits, so a run cut short is still balanced; the table is rewritten after
+    # every trial, and resume=true keeps the trials already in <out_dir>'s records
+    order = [(SPLITS[j], k) for k in range(max(per)) for j in range(4) if k < per[j]]
     records = []
+    done_keys = set()
+    if a["resume"] == "true":
+        from dataclasses import fields
+
+        from nsman.robot.trials import TrialRecord
+
+        name = "table5_grasp" if task == "grasp" else f"table6_{task}"
+        path = Path(a["out_dir"]) / f"{name}.jsonl"
+        if path.is_file():
+            import json
+
+            keys = {f.name for f in fields(TrialRecord)}
+            records = [TrialRecord(**{k: v for k, v in json.loads(line).items() if k in keys})
+                       for line in path.read_text().splitlines() if line.strip()]
+            done_keys = {(r.query, r.scene, r.trial) for r in records}
+            print(f"resume: {len(records)} trials from {path}")
     t0 = time.time()
-    for (q, s), m in zip(SPLITS, per):
-        for k in range(m):
-            r = runner.run(q, s, k)
-            records.append(r)
-            print(f"[{len(records)}/{n}] {q}/{s} #{k}: {r.outcome:<10} {r.seconds:5.1f} s  {r.text}"
-                  + (f"\n      program: {r.program}\n      gold:    {r.gold_program}\n      why: {r.reason}" if r.outcome != "success" else ""),
-                  flush=True)
-            if video is not None and runner.video is not None:
-                path = Path(a["video"] or f"docs/media/robot_{task}.gif")
-                video.save(path)
-                print(f"video: {path} ({len(video.frames)} frames)")
-                runner.video = None
+    meta_base = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt}
+    for (q, s), k in order:
+        if (q, s, k) in done_keys:
+            continue
+        r = runner.run(q, s, k)
+        records.append(r)
+        write_outputs(records, task, a["out_dir"], {**meta_base, "trials run": len(records), "state": "running"})
+        print(f"[{len(records)}/{n}] {q}/{s} #{k}: {r.outcome:<10} {r.seconds:5.1f} s  {r.text}"
+              + (f"\n      program: {r.program}\n      gold:    {r.gold_program}\n      why: {r.reason}" if r.outcome != "success" else ""),
+              flush=True)
+        if video is not None and runner.video is not None:
+            path = Path(a["video"] or f"docs/media/robot_{task}.gif")
+            video.save(path)
+            print(f"video: {path} ({len(video.frames)} frames)")
+            runner.video = None
     done = [r for r in records if r.outcome != "skipped"]
-    meta = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt,
-            "trials run": len(done), "skipped (no valid instruction)": len(records) - len(done),
+    meta = {**meta_base, "trials run": len(done), "skipped (no valid instruction)": len(records) - len(done),
             "wall time": f"{time.time() - t0:.0f} s", "machine": "CPU, MuJoCo software EGL"}
     paths = write_outputs(records, task, a["out_dir"], meta)
     print()
