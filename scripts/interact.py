@@ -6,7 +6,7 @@ step fails, says which and why and asks back (:class:`nsman.interact.Dialogue`);
 is carried out by the robot and the physical result reported. Lines: an instruction or an answer;
 ``:scene [seed]`` new scene, ``:trace`` the last trace, ``:quit``.
 
-Arguments: ``ckpt_dir`` (checkpoints/mini), ``seed`` (0), ``scene`` (scattered | crowded),
+Arguments: ``ckpt_dir`` (checkpoints/mini), ``parser`` (another parser checkpoint), ``seed`` (0), ``scene`` (scattered | crowded),
 ``robot`` (true: execute actions; false: only answer), ``script`` (a file of user lines: a scripted
 dialogue, echoed), ``out`` (outputs/interact).
 
@@ -32,14 +32,15 @@ def main(argv: list[str] | None = None) -> int:
     from nsman.robot.env import TabletopEnv
     from nsman.robot.trials import load_model
 
-    args = {"ckpt_dir": "checkpoints/mini", "seed": "0", "scene": "scattered", "robot": "true", "script": None,
+    args = {"ckpt_dir": "checkpoints/mini", "parser": None, "seed": "0", "scene": "scattered", "robot": "true", "script": None,
             "out": "outputs/interact"}
     for a in (sys.argv[1:] if argv is None else argv):
         k, _, v = a.partition("=")
         if k not in args:
             raise SystemExit(f"interact: unknown argument {k!r} (known: {', '.join(args)})")
         args[k] = v
-    model, enc_cfg, _ = load_model(args["ckpt_dir"])
+    model, enc_cfg, parser_ckpt = load_model(args["ckpt_dir"], parser=args["parser"])
+    print(f"parser: {parser_ckpt}")
     env = TabletopEnv(encoder_cfg=enc_cfg)
     out = Path(args["out"])
     out.mkdir(parents=True, exist_ok=True)

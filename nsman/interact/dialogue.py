@@ -50,11 +50,13 @@ class _Pending:
     text: str
     unknown: list[str] = field(default_factory=list)
     candidates: tuple[int, ...] = ()
+    asked: tuple[str, ...] = ()  # the attribute the question asked about (reads an ambiguous answer word)
 
 
-def concepts_in(text: str | list[str]) -> list[tuple[str, str, str]]:
+def concepts_in(text: str | list[str], prefer: tuple[str, ...] = ()) -> list[tuple[str, str, str]]:
     """(kind, concept, phrase) of every vocabulary concept phrase in ``text``, longest phrase first,
-    left to right; relations and hyper-relations are skipped (feedback names an object)."""
+    left to right; relations and hyper-relations are skipped (feedback names an object). A phrase of
+    several kinds ("orange": a colour and a fruit) takes the first kind in ``prefer`` it has."""
     from nsman.domain.vocabulary import vocabulary
     from nsman.domain.words import split_words
 
@@ -65,10 +67,10 @@ def concepts_in(text: str | list[str]) -> list[tuple[str, str, str]]:
         hit = None
         for n in range(min(4, len(words) - i), 0, -1):
             phrase = " ".join(words[i:i + n])
-            for cw in vocab.lookup_any(phrase):
-                if cw.kind in ("color", "material", "category", "open", "location"):
-                    hit = (cw.kind, cw.concept, phrase, n)
-                    break
+            hits = [cw for cw in vocab.lookup_any(phrase) if cw.kind in ("color", "material", "category", "open", "location")]
+            hits.sort(key=lambda cw: prefer.index(cw.kind) if cw.kind in prefer else len(prefer))
+            if hits:
+                hit = (hits[0].kind, hits[0].concept, phrase, n)
             if hit:
                 break
         if hit:
@@ -82,11 +84,15 @@ def concepts_in(text: str | list[str]) -> list[tuple[str, str, str]]:
 class Dialogue:
     """``say(text) -> Turn``; scripted dialogues call it once per user line."""
 
-    def __init__(self, model, scene, act: Callable | None = None, max_questions: int = 3):
+    def __init__(self, model, scene, act: Callable | None = None, max_questions: int = 3, ask_when_relaxed: bool = True):
         self.model, self.scene, self.act = model, scene, act
+        # a NeuralBackend may resolve an ambiguous unique by a clear leader (relax_unique); in a dialogue
+        # the user is asked instead, as for any ambiguous unique
+        self.ask_when_relaxed = ask_when_relaxed
         self.max_questions = max_questions
         self.pending: _Pending | None = None
         self.asked = 0
+        self._asked: tuple[str, ...] = ()
         self.history: list[tuple[str, str]] = []
 
     def reset(self, scene=None) -> None:
@@ -104,6 +110,23 @@ class Dialogue:
         self.asked = 0
         r = self.model.answer(self.scene, text)
         unknown = self._unknown(r.words)
+        if r.ok and unknown and r.program is not None:
+            # an unknown word bound as a concept (the grounders would only guess): ask what it is
+            used = [w for w in unknown if any(a is not None and w in str(a).split() for _, a in r.program.args())]
+            if used:
+                return self._ask(_Pending("unknown", r.program, None, text, used),
+                                 f"I don't know the word{'s' if len(used) > 1 else ''} {', '.join(repr(w) for w in used)}. "
+                                 "Which object is it? Tell me its colour, material or category.")
+        if r.ok and self.ask_when_relaxed:
+            relaxed = _relaxed_unique(r.execution)
+            if relaxed is not None:
+                step, ids = relaxed
+                from nsman.dsl.executor import Failure
+
+                f = Failure(step, "unique", f"{len(ids)} objects match (ids {', '.join(map(str, ids))})", ids, "ambiguous")
+                q = self._which(r.program, f)
+                return self._ask(_Pending("ambiguous", r.program, step, text, candidates=ids, asked=self._asked),
+                                 f"Step {step} `unique`: {len(ids)} objects match (ids {', '.join(map(str, ids))}). {q}")
         if r.ok:
             return self._finish(r.program, r.execution)
         if unknown:
@@ -126,7 +149,7 @@ class Dialogue:
             what = _phrase(program, f.step) or _what(f.reason)
             if f.kind == "ambiguous":
                 q = self._which(program, f)
-                return self._ask(_Pending("ambiguous", program, f.step, text, candidates=f.objects),
+                return self._ask(_Pending("ambiguous", program, f.step, text, candidates=f.objects, asked=self._asked),
                                  f"Step {f.step} `unique` failed: {f.reason}. {q}")
             return self._ask(_Pending("empty", program, f.step, text),
                              f"Step {f.step} `unique` failed: I cannot find any {what or 'such object'}. Which object do you mean?")
@@ -134,11 +157,13 @@ class Dialogue:
 
     def _which(self, program: Program, f) -> str:
         """'There are 2 soda drinks: the red one or the blue one?' from the backend's attribute queries."""
+        self._asked = ()
         what = _phrase(program, f.step, plural=True) or _what(f.reason) or "objects"
         values = self._attribute_values(program, f.objects)
         for attr in ATTRS:
             vals = [values.get(i, {}).get(attr) for i in f.objects]
             if None not in vals and len(set(vals)) == len(vals):
+                self._asked = (attr,)
                 words = [_word(attr, v) for v in vals]
                 return f"There are {len(vals)} {what}: " + " or ".join(f"the {w} one" for w in words) + "?"
         return f"There are {len(f.objects)} {what} (ids {', '.join(map(str, f.objects))}): which one do you mean?"
@@ -176,7 +201,7 @@ class Dialogue:
     # -- feedback -------------------------------------------------------------------------------
     def _feedback(self, text: str) -> Turn:
         p = self.pending
-        found = concepts_in(text)
+        found = concepts_in(text, prefer=p.asked)
         if p.why == "unknown":
             if not found:
                 return self._ask(p, "I still did not hear a colour, material or category. Which object is it?")
@@ -237,6 +262,15 @@ def repair(program: Program, step: int, concepts: list[tuple[str, str, str]], wh
     tail = [Step("locate", locs[0])] if locs else [steps[step]]
     new = steps[:start] + filters + tail + steps[step + 1:]
     return Program(tuple(new))
+
+
+def _relaxed_unique(execution) -> tuple[int, tuple[int, ...]] | None:
+    """(step, candidate ids) of a ``unique`` that took the clear best of several candidates."""
+    for t in execution.trace:
+        m = re.match(r"\d+ candidates \(([\d, ]+)\); took the clear best", t.note or "")
+        if t.step.name == "unique" and m:
+            return t.index, tuple(int(v) for v in m.group(1).split(","))
+    return None
 
 
 def _known_words(model) -> frozenset[str]:

@@ -87,3 +87,28 @@ def test_unknown_word_is_asked_and_replaced(toy_scene):
 def test_repair_with_a_location():
     p = parse_program("scene filter_category[soda_can] unique grasp")
     assert str(repair(p, 2, [("location", "left", "leftmost")], "ambiguous")) == "scene filter_category[soda_can] locate[left] grasp"
+
+
+def test_answer_word_of_two_kinds_reads_as_the_asked_attribute():
+    # "orange" is a colour and a fruit: after "the black one or the orange one?" it is the colour
+    assert concepts_in("the orange one", prefer=("color",)) == [("color", "orange", "orange")]
+    assert concepts_in("the orange one", prefer=("category",)) == [("category", "orange", "orange")]
+
+
+def test_unknown_word_bound_as_a_concept_is_asked_even_if_execution_guessed(toy_scene):
+    # a neural backend may ground an unseen word by similarity and 'succeed'; the dialogue asks instead
+    programs = {"Grasp the wug.": "scene filter_category[wug] unique grasp",
+                "Grasp the red mug .": "scene filter_color[red] filter_category[mug] unique grasp"}
+
+    class Guessing(SymbolicBackend):
+        def bind(self, scene, program=None):
+            g = super().bind(scene, program)
+            orig = g.filter
+            g.filter = lambda attr, mask, concept: orig(attr, mask, "bowl" if concept == "wug" else concept)
+            return g
+
+    d = Dialogue(NSMAN(StubParser(programs), Guessing()), toy_scene)
+    t1 = d.say("Grasp the wug.")
+    assert t1.kind == "question" and "'wug'" in t1.text
+    t2 = d.say("the red mug")
+    assert t2.kind == "done" and t2.action.targets == (1,)
