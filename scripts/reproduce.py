@@ -12,7 +12,8 @@
    naming its checkpoint and training time, above the paper's numbers (a reference block, not ours).
 3. Writes ``outputs/tables/table<N>_<data>.md`` and ``.json``.
 
-Options (``key=value``): ``table`` (2 or 4), ``data`` (mini), ``retrain`` (false), ``n_questions``
+Options (``key=value``): ``table`` (2 or 4), ``data`` (mini), ``retrain`` (false; true: every stage; or a comma
+list of stages, e.g. ``retrain=nsvqa_reinforce``, ``nsman`` for NS-MAN's curriculum), ``n_questions``
 (evaluate the first N questions only), ``models`` (comma list to restrict the rows, e.g. ``san,rn``).
 """
 
@@ -78,12 +79,13 @@ def run_logged(cmd: list[str], log: Path) -> float:
     return seconds
 
 
-def ensure_checkpoints(stages: list[str], data: str, retrain: bool, times: dict) -> None:
+def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], times: dict) -> None:
+    """Train the missing checkpoints of ``stages`` (``retrain``: True for all, or a set of stage names)."""
     ckpt_dir = ROOT / "checkpoints" / data
     logs = ROOT / "outputs" / "tables" / "logs"
     for stage in [s for s in stages if s not in NSMAN]:
         ckpt = ckpt_dir / f"{stage}.ckpt"
-        if ckpt.is_file() and not retrain:
+        if ckpt.is_file() and not (retrain is True or stage in retrain):
             continue
         wall = run_logged(["train.py", f"stage={stage}", f"data={data}", "callbacks.progress=null"],
                           logs / f"{stage}_{data}.log")
@@ -91,9 +93,10 @@ def ensure_checkpoints(stages: list[str], data: str, retrain: bool, times: dict)
                         "mtime": ckpt.stat().st_mtime, "command": f"python train.py stage={stage} data={data}"}
     if any(s in NSMAN for s in stages):
         missing = [s for s in NSMAN if not (ckpt_dir / f"{s}.ckpt").is_file()]
-        if missing or retrain:
+        if missing or retrain is True or "nsman" in retrain:
             wall = run_logged(["train.py", "experiment=table2_nsman", f"data={data}", "callbacks.progress=null",
-                               *(["rerun=true"] if retrain else [])], logs / f"nsman_{data}.log")
+                               *(["rerun=true"] if retrain is True or "nsman" in retrain else [])],
+                              logs / f"nsman_{data}.log")
             times["nsman"] = {"wall_seconds": round(wall, 1), "checkpoint": str(ckpt_dir.relative_to(ROOT)),
                               "command": f"python train.py experiment=table2_nsman data={data}"}
 
@@ -228,7 +231,7 @@ def markdown(table: int, data: str, rows: list[dict]) -> str:
     lines += ["", f"Paper (SynHOTS, {'val' if table == 2 else 'gen-test'}; reference only, not measured here):", "",
               "| Method | " + " | ".join(cols) + " |", "|---|" + "---:|" * len(cols)]
     for name, vals in paper.items():
-        lines.append(f"| {name} | " + " | ".join(fmt(v) for v in vals) + " |")
+        lines.append(f"| {name} | " + " | ".join("-" if v is None else str(v) for v in vals) + " |")  # as printed
     lines += ["", "Holistic models answer closed VQA only: their REF is \"-\" and their Overall counts the closed "
               "questions; \"Overall (closed)\" is every row's accuracy on the closed questions alone."
               if table == 2 else "Table 4 columns: questions with a held-out word of that kind (a question may "
@@ -248,7 +251,8 @@ def main(argv: list[str] | None = None) -> None:
     if table not in (2, 4):
         raise SystemExit("table=2 or table=4")
     models = {m for m in args["models"].split(",") if m}
-    retrain = args["retrain"].lower() in ("1", "true", "yes")
+    flag = args["retrain"].lower()
+    retrain: bool | set[str] = True if flag in ("1", "true", "yes") else {s for s in flag.split(",") if s not in ("", "0", "false", "no")}
     out_dir = ROOT / "outputs" / "tables"
     out_dir.mkdir(parents=True, exist_ok=True)
     times_path = out_dir / f"train_seconds_{data}.json"

@@ -8,7 +8,7 @@ defaults:
 
 stage_name: rn
 trainer:
-  max_epochs: 12
+  max_epochs: 10
   num_sanity_val_steps: 0
   precision: bf16-mixed    # measured: 2x faster per step on this CPU (AMX) than 32-true
   log_every_n_steps: 20
