@@ -16,3 +16,5 @@ task:
   gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
   n_questions: null         # evaluate the first N questions only (null: all)
   num_threads: 1
+  model_ckpt: null          # with model=<baseline>: its checkpoint (null: <ckpt_dir>/<stage>.ckpt; nsman/eval/baselines.py)
+  scene_ckpt: null          # with model=nsvqa_*: the nsvqa_scene checkpoint (null: <ckpt_dir>/nsvqa_scene.ckpt)
