@@ -261,6 +261,13 @@ def main(argv: list[str] | None = None) -> None:
     stages += [s for s in (HOLISTIC if table == 2 else ()) if not models or s in models]
     if not models or "nsman" in models:
         stages += list(NSMAN)
+    dataset = ROOT / "data" / data
+    if not (dataset / "meta.json").is_file():
+        raise SystemExit(f"error: no dataset {dataset}; generate it first: python scripts/generate_data.py data={data}")
+    detections = dataset / "features" / "efficientnet_lite0-depth" / "train.pt"
+    if not detections.is_file():
+        raise SystemExit(f"error: no {detections} (NS-VQA's and NS-MAN's detections); extract it first: python "
+                         f"scripts/extract_features.py data={data} encoder=efficientnet_lite0 segmentation=depth")
     new: dict = {}
     ensure_checkpoints(stages, data, retrain, new)
     times.update(new)
