@@ -8,8 +8,8 @@ import torch
 
 from nsman.data.features import detection_scene, feature_cache_path, load_feature_cache
 from nsman.dsl.answers import answers_match
-from nsman.dsl.executor import execute
 from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.dsl.executor import execute
 from nsman.models.neural_backend import NeuralBackend
 from nsman.scene.dataset import read_jsonl
 from nsman.scene.io import load_scene
