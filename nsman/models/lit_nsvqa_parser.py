@@ -34,6 +34,7 @@ from nsman.dsl.program import Program, ProgramParseError
 from nsman.models.base import NSManModule
 from nsman.models.components.baselines.nsvqa_seq2seq import END, PAD, SPECIALS, START, UNK, WordSeq2Seq
 from nsman.models.fit_timer import FitTimer
+from nsman.models.keep_best import KeepBestParser
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import ParseResult
 from nsman.scene.dataset import load_questions, load_scenes
@@ -169,7 +170,9 @@ def program_or_error(tokens: list[str]) -> tuple[Program | None, str | None]:
         return None, f"cannot parse the query: invalid program ({e})"
 
 
-class LitNSVQAReinforce(FitTimer, NSManModule):
+class LitNSVQAReinforce(KeepBestParser, FitTimer, NSManModule):
+    LOG_NAME = "NS-VQA REINFORCE"
+
     stage = "nsvqa_reinforce"
 
     def __init__(self, parser_ckpt: str | None = None, dataset_dir: str | None = None, parser_module: Any = None,
@@ -250,7 +253,7 @@ class LitNSVQAReinforce(FitTimer, NSManModule):
         recs = [r for rs in self.trainer.datamodule.eval_records.values() for r in rs]
         ok = self.accuracy(recs)
         self.acc_before = sum(ok) / max(len(ok), 1)
-        self._best = (self.acc_before, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
+        self.remember_start(self.acc_before)
         print(f"NS-VQA REINFORCE: {self.hparams.eval_split} accuracy (GT scenes) before {100 * self.acc_before:.1f}% "
               f"({len(ok)} questions)")
 
@@ -258,18 +261,6 @@ class LitNSVQAReinforce(FitTimer, NSManModule):
         for ok in self.accuracy(batch):
             self.acc.update(float(ok))
         self.log("val/acc", self.acc, batch_size=len(batch), prog_bar=True, add_dataloader_idx=False)
-
-    def on_validation_epoch_end(self) -> None:
-        acc = float(self.acc.compute())
-        if getattr(self, "_best", None) is not None and acc > self._best[0]:
-            self._best = (acc, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
-
-    def on_fit_end(self) -> None:
-        best = getattr(self, "_best", None)
-        if self.hparams.keep_best and best is not None:
-            self.parser.load_state_dict(best[1])
-            print(f"NS-VQA REINFORCE: keeping the weights of the best {self.hparams.eval_split} accuracy "
-                  f"{100 * best[0]:.1f}% (before {100 * self.acc_before:.1f}%)")
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parser.parameters(), lr=self.hparams.lr)

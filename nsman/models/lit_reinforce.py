@@ -48,6 +48,7 @@ from nsman.data.questions import sample_uniform
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
+from nsman.models.keep_best import KeepBestParser
 from nsman.models.lit_parser import ParsedAbstract, example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
@@ -55,7 +56,7 @@ from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions
 
 
-class LitReinforce(NSManModule):
+class LitReinforce(KeepBestParser, NSManModule):
     def __init__(
         self,
         parser_ckpt: str | None = None,
@@ -276,7 +277,7 @@ class LitReinforce(NSManModule):
         ok = self.accuracy(recs)
         self.parser.train(was)
         self.acc_before = sum(ok) / max(len(ok), 1)
-        self._best = (self.acc_before, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
+        self.remember_start(self.acc_before)
         print(f"REINFORCE: {self.hparams.eval_split} accuracy before fine-tuning {100 * self.acc_before:.1f}% "
               f"({len(ok)} questions)")
 
@@ -286,18 +287,6 @@ class LitReinforce(NSManModule):
         self.log("val/acc", self.acc, batch_size=len(batch), prog_bar=True, add_dataloader_idx=False)
         if hasattr(self, "acc_before"):
             self.log("val/acc_before", float(self.acc_before), batch_size=len(batch), add_dataloader_idx=False)
-
-    def on_validation_epoch_end(self) -> None:
-        acc = float(self.acc.compute())
-        if getattr(self, "_best", None) is not None and acc > self._best[0]:
-            self._best = (acc, {k: v.detach().clone() for k, v in self.parser.state_dict().items()})
-
-    def on_fit_end(self) -> None:
-        best = getattr(self, "_best", None)
-        if self.hparams.keep_best and best is not None:
-            self.parser.load_state_dict(best[1])
-            print(f"REINFORCE: keeping the weights of the best {self.hparams.eval_split} accuracy {100 * best[0]:.1f}% "
-                  f"(before fine-tuning {100 * self.acc_before:.1f}%)")
 
     def configure_optimizers(self):
         return torch.optim.Adam(self.parser.parameters(), lr=self.hparams.lr)
