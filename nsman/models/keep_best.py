@@ -1,12 +1,43 @@
-"""Keep the best policy: a REINFORCE stage ends with the parser weights of its best val accuracy.
+"""The policy of a REINFORCE stage: the parser it starts from, and the best weights it ends with.
 
 Shared by NS-MAN's REINFORCE (:class:`~nsman.models.lit_reinforce.LitReinforce`) and NS-VQA's
-(:class:`~nsman.models.lit_nsvqa_parser.LitNSVQAReinforce`). The module has ``self.parser``, a
-``val/acc`` MeanMetric ``self.acc`` and a ``keep_best`` hyper-parameter; it calls
-:meth:`remember_start` with the accuracy before the first update (the start counts as a candidate).
+(:class:`~nsman.models.lit_nsvqa_parser.LitNSVQAReinforce`). :func:`policy_parser` builds the parser
+to fine-tune; :class:`KeepBestParser` (the module has ``self.parser``, a ``val/acc`` MeanMetric
+``self.acc`` and a ``keep_best`` hyper-parameter, and calls :meth:`KeepBestParser.remember_start` with
+the accuracy before the first update: the start counts as a candidate) ends with the parser weights
+of the best val accuracy.
 """
 
 from __future__ import annotations
+
+from typing import Any
+
+from torch import nn
+
+from nsman.checkpoint import load_module, require_file
+
+
+def policy_parser(parser_module: Any, parser_ckpt: str | None, make: str) -> nn.Module:
+    """The parser to fine-tune: ``parser_module`` (a module, or its config as written into a REINFORCE
+    checkpoint), else the supervised stage's checkpoint ``parser_ckpt`` (``make``: the command that
+    trains it). A REINFORCE checkpoint given as ``parser_ckpt`` continues its own parser."""
+    if isinstance(parser_module, nn.Module):
+        return parser_module
+    if parser_module is not None:
+        from hydra.utils import instantiate
+        from omegaconf import OmegaConf
+
+        return instantiate(OmegaConf.create(dict(parser_module)))
+    if parser_ckpt is None:
+        raise ValueError(f"a REINFORCE stage needs parser_ckpt (the checkpoint of: {make}) or parser_module")
+    loaded = load_module(require_file(parser_ckpt, "model.parser_ckpt", f"train it first: {make}"))
+    parser = getattr(loaded, "parser", loaded)
+    if parser is not loaded:  # a REINFORCE checkpoint: its parser stays self-describing
+        written = ((getattr(loaded, "run_config", None) or {}).get("module") or {}).get("parser_module")
+        module_cfg = written or getattr(loaded, "_parser_module", None)
+        if module_cfg is not None:
+            parser.attach_run_config({"module": dict(module_cfg)})
+    return parser
 
 
 class KeepBestParser:

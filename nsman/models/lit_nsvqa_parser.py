@@ -34,7 +34,7 @@ from nsman.dsl.program import Program, ProgramParseError
 from nsman.models.base import NSManModule
 from nsman.models.components.baselines.nsvqa_seq2seq import END, PAD, SPECIALS, START, UNK, WordSeq2Seq
 from nsman.models.fit_timer import FitTimer
-from nsman.models.keep_best import KeepBestParser
+from nsman.models.keep_best import KeepBestParser, policy_parser
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import ParseResult
 from nsman.scene.dataset import load_questions, load_scenes
@@ -183,21 +183,7 @@ class LitNSVQAReinforce(KeepBestParser, FitTimer, NSManModule):
         self.save_hyperparameters(ignore=["parser_module"])
         if num_threads:
             torch.set_num_threads(num_threads)
-        if isinstance(parser_module, nn.Module):
-            self.parser = parser_module
-        elif parser_module is not None:
-            from hydra.utils import instantiate
-            from omegaconf import OmegaConf
-
-            self.parser = instantiate(OmegaConf.create(dict(parser_module)))
-        elif parser_ckpt is not None:
-            loaded = load_module(require_file(parser_ckpt, "model.parser_ckpt",
-                                              "train it first: python train.py stage=nsvqa_parser"))
-            self.parser = getattr(loaded, "parser", loaded)  # an nsvqa_reinforce checkpoint continues
-            if self.parser is not loaded and loaded._parser_module is not None:
-                self.parser.attach_run_config({"module": loaded._parser_module})
-        else:
-            raise ValueError("LitNSVQAReinforce needs parser_ckpt (the nsvqa_parser checkpoint) or parser_module")
+        self.parser = policy_parser(parser_module, parser_ckpt, "python train.py stage=nsvqa_parser")
         self._parser_module = dict(self.parser.run_config["module"]) if self.parser.run_config else None
         self.baseline: float | None = None
         self.acc, self.reward = MeanMetric(), MeanMetric()

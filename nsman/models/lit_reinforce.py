@@ -39,7 +39,6 @@ from __future__ import annotations
 from typing import Any
 
 import torch
-from torch import nn
 from torchmetrics import MeanMetric
 
 from nsman.checkpoint import load_module, require_file
@@ -48,7 +47,7 @@ from nsman.data.questions import sample_uniform
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
-from nsman.models.keep_best import KeepBestParser
+from nsman.models.keep_best import KeepBestParser, policy_parser
 from nsman.models.lit_parser import ParsedAbstract, example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
@@ -83,18 +82,7 @@ class LitReinforce(KeepBestParser, NSManModule):
         self.save_hyperparameters(ignore=["parser_module"])
         if num_threads:
             torch.set_num_threads(num_threads)
-        if isinstance(parser_module, nn.Module):
-            self.parser = parser_module
-        elif parser_module is not None:
-            from hydra.utils import instantiate
-            from omegaconf import OmegaConf
-
-            self.parser = instantiate(OmegaConf.create(dict(parser_module)))
-        elif parser_ckpt is not None:
-            self.parser = load_module(require_file(parser_ckpt, "model.parser_ckpt",
-                                                   "train it first: python train.py stage=parser"))
-        else:
-            raise ValueError("LitReinforce needs parser_ckpt (the parser stage's checkpoint) or parser_module")
+        self.parser = policy_parser(parser_module, parser_ckpt, "python train.py stage=parser")
         self._parser_module = dict(self.parser.run_config["module"]) if self.parser.run_config else None
         self.baseline: float | None = None  # moving average of the reward (set from the first batch)
         self.acc = MeanMetric()

@@ -51,3 +51,19 @@ def test_keep_best_false_keeps_the_last_weights():
     s.on_validation_epoch_end()
     s.on_fit_end()
     assert torch.all(s.parser.weight == 4.0)
+
+
+def test_policy_parser_takes_a_module_or_its_config_and_names_what_is_missing(tmp_path):
+    import pytest
+
+    from nsman.checkpoint import MissingInput
+    from nsman.models.keep_best import policy_parser
+
+    net = torch.nn.Linear(2, 1)
+    assert policy_parser(net, None, "python train.py stage=parser") is net
+    built = policy_parser({"_target_": "torch.nn.Linear", "in_features": 3, "out_features": 2}, None, "x")
+    assert isinstance(built, torch.nn.Linear) and built.in_features == 3
+    with pytest.raises(ValueError, match="stage=parser"):
+        policy_parser(None, None, "python train.py stage=parser")
+    with pytest.raises(MissingInput, match="model.parser_ckpt: .*parser.ckpt does not exist; train it first"):
+        policy_parser(None, str(tmp_path / "parser.ckpt"), "python train.py stage=parser")
