@@ -34,9 +34,9 @@ from nsman.dsl.program import Program, ProgramParseError
 from nsman.models.base import NSManModule
 from nsman.models.components.baselines.nsvqa_seq2seq import END, PAD, SPECIALS, START, UNK, WordSeq2Seq
 from nsman.models.fit_timer import FitTimer
-from nsman.models.keep_best import KeepBestParser, policy_parser
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import ParseResult
+from nsman.models.reinforce_policy import KeepBestParser, policy_parser
 from nsman.scene.dataset import load_questions, load_scenes
 
 

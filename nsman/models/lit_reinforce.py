@@ -47,11 +47,11 @@ from nsman.data.questions import sample_uniform
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
-from nsman.models.keep_best import KeepBestParser, policy_parser
 from nsman.models.lit_parser import ParsedAbstract, example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
+from nsman.models.reinforce_policy import KeepBestParser, policy_parser
 from nsman.scene.dataset import load_questions
 
 

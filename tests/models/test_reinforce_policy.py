@@ -1,4 +1,5 @@
-"""KeepBestParser: a REINFORCE stage ends with the parser weights of its best val accuracy (start included)."""
+"""nsman.models.reinforce_policy: KeepBestParser ends a REINFORCE stage with its best val weights (the start
+included); policy_parser builds the parser it fine-tunes."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ from types import SimpleNamespace
 
 import torch
 
-from nsman.models.keep_best import KeepBestParser
+from nsman.models.reinforce_policy import KeepBestParser
 
 
 class _Stage(KeepBestParser):
@@ -57,7 +58,7 @@ def test_policy_parser_takes_a_module_or_its_config_and_names_what_is_missing(tm
     import pytest
 
     from nsman.checkpoint import MissingInput
-    from nsman.models.keep_best import policy_parser
+    from nsman.models.reinforce_policy import policy_parser
 
     net = torch.nn.Linear(2, 1)
     assert policy_parser(net, None, "python train.py stage=parser") is net
