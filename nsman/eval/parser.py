@@ -14,14 +14,13 @@ rows "GT perception" and "GT perception + GT tags" (tags from the record instead
 from __future__ import annotations
 
 import time
-from collections import defaultdict
 from typing import Any
 
 from omegaconf import DictConfig
 
 from nsman.checkpoint import require_file
 from nsman.dsl.backends.symbolic import SymbolicBackend
-from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, column_of
+from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions, load_scenes
@@ -37,38 +36,29 @@ def _pct(ok: int, n: int) -> float:
     return 100.0 * ok / n if n else float("nan")
 
 
+def run_parsed(model, records: list[dict], parsed: list, scenes: dict[str, Any] | None = None,
+               guided: bool = True) -> tuple[list[bool], int]:
+    """Execute parsed queries through ``model`` (an :class:`~nsman.models.nsman.NSMAN`) on their scenes
+    (``scenes``: scene id -> scene graph; None: the model's own cached features, looked up by id), with
+    ``guided`` the first program of each beam that executes, else the most probable one:
+    (correct per record, number with no answer: a parse or execution failure)."""
+    correct, failed = [], 0
+    for rec, p in zip(records, parsed):
+        r = model.run(p, rec["scene_id"] if scenes is None else scenes[rec["scene_id"]], trace=False, guided=guided)
+        failed += not r.ok
+        correct.append(model.correct(r, rec["answer"]))
+    return correct, failed
+
+
 def score(records: list[dict], results: list, scenes: dict[str, Any], model) -> dict[str, Any]:
     """Execute parsed programs (the most probable of each parse) through ``model`` (an
-    :class:`~nsman.models.nsman.NSMAN`: its backend grounds ``scenes``); per-column counts,
-    exact-program and failure counts."""
-    by_col: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    by_kind: dict[str, list[int]] = defaultdict(lambda: [0, 0])
-    exact = failed = 0
-    for rec, res in zip(records, results):
-        ok = False
-        if res.ok:
-            exact += res.program.tokens() == rec["program_tokens"] or _same_args(res, rec)
-            out = model.run(res, scenes[rec["scene_id"]], trace=False, guided=False)
-            if out.ok:
-                ok = model.correct(out, rec["answer"])
-            else:
-                failed += 1
-        else:
-            failed += 1
-        for key in (column_of(rec["task"]), "Overall"):
-            by_col[key][0] += ok
-            by_col[key][1] += 1
-        for kind in (rec.get("split_kind") or []) + ["Overall"]:
-            by_kind[kind][0] += ok
-            by_kind[kind][1] += 1
+    :class:`~nsman.models.nsman.NSMAN`: its backend grounds ``scenes``); accuracy per Table-2 column
+    and Table-4 kind (:func:`~nsman.eval.question_types.tally`), exact-program and failure counts."""
+    correct, failed = run_parsed(model, records, results, scenes, guided=False)
+    exact = sum(bool(res.ok and (res.program.tokens() == rec["program_tokens"] or _same_args(res, rec)))
+                for rec, res in zip(records, results))
     n = len(records)
-    return {
-        "table2": {c: _pct(*by_col[c]) for c in (*TABLE2_COLUMNS, "Overall")},
-        "table4": {c: _pct(*by_kind[c]) for c in (*TABLE4_COLUMNS, "Overall")},
-        "exact_program": _pct(exact, n),
-        "failed": failed,
-        "n": n,
-    }
+    return {**tally(records, correct), "exact_program": _pct(exact, n), "failed": failed, "n": n}
 
 
 def _same_args(res, rec: dict) -> bool:

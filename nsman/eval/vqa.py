@@ -29,7 +29,7 @@ from omegaconf import DictConfig
 from nsman.checkpoint import MissingInput, load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
-from nsman.eval.parser import _table, score
+from nsman.eval.parser import _table, run_parsed, score
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
@@ -47,20 +47,8 @@ def need(path: str, key: str, data_name: str) -> str:
     return require_file(path, key, f"train it first: {TRAIN_HINT[key]} data={data_name}")
 
 
-def full_pipeline(model, records: list[dict], parsed: list, cache) -> tuple[list[bool], int]:
-    """Execute parsed queries through the model (execution-guided: the first program of the beam that
-    executes) on the NeuralBackend over cached detections: (correct per record, failures)."""
-    correct, failed = [], 0
-    for rec, p in zip(records, parsed):
-        feats = cache.scenes.get(rec["scene_id"])
-        r = model.run(p, feats if feats is not None else rec["scene_id"], trace=False)
-        failed += not r.ok
-        correct.append(model.correct(r, rec["answer"]))
-    return correct, failed
-
-
 def build_model(cfg: DictConfig, split: str):
-    """(NSMAN over the split's feature cache, the cache) from the checkpoints named in ``task``."""
+    """(NSMAN over the split's feature cache, the cache's name) from the checkpoints named in ``task``."""
 
     t, data = cfg.task, cfg.data.name
     grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data))
@@ -72,7 +60,7 @@ def build_model(cfg: DictConfig, split: str):
     parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
     backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)),
                             relax_unique=bool(t.get("relax_unique", True)))
-    return NSMAN(parser, backend, cache.scenes, n_best=int(t.get("n_best", 1))), cache, f"{encoder}-{segmentation}"
+    return NSMAN(parser, backend, cache.scenes, n_best=int(t.get("n_best", 1))), f"{encoder}-{segmentation}"
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
@@ -83,7 +71,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
     split, data = cfg.split, cfg.data.name
     try:
-        model, cache, feats_name = build_model(cfg, split)
+        model, feats_name = build_model(cfg, split)
     except MissingInput as e:
         print(f"error: {e}")
         raise SystemExit(2) from None
@@ -96,7 +84,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     parsed = model.parse_batch(words)
     t_parse = time.perf_counter() - t0
     t0 = time.perf_counter()
-    correct, failed = full_pipeline(model, records, parsed, cache)
+    correct, failed = run_parsed(model, records, parsed)  # execution-guided, the split's cached detections
     t_exec = time.perf_counter() - t0
     main = tally(records, correct)
 

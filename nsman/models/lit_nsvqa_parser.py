@@ -238,8 +238,7 @@ class LitNSVQAReinforce(KeepBestParser, FitTimer, NSManModule):
     def on_fit_start(self) -> None:
         recs = [r for rs in self.trainer.datamodule.eval_records.values() for r in rs]
         ok = self.accuracy(recs)
-        self.acc_before = sum(ok) / max(len(ok), 1)
-        self.remember_start(self.acc_before)
+        self.remember_start(sum(ok) / max(len(ok), 1))
         print(f"NS-VQA REINFORCE: {self.hparams.eval_split} accuracy (GT scenes) before {100 * self.acc_before:.1f}% "
               f"({len(ok)} questions)")
 

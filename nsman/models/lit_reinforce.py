@@ -264,8 +264,7 @@ class LitReinforce(KeepBestParser, NSManModule):
         self.parser.eval()
         ok = self.accuracy(recs)
         self.parser.train(was)
-        self.acc_before = sum(ok) / max(len(ok), 1)
-        self.remember_start(self.acc_before)
+        self.remember_start(sum(ok) / max(len(ok), 1))
         print(f"REINFORCE: {self.hparams.eval_split} accuracy before fine-tuning {100 * self.acc_before:.1f}% "
               f"({len(ok)} questions)")
 
