@@ -2,9 +2,10 @@
 
 Arguments (key=value): ``task`` = grasp | pick_and_place | sort; ``trials`` (total, split evenly over
 the four splits {simple, complex} x {scattered, crowded}); ``ckpt_dir`` (default checkpoints/mini:
-tagger, reinforce or parser, grounders); ``parser`` (another parser checkpoint, e.g. the
-manipulation fine-tune ``checkpoints/mini/parser_manip.ckpt``); ``oracle`` = none | parse | grounding (parse: the gold
-program on the perceived scene; grounding: the gold action on matched detections, no model);
+tagger, grounders, and the first of parser_manip / reinforce / parser); ``parser`` (another parser
+checkpoint; the default is the manipulation fine-tune of ``python train.py stage=parser_manip`` when
+present); ``oracle`` = none | parse | grounding (parse: the gold program on the perceived scene;
+grounding: the gold action on matched detections, no model);
 ``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1); ``resume=true`` keeps
 the trials already recorded in ``out_dir`` (the table is rewritten after every trial; splits run
 round-robin, so a run cut short stays balanced).

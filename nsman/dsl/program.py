@@ -115,3 +115,24 @@ def parse_program(text: str) -> Program:
     if not steps:
         raise ProgramParseError("empty program")
     return Program(tuple(steps))
+
+
+# the concept kinds a step's argument names (for canonical_program)
+STEP_KINDS = {"filter_color": ("color",), "filter_material": ("material",), "filter_category": ("category", "open"),
+              "relate": ("relation",), "pick_and_place": ("relation",), "locate": ("location",), "hyper_relate": ("hyper",)}
+
+
+def canonical_program(program: str | Program) -> str:
+    """The program with every argument as its concept value ('apple juice' -> juice_apple,
+    'bigger than' -> bigger): parsing accuracy compares programs up to argument wording."""
+    from nsman.domain.vocabulary import vocabulary
+
+    vocab = vocabulary()
+    steps = []
+    for st in parse_program(str(program)).steps:
+        arg = st.arg
+        if arg is not None and st.name in STEP_KINDS:
+            hits = [c.concept for c in vocab.lookup_any(arg) if c.kind in STEP_KINDS[st.name]]
+            arg = hits[0] if hits else arg
+        steps.append(str(Step(st.name, arg)))
+    return " ".join(steps)

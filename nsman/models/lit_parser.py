@@ -115,6 +115,30 @@ class LitParser(NSManModule):
         if self.run_config is not None:  # the checkpoint must rebuild this vocabulary
             self.run_config = {**self.run_config, "module": {**self.run_config["module"], "in_vocab": tokens}}
 
+    def grow_vocabulary(self, words: list[str]) -> list[str]:
+        """Append the ``words`` the input vocabulary lacks (returned, in order): the input embedding
+        tables (encoder, answer-type head) grow, the trained rows are kept and a new row starts at
+        the mean of the trained ones (plus a little noise). ``hparams.in_vocab`` follows."""
+        assert self.in_vocab is not None, "the parser has no vocabulary yet"
+        old = list(self.in_vocab.tokens)
+        known = set(old)
+        new = [w for w in dict.fromkeys(words) if w not in known]
+        if not new:
+            return []
+        tokens = old + new
+        for name, mod in list(self.named_modules()):
+            if isinstance(mod, nn.Embedding) and name.endswith(("embed_in", "answer_head.embed")):
+                grown = nn.Embedding(len(tokens), mod.embedding_dim, padding_idx=mod.padding_idx).to(mod.weight.device)
+                with torch.no_grad():
+                    grown.weight[: len(old)] = mod.weight
+                    grown.weight[len(old):] = mod.weight[: len(old)].mean(0) + 0.01 * torch.randn(
+                        len(new), mod.embedding_dim, device=mod.weight.device)
+                parent, _, attr = name.rpartition(".")
+                setattr(self.get_submodule(parent) if parent else self, attr, grown)
+        self.in_vocab = Vocab(tokens)
+        self.hparams.in_vocab = tokens
+        return new
+
     # ------------------------------------------------------------------ tensors
     def _src(self, queries: list[Abstracted], dropout: float = 0.0):
         """(ids [B, S], lengths [B]) of abstract queries; with ``dropout`` some plain words become ``<UNK>``."""

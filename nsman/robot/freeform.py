@@ -51,7 +51,8 @@ def task_of(program: str) -> str:
 def evaluate(model=None, encoder=None, world=None, path: str | Path = FREEFORM) -> dict:
     """Gold programs are checked on the settled scenes; with a model, its three accuracies per task."""
     from nsman.dsl.executor import execute
-    from nsman.robot.trials import _norm, canonical_program, detection_to_gt
+    from nsman.dsl.program import canonical_program
+    from nsman.robot.trials import _norm, detection_to_gt
     from nsman.robot.world import RobotConfig, RobotWorld
 
     d = load(path)

@@ -2,7 +2,7 @@
 
 A trial: sample a layout of the split's scene kind (distractors sharing an attribute in every
 scene), settle it, write an instruction of the split's query kind on the ground-truth scene
-(:mod:`nsman.robot.instructions`), perceive the scene from the robot's own RGB-D render with the
+(:mod:`nsman.questions.manipulation`), perceive the scene from the robot's own RGB-D render with the
 SceneEncoder, run ``model.answer(perceived, text)`` (NSMAN: parse -> program -> execution on the
 perceived scene), execute the resulting ActionRequest with the skills, and check the outcome
 physically (:mod:`nsman.robot.checks`).
@@ -33,13 +33,15 @@ from typing import Any
 
 import numpy as np
 
+from nsman.dsl.program import canonical_program
+from nsman.questions import manipulation as ins
 from nsman.robot import checks
-from nsman.robot import instructions as ins
 from nsman.robot.env import robot_layout
 from nsman.robot.skills import SkillOutcome, Skills, placement
 
 SPLITS = (("simple", "scattered"), ("simple", "crowded"), ("complex", "scattered"), ("complex", "crowded"))
 TASKS = ("grasp", "pick_and_place", "sort")
+PARSER_STAGES = ("parser_manip", "reinforce", "parser")  # the parser checkpoint a trial reads by default: the first present
 ENCODER_CFG = {  # as scripts/extract_features.py made the grounders' training features
     "segmentation": {"name": "depth"},
     "encoder": {"name": "efficientnet_lite0", "bf16": True},
@@ -108,27 +110,6 @@ def attribute(gold: dict, program_action: dict | None, perceived_action: dict | 
     if not physical_ok:
         return "grasping", "the physical check failed"
     return "success", ""
-
-
-STEP_KINDS = {"filter_color": ("color",), "filter_material": ("material",), "filter_category": ("category", "open"),
-              "relate": ("relation",), "pick_and_place": ("relation",), "locate": ("location",), "hyper_relate": ("hyper",)}
-
-
-def canonical_program(program: str) -> str:
-    """The program with every argument as its concept value ('apple juice' -> juice_apple,
-    'bigger than' -> bigger): parsing accuracy compares programs up to argument wording."""
-    from nsman.domain.vocabulary import vocabulary
-    from nsman.dsl.program import Step, parse_program
-
-    vocab = vocabulary()
-    steps = []
-    for st in parse_program(program).steps:
-        arg = st.arg
-        if arg is not None and st.name in STEP_KINDS:
-            hits = [c.concept for c in vocab.lookup_any(arg) if c.kind in STEP_KINDS[st.name]]
-            arg = hits[0] if hits else arg
-        steps.append(str(Step(st.name, arg)))
-    return " ".join(steps)
 
 
 def _norm(a: dict) -> tuple:
@@ -388,8 +369,9 @@ def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, me
 
 
 def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None = None):
-    """NSMAN from a checkpoint folder (tagger, ``parser`` or else reinforce or else parser, grounders),
-    with the SceneEncoder config the grounders' features were extracted with.
+    """NSMAN from a checkpoint folder (tagger, grounders and a parser: ``parser`` if given, else the
+    first of parser_manip / reinforce / parser that exists: the manipulation fine-tune is the robot's
+    parser), with the SceneEncoder config the grounders' features were extracted with.
     Returns (model, encoder_cfg, the parser checkpoint used)."""
     from nsman.checkpoint import load_module
     from nsman.models.neural_backend import NeuralBackend
@@ -398,7 +380,8 @@ def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None 
 
     d = Path(ckpt_dir)
     need = {k: d / f"{k}.ckpt" for k in ("tagger", "grounders")}
-    parser_ckpt = Path(parser) if parser else d / "reinforce.ckpt" if (d / "reinforce.ckpt").is_file() else d / "parser.ckpt"
+    parser_ckpt = Path(parser) if parser else next(
+        (d / f"{s}.ckpt" for s in PARSER_STAGES if (d / f"{s}.ckpt").is_file()), d / "parser.ckpt")
     for p in (*need.values(), parser_ckpt):
         if not p.is_file():
             raise FileNotFoundError(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")

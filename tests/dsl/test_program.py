@@ -58,3 +58,12 @@ def test_every_primitive_declares_a_signature():
     assert PRIMITIVES["hyper_relate"].inputs == (Type.OBJ, Type.OBJ)
     assert PRIMITIVES["locate"].output is Type.OBJ
     assert PRIMITIVES["pick_and_place"].tag == "REL" and PRIMITIVES["locate"].tag == "LOC"
+
+
+def test_parse_accuracy_compares_up_to_wording():
+    from nsman.dsl.program import canonical_program
+
+    pred = "scene filter_category[apple juice] unique relate[bigger than] scene filter_color[red] unique relate[next to] and unique grasp"
+    gold = "scene filter_category[juice_apple] unique relate[bigger] scene filter_color[red] unique relate[next] and unique grasp"
+    assert canonical_program(pred) == canonical_program(gold)
+    assert canonical_program(pred.replace("bigger than", "smaller than")) != canonical_program(gold)

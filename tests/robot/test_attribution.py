@@ -62,12 +62,3 @@ def test_tables_count_outcomes():
     assert "| simple | scattered | 5 | 3 (60.0%) | 1 (20.0%) | 1 (20.0%) | 1 (20.0%) |" in t5
     t6 = table6(recs, "sort")
     assert "| **total** |  | 5 | 80.0 | 40.0 |" in t6
-
-
-def test_parse_accuracy_compares_up_to_wording():
-    from nsman.robot.trials import canonical_program
-
-    pred = "scene filter_category[apple juice] unique relate[bigger than] scene filter_color[red] unique relate[next to] and unique grasp"
-    gold = "scene filter_category[juice_apple] unique relate[bigger] scene filter_color[red] unique relate[next] and unique grasp"
-    assert canonical_program(pred) == canonical_program(gold)
-    assert canonical_program(pred.replace("bigger than", "smaller than")) != canonical_program(gold)

@@ -1,17 +1,24 @@
-"""Instructions for the robot trials: (text, gold program, gold action) on a ground-truth scene.
+"""Manipulation instructions: (text, gold program, gold action) on a ground-truth scene graph.
 
-- ``grasp``: the question engine's own grasp templates (:mod:`nsman.questions`), so the trained
-  parser has seen their phrasing; *simple* = a program of attributes and locations only,
-  *complex* = one with a relation, hyper-relation or same-attribute step.
-- ``pick_and_place`` and ``sort``: a small generator of referring expressions written here
-  (the question engine has no such templates): the pick and reference objects are named by the
-  fewest attributes that make them unique (*simple*) or by a relation to a unique anchor
-  (*complex*); ``sort`` puts every object of an attribute (*simple*) or every object sharing an
-  attribute with a unique reference (*complex*, "sort by reference") into the container.
+The question engine's ``pick_and_place`` and ``sort`` templates (the paper, "Extending to More
+Manipulation Tasks": "10 instruction-program pairs for 50 novel synthetic scenes"), written as
+generators rather than ``templates/*.json`` entries because their arguments depend on the scene
+(which attributes make an object unique, whether a relation already holds):
+
+- ``grasp``: the engine's own grasp templates (:mod:`nsman.questions.engine`), so the trained parser
+  has seen their phrasing; *simple* = a program of attributes and locations only, *complex* = one
+  with a relation, hyper-relation or same-attribute step.
+- ``pick_and_place``: the pick and reference objects are named by the fewest attributes that make
+  them unique (*simple*) or by a relation to a unique anchor (*complex*).
+- ``sort``: every object of an attribute (*simple*) or every object sharing an attribute with a
+  unique reference (*complex*, "sort by reference") goes into the container.
 
 Every program is checked on the ground-truth scene with the symbolic executor: its action must be
 exactly the intended one. Targets must be graspable top-down (the ground-truth grasp annotation fits
-the 8 cm opening); a pick_and_place relation must not already hold and must have a free spot.
+the 8 cm opening); a pick_and_place relation must not already hold (and, given ``feasible``, must
+have a free spot). Each :class:`Instruction` carries a question-engine style record (words, IOB
+tags, args, programs) for the parser: :func:`manipulation_records` writes ``per_scene`` of them for
+one scene, the training pairs of ``python train.py stage=parser_manip``.
 """
 
 from __future__ import annotations
@@ -267,3 +274,24 @@ class _NoBalance:
 
     def add(self, *a) -> None:
         pass
+
+
+MANIPULATION_TASKS = ("pick_and_place", "sort")
+
+
+def manipulation_records(scene: SceneGraph, rng: random.Random, per_scene: int) -> list[dict]:
+    """Up to ``per_scene`` distinct tagged pick_and_place / sort records on one settled scene,
+    alternating task and query kind (simple, complex); each has ``scene_id`` and ``query``."""
+    out: list[dict] = []
+    seen: set[str] = set()
+    for j in range(per_scene * 3):
+        if len(out) >= per_scene:
+            break
+        task, query = MANIPULATION_TASKS[j % 2], ("simple", "complex")[(j // 2) % 2]
+        make = pick_and_place_instruction if task == "pick_and_place" else sort_instruction
+        i = make(scene, rng, query)
+        if i is None or i.text in seen:
+            continue
+        seen.add(i.text)
+        out.append({**i.record, "scene_id": scene.scene_id, "query": query})
+    return out

@@ -1,0 +1,94 @@
+"""Manipulation instruction-program pairs on novel robot scenes, for ``python train.py stage=parser_manip``.
+
+``python scripts/manip_pairs.py data=mini [scenes=50] [per_scene=10] [held_out=20] [seed=1000]
+[held_out_seed=2000] [out_dir=data/<data>/manip]``
+
+Each scene is a fresh layout of the robot trials' sampler (:func:`nsman.robot.env.robot_layout`,
+scattered and crowded alternately, its own seed range, disjoint from the trials'), settled and
+measured in the robot's world (the Panda's table, so object poses are those a trial sees); on it
+:func:`nsman.questions.manipulation.manipulation_records` writes ``per_scene`` tagged pick_and_place
+and sort instructions, simple and complex (the paper: "10 instruction-program pairs for 50 novel
+synthetic scenes"). Written:
+
+- ``<out_dir>/train.jsonl``: the pairs of ``scenes`` scenes (the stage trains on them);
+- ``<out_dir>/held_out.jsonl``: the pairs of ``held_out`` further scenes (the stage's ``manip/acc``);
+- ``<out_dir>/meta.json``: the arguments and counts.
+
+Deterministic for the same arguments.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+DEFAULTS = {"data": "mini", "scenes": "50", "per_scene": "10", "held_out": "20", "seed": "1000",
+            "held_out_seed": "2000", "out_dir": None}
+
+
+def make_pairs(n_scenes: int, per_scene: int, seed: int, world=None, prefix: str = "manip") -> list[dict]:
+    """Tagged pick_and_place / sort records on ``n_scenes`` fresh robot layouts (settled and measured);
+    a layout with an object off the table is skipped."""
+    import numpy as np
+
+    from nsman.questions.manipulation import manipulation_records
+    from nsman.robot.env import robot_layout
+    from nsman.robot.world import RobotConfig, RobotWorld
+    from nsman.world.dataset import on_table
+
+    w = world or RobotWorld(RobotConfig(shadows=False))
+    out: list[dict] = []
+    for k in range(n_scenes):
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 77, k]))
+        mode = ("scattered", "crowded")[k % 2]
+        gt = w.render(robot_layout(rng, mode, w, f"ft_{seed}_{k:04d}"))
+        if not on_table(gt.scene, w.workspace):
+            continue
+        recs = manipulation_records(gt.scene, random.Random(int(rng.integers(1 << 31))), per_scene)
+        out.extend({"id": f"{prefix}_{gt.scene.scene_id}_{j}", **r, "scene_mode": mode} for j, r in enumerate(recs))
+    return out
+
+
+def _write_jsonl(path: Path, rows: list[dict]) -> None:
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    tmp.replace(path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = dict(DEFAULTS)
+    for a in sys.argv[1:] if argv is None else argv:
+        k, eq, v = a.partition("=")
+        if not eq or k not in args:
+            raise SystemExit(f"manip_pairs: expected key=value with key in {', '.join(args)}, got {a!r}")
+        args[k] = v
+    out = Path(args["out_dir"] or ROOT / "data" / args["data"] / "manip")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    from nsman.robot.world import RobotConfig, RobotWorld
+
+    w = RobotWorld(RobotConfig(shadows=False))
+    train = make_pairs(int(args["scenes"]), int(args["per_scene"]), int(args["seed"]), w, "manip_train")
+    held = make_pairs(int(args["held_out"]), int(args["per_scene"]), int(args["held_out_seed"]), w, "manip_held_out")
+    _write_jsonl(out / "train.jsonl", train)
+    _write_jsonl(out / "held_out.jsonl", held)
+    meta = {"command": "python scripts/manip_pairs.py " + " ".join(f"{k}={v}" for k, v in args.items() if v is not None),
+            "train": {"pairs": len(train), "scenes": len({r["scene_id"] for r in train})},
+            "held_out": {"pairs": len(held), "scenes": len({r["scene_id"] for r in held})},
+            "seconds": round(time.time() - t0, 1)}
+    (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")
+    print(f"manip_pairs: {out}/train.jsonl {meta['train']['pairs']} pairs ({meta['train']['scenes']} scenes), "
+          f"held_out.jsonl {meta['held_out']['pairs']} ({meta['held_out']['scenes']} scenes), {meta['seconds']:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
