@@ -6,7 +6,9 @@ tagger, grounders, and the first of parser_manip / reinforce / parser); ``parser
 checkpoint; the default is the manipulation fine-tune of ``python train.py stage=parser_manip`` when
 present); ``oracle`` = none | parse | grounding (parse: the gold program on the perceived scene;
 grounding: the gold action on matched detections, no model);
-``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1); ``resume=true`` keeps
+``grasp`` = clearance | single (clearance: the planner's candidates ranked by the clearance of the
+finger landing zones in the robot's depth image, pre-shaped opening, up to 3 tries; single: the
+perceived grasp alone, the full opening); ``seed``; ``out_dir`` (default outputs/tables); ``threads`` (torch, default 1); ``resume=true`` keeps
 the trials already recorded in ``out_dir`` (the table is rewritten after every trial; splits run
 round-robin, so a run cut short stays balanced).
 ``--video [PATH]``: also record the first trial of the run as a GIF (default docs/media/robot_<task>.gif).
@@ -31,7 +33,8 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 def parse_args(argv: list[str]) -> dict:
     args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "parser": None, "oracle": "none", "seed": "0",
-            "out_dir": "outputs/tables", "threads": "1", "video": None, "resume": "false"}
+            "out_dir": "outputs/tables", "threads": "1", "video": None, "resume": "false",
+            "grasp": "clearance"}
     it = iter(range(len(argv)))
     for i in it:
         a = argv[i]
@@ -66,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
     if oracle != "grounding":
         model, enc_cfg, parser_ckpt = load_model(a["ckpt_dir"], parser=a["parser"])
     video = VideoRecorder() if a["video"] is not None else None
-    runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg)
+    runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg,
+                         grasp_select=a["grasp"])
     per = [n // 4 + (1 if k < n % 4 else 0) for k in range(4)]
     # round-robin over the splits, so a run cut short is still balanced; the table is rewritten after
     # every trial, and resume=true keeps the trials already in <out_dir>'s records
@@ -89,7 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             done_keys = {(r.query, r.scene, r.trial) for r in records}
             print(f"resume: {len(records)} trials from {path}")
     t0 = time.time()
-    meta_base = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt}
+    meta_base = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt,
+                 "grasp": a["grasp"]}
     for (q, s), k in order:
         if (q, s, k) in done_keys:
             continue

@@ -160,6 +160,7 @@ class TabletopEnv(gym.Env):
         if np.abs(self.controller.commanded() - panda.OBSERVE).max() > 1e-3:
             self.skills.to_observe_pose()
         rgb, depth = self.world.observe()
+        self.skills.look(depth, self.world.camera)  # grasp candidates are checked against this view
         return self.encoder.encode(rgb, depth, self.world.camera, scene_id=scene_id), rgb, depth
 
     def execute(self, request, perceived) -> SkillOutcome:

@@ -10,6 +10,9 @@ something); whether the task physically succeeded is judged by :mod:`nsman.robot
 simulator, by the trial, never by the skill.
 
 Primitive sequence: pre-grasp -> descend -> close -> lift -> move -> (descend) place -> release -> retreat.
+Grasp poses: the planner's candidates ranked by the clearance of their finger landing zones in the
+robot's own depth image, with a pre-shaped opening (:mod:`nsman.robot.grasp_select`); a blocked
+descent or an empty close backs off and tries the next candidate.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ import numpy as np
 
 from nsman.robot import panda
 from nsman.robot.control import ArmController, MotionError
+from nsman.robot.grasp_select import MIN_TCP_Z
 
-MIN_TCP_Z = 0.0145  # the fingertips sit 14.9 mm below the TCP: they brush the table top
 PLACE_GAP = 0.035  # m between a placed object's box and its reference's
 EMPTY_GRIP = 0.004  # m: fingers closer than this hold nothing
 REACH_TOL = 0.02  # m: the TCP this far from the grasp pose after descending was blocked
@@ -36,6 +39,8 @@ class GraspPose:
     width: float
     quality: float
     top: float  # perceived top of the object (m above the table)
+    opening: float = 0.08  # pre-shaped opening between the fingers (m)
+    clearance: float | None = None  # m from the fingertips to the highest obstacle under them (None: not checked)
 
 
 @dataclass
@@ -68,13 +73,55 @@ def grasp_pose(perceived, obj_id: int) -> GraspPose:
     return GraspPose(x, y, max(float(z), MIN_TCP_Z), phi, width, q, top)
 
 
+GRASP_SELECT = ("clearance", "single")
+
+
 class Skills:
+    """``grasp_select``: ``clearance`` (default; needs :meth:`look`) ranks the planner's candidates by
+    the clearance of their finger landing zones in the robot's own depth image, pre-shapes the
+    opening, and tries up to ``attempts`` of them (a blocked descent or an empty close moves on to
+    the next); ``single`` (or no view) takes the perceived scene's one grasp with the full opening."""
+
     def __init__(self, controller: ArmController, clearance: float = 0.08, approach: float = 0.08,
-                 transfer_max: float = 0.32):
+                 transfer_max: float = 0.32, grasp_select: str = "clearance", attempts: int = 3):
+        if grasp_select not in GRASP_SELECT:
+            raise ValueError(f"grasp_select: {grasp_select!r} is not one of {', '.join(GRASP_SELECT)}")
         self.c = controller
         self.clearance, self.approach, self.transfer_max = clearance, approach, transfer_max
+        self.grasp_select, self.attempts = grasp_select, attempts
         self.phase = "idle"  # the motion primitive running now (videos, traces)
         self.log: list[str] = []  # phases in order
+        self.attempt_log: list[str] = []  # per grasp attempt: how it ended
+        self._obstacles = None
+        self._view = None
+
+    def look(self, depth, camera) -> None:
+        """The robot's own depth image of the scene (as perceived): grasp candidates are checked against it."""
+        self._view = (depth, camera)
+        self._obstacles = None
+
+    def obstacles(self, perceived, obj_id: int):
+        """The obstacle map around detection ``obj_id`` from the view of :meth:`look` (None without one):
+        the depth image's heights, the other detections' boxes filling what the camera does not see."""
+        from nsman.robot.grasp_select import ObstacleMap
+
+        if self._view is None:
+            return None
+        key = (id(perceived), obj_id)
+        if self._obstacles is None or self._obstacles[0] != key:
+            others = np.delete(metric_boxes(perceived), perceived.index_of[obj_id], axis=0)
+            self._obstacles = (key, ObstacleMap.from_depth(*self._view, perceived.workspace, others))
+        return self._obstacles[1]
+
+    def grasp_candidates(self, perceived, obj_id: int) -> list[GraspPose]:
+        """The grasps to try, in order, each with its pre-shaped opening (``GraspPose.opening``)."""
+        om = self.obstacles(perceived, obj_id) if self.grasp_select == "clearance" else None
+        if om is None:
+            return [grasp_pose(perceived, obj_id)]
+        from nsman.robot.grasp_select import rank_grasps, target_points
+
+        ranked = rank_grasps(target_points(perceived, obj_id, om), om)
+        return [GraspPose(r.x, r.y, r.z, r.phi, r.width, r.quality, r.top, r.opening, r.clearance) for r in ranked]
     @property
     def world(self):
         return self.c.world
@@ -110,19 +157,32 @@ class Skills:
         self.c.move_joints(panda.OBSERVE, settle=0.3)
 
     def pick(self, perceived, obj_id: int) -> SkillOutcome:
-        """pre-grasp -> descend -> close -> lift to the transfer height."""
+        """pre-grasp -> descend -> close -> lift to the transfer height; on a blocked descent or an
+        empty close, back off and try the next grasp candidate (at most ``attempts``)."""
         try:
-            g = grasp_pose(perceived, obj_id)
+            cands = self.grasp_candidates(perceived, obj_id)
         except (KeyError, ValueError) as e:
             return SkillOutcome(False, "plan", f"no grasp for object {obj_id}: {e}")
-        if g.quality <= 0:
-            return SkillOutcome(False, "plan", f"object {obj_id}: no feasible top-down grasp (width {g.width * 100:.1f} cm)")
-        phi = self.c.best_phi(g.phi)
+        cands = [g for g in cands if g.quality > 0]
+        if not cands:
+            return SkillOutcome(False, "plan", f"object {obj_id}: no feasible top-down grasp")
         h = self.transfer_height(perceived)
+        tries = cands[: max(1, self.attempts)]
+        for k, g in enumerate(tries):
+            out = self._pick_once(perceived, obj_id, g, h, retreat=k + 1 < len(tries))
+            self.attempt_log.append(f"{obj_id}: {out.stage} {out.message}".strip())
+            if out.ok or out.stage not in ("reach", "grasp") or "IK" in out.message:
+                break
+        if not out.ok and k > 0:
+            out.message += f" (attempt {k + 1} of {len(cands)} candidates)"
+        return out
+
+    def _pick_once(self, perceived, obj_id: int, g: GraspPose, h: float, retreat: bool) -> SkillOutcome:
+        phi = self.c.best_phi(g.phi)
         pre = max(g.top + self.approach, g.z + 0.05)
         try:
             self._phase(f"pre-grasp {obj_id}")
-            self.c.open()
+            self.c.gripper(g.opening / 2)
             self.c.move_to((g.x, g.y, max(h, pre)), phi, settle=0.3)
             self.c.move_line((g.x, g.y, pre), phi, settle=0.2)
             self._phase(f"descend {obj_id}")
@@ -131,11 +191,17 @@ class Skills:
             return SkillOutcome(False, "reach", str(e))
         err = float(np.linalg.norm(self.world.tcp_pos - np.array([g.x, g.y, g.z])))
         if err > REACH_TOL:
+            if retreat:
+                self._back_off(g, phi, pre)
             return SkillOutcome(False, "reach", f"the fingers did not reach the grasp pose of object {obj_id} "
                                                 f"(off by {100 * err:.1f} cm: blocked)")
         self._phase(f"close {obj_id}")
         self.c.close()
         held = self.world.finger_opening > EMPTY_GRIP
+        if not held and retreat:
+            self.c.gripper(g.opening / 2)
+            self._back_off(g, phi, pre)
+            return SkillOutcome(False, "grasp", f"the fingers closed on nothing at object {obj_id}")
         try:
             self._phase(f"lift {obj_id}")
             self.c.move_line((g.x, g.y, h + g.z), phi, speed=0.15, settle=0.3)
@@ -147,6 +213,14 @@ class Skills:
         B = metric_boxes(perceived)[perceived.index_of[obj_id]]
         self._held = (obj_id, g, phi, h, (g.x - B[0], g.y - B[1]))
         return SkillOutcome(True, "grasp", "", [obj_id])
+
+    def _back_off(self, g: GraspPose, phi: float, pre: float) -> None:
+        """Straight up to the pre-grasp height (after a blocked descent or an empty close)."""
+        self._phase("back off")
+        try:
+            self.c.move_line((g.x, g.y, pre), phi, speed=0.15, settle=0.2)
+        except MotionError:
+            pass
 
     def place_at(self, x: float, y: float, surface_z: float = 0.0, drop: float = 0.01) -> SkillOutcome:
         """Carry the held object at the transfer height so that its centre comes over (x, y), and lower

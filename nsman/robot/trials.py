@@ -130,7 +130,7 @@ class TrialRunner:
     matched to its targets, no model: segmentation + grasp synthesis + control only)."""
 
     def __init__(self, model, task: str, world=None, encoder=None, seed: int = 0, oracle: str | None = None,
-                 video: Callable | None = None, encoder_cfg: dict | None = None):
+                 video: Callable | None = None, encoder_cfg: dict | None = None, grasp_select: str = "clearance"):
         from nsman.perception.scene_encoder import SceneEncoder
         from nsman.robot.world import RobotWorld
 
@@ -138,6 +138,10 @@ class TrialRunner:
             raise ValueError(f"task: {task!r} is not one of {', '.join(TASKS)}")
         if oracle not in (None, "parse", "grounding"):
             raise ValueError(f"oracle: {oracle!r} is not one of None, parse, grounding")
+        from nsman.robot.skills import GRASP_SELECT
+
+        if grasp_select not in GRASP_SELECT:
+            raise ValueError(f"grasp: {grasp_select!r} is not one of {', '.join(GRASP_SELECT)}")
         if model is None and oracle != "grounding":
             raise ValueError("a model is needed unless oracle='grounding'")
         self.model, self.task, self.seed, self.oracle = model, task, seed, oracle
@@ -146,6 +150,7 @@ class TrialRunner:
         self.world = world or RobotWorld()
         self.encoder = encoder or SceneEncoder(self.encoder_cfg, workspace=self.world.workspace)
         self.video = video
+        self.grasp_select = grasp_select  # Skills: clearance-ranked candidates with retries, or the single perceived grasp
         self._engine = None
 
     def instruction(self, scene, rng: random.Random, query: str):
@@ -229,26 +234,29 @@ class TrialRunner:
         physical_ok = None
         outcome, reason = attribute(instr.action, prog_action, perceived_action, d2g, None, failure)
         if outcome == "grasping":  # the right targets: run the robot and judge physics
-            physical_ok, why, phases, sim = self.execute(action, perceived, gt.scene, instr, program, trace_steps)
+            physical_ok, why, phases, sim = self.execute(action, perceived, gt.scene, instr, program, trace_steps, depth)
             rec.phases, rec.sim_seconds = phases, sim
             outcome, reason = attribute(instr.action, prog_action, perceived_action, d2g, physical_ok, failure)
             if not physical_ok:
                 reason = why
         elif perceived_action is not None and self.video is not None:
             # a wrong target is still executed on video (what the robot would do)
-            self.execute(action, perceived, gt.scene, instr, program, trace_steps)
+            self.execute(action, perceived, gt.scene, instr, program, trace_steps, depth)
         rec.grounding_ok = outcome in ("success", "grasping")
         rec.physical_ok = bool(physical_ok)
         rec.outcome, rec.reason = outcome, reason
         rec.seconds = time.time() - t0
         return rec
 
-    def execute(self, action, perceived, gt_scene, instr, program, trace_steps) -> tuple[bool, str, list[str], float]:
+    def execute(self, action, perceived, gt_scene, instr, program, trace_steps, depth=None) -> tuple[bool, str, list[str], float]:
+        """Run the action with the skills (``depth``: the robot's view the scene was perceived from)."""
         from nsman.robot.control import ArmController, MotionError
 
         w = self.world
         c = ArmController(w)
-        sk = Skills(c)
+        sk = Skills(c, grasp_select=self.grasp_select)
+        if depth is not None:
+            sk.look(depth, w.camera)
         gold = instr.action
         names = {o.id: o.instance for o in gt_scene.objects}
         monitor = None

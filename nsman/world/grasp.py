@@ -10,8 +10,9 @@ centroid: less torque), opening margin, and antipodality (pad coverage x cone ma
 Objects too wide for the gripper in every direction get their narrowest antipodal grasp with
 quality 0 (its width says by how much it is too wide).
 
-Only the object itself is considered (neighbours are not obstacles); the grasp planner of a later
-issue checks collisions against the full scene.
+Only the object itself is considered (neighbours are not obstacles): :func:`plan_topdown_candidates`
+gives the alternatives a caller checks against the rest of the scene (the robot's
+:mod:`nsman.robot.grasp_select` does, against its depth image).
 """
 
 from __future__ import annotations
@@ -47,6 +48,32 @@ class TopDownGrasp:
 
 def plan_topdown(points: np.ndarray, gripper: GripperSpec = GripperSpec()) -> TopDownGrasp:
     """Best top-down antipodal grasp of one object from its surface points (N, 3), world frame."""
+    return _search(points, gripper)[0]
+
+
+def plan_topdown_candidates(points: np.ndarray, gripper: GripperSpec = GripperSpec(), k: int = 16,
+                            min_dist: float = 0.01, min_angle: float = math.radians(20)) -> list[TopDownGrasp]:
+    """Up to ``k`` feasible (quality > 0) top-down grasps of one object, best first, each at least
+    ``min_dist`` or ``min_angle`` from every better one kept (the planner's alternatives, for a
+    caller that checks them against the rest of the scene); the first is :func:`plan_topdown`'s
+    when that one is feasible."""
+    best, cands = _search(points, gripper, keep=True)
+    out: list[TopDownGrasp] = []
+    for g in [best] + [c for _, c in sorted(cands, key=lambda kc: kc[0], reverse=True)]:
+        if g.quality <= 0:
+            continue
+        near = any(math.hypot(g.x - o.x, g.y - o.y) < min_dist
+                   and abs((g.angle - o.angle + math.pi / 2) % math.pi - math.pi / 2) < min_angle for o in out)
+        if not near:
+            out.append(g)
+        if len(out) >= k:
+            break
+    return out
+
+
+def _search(points: np.ndarray, gripper: GripperSpec, keep: bool = False):
+    """(the best grasp, [(key, grasp) of every feasible candidate] when ``keep``)."""
+    kept: list[tuple[tuple, TopDownGrasp]] = []
     pts = np.asarray(points, float)
     top = float(pts[:, 2].max())
     depth = min(gripper.max_depth, 0.5 * top)
@@ -119,8 +146,10 @@ def plan_topdown(points: np.ndarray, gripper: GripperSpec = GripperSpec()) -> To
                 central = max(0.0, 1.0 - math.hypot(c[0] - centroid[0], c[1] - centroid[1]) / radius)
                 q = (0.4 * central + 0.3 * (1 - width / gripper.max_opening) + 0.3 * antipodal) if fits else 0.0
                 key = (min(max(q, 0.0), 1.0), ok, -width)
+                if keep and key[0] > 0:
+                    kept.append((key, TopDownGrasp(float(c[0]), float(c[1]), float(max(zg, 0.004)), th, float(width), key[0])))
                 if best is None or key > best[0]:
                     g = TopDownGrasp(float(c[0]), float(c[1]), float(max(zg, 0.004)), th, float(width), key[0])
                     best = (key, g)
     assert best is not None  # points always occupy at least one cell at the top height
-    return best[1]
+    return best[1], kept

@@ -24,7 +24,9 @@ def _setup(world, encoder, objects=SCENE):
     g2d = {g: d for d, g in d2g.items()}
     assert len(g2d) == len(objects), "every object of the fixed scene is detected"
     c = ArmController(world)
-    return gt, perceived, g2d, c, Skills(c)
+    sk = Skills(c)
+    sk.look(depth, world.camera)  # grasp candidates are checked against the robot's own view
+    return gt, perceived, g2d, c, sk
 
 
 def test_grasp_lifts_and_holds(world, encoder):
