@@ -114,7 +114,7 @@ def test_every_experiment_composes_its_stages(experiment, tmp_path):
         stage = compose_stage(cfg, name)
         out = check(stage)
         assert out["stage_name"] == name and out["stages"] is None
-        assert out["paths"]["ckpt_dir"] == str(tmp_path / "checkpoints" / "mini")
+        assert out["paths"]["ckpt_dir"] == str(tmp_path / "checkpoints" / cfg.data.name)  # the experiment's data
         assert out["paths"]["output_dir"] == str(tmp_path / "out" / name)
     evaluated = compose("eval", tmp_path, f"experiment={experiment}")
     assert evaluated["split"] in ("val", "gen_test")
