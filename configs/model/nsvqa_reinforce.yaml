@@ -3,7 +3,7 @@
 _target_: nsman.models.lit_nsvqa_parser.LitNSVQAReinforce
 parser_ckpt: ${paths.ckpt_dir}/nsvqa_parser.ckpt   # python train.py stage=nsvqa_parser
 dataset_dir: ${paths.dataset_dir}
-lr: 1.0e-4                  # ns-vqa: 1e-5 for up to 1M iterations; CPU mini: a few epochs
+lr: 5.0e-4                  # ns-vqa: 1e-5 for up to 1M iterations; CPU mini: 16 epochs (1e-4 for 8 epochs: val 33.4, docs/baselines.md)
 baseline_decay: 0.9
 samples_per_question: 2
 max_len: 30

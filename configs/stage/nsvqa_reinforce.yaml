@@ -9,7 +9,7 @@ defaults:
 
 stage_name: nsvqa_reinforce
 trainer:
-  max_epochs: 8              # NS-MAN reinforce: 3; NS-VQA starts from a far weaker parser (docs/baselines.md)
+  max_epochs: 16             # NS-MAN reinforce: 3; NS-VQA starts from a far weaker parser (docs/baselines.md)
   num_sanity_val_steps: 0
   log_every_n_steps: 5
 monitor: val/acc
