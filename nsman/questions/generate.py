@@ -10,16 +10,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import random
-import tempfile
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
 from nsman.questions.engine import SPLITS, QuestionEngine
 from nsman.scene.graph import SceneGraph
-from nsman.scene.io import load_scene
+from nsman.scene.io import atomic_write_text, load_scene
 from nsman.scene.sample import LayoutConfig, sample_layout
 
 FIELD_ORDER = ("id", "scene_id", "split", "family", "template", "task", "question", "words", "tags", "abstract",
@@ -71,18 +69,7 @@ def _order(rec: dict) -> dict:
 
 
 def write_jsonl_atomic(path: Path | str, records: list[dict]) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            for r in records:
-                f.write(json.dumps(_order(r), ensure_ascii=False) + "\n")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write_text(path, "".join(json.dumps(_order(r), ensure_ascii=False) + "\n" for r in records))
 
 
 def generate_questions(

@@ -50,15 +50,30 @@ def scene_to_dict(scene: SceneGraph) -> dict[str, Any]:
     }
 
 
+MAX_ID = 2**31  # object ids are instance ids of mask.png; a bound keeps them in an int array
+
+
+def _shown(v: Any) -> str:
+    """``repr(v)``, a huge int as its digit count (so an error stays one short line)."""
+    if isinstance(v, int) and not isinstance(v, bool) and abs(v) >= 10**30:
+        return f"a {len(str(abs(v)))}-digit integer"
+    r = repr(v)
+    return r if len(r) <= 60 else r[:57] + "..."
+
+
 def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         got = f"{len(value)} values" if isinstance(value, (list, tuple)) else type(value).__name__
         raise SceneValidationError(f"{where}: expected a list of {n} numbers, got {got}")
     out = []
     for i, v in enumerate(value):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            raise SceneValidationError(f"{where}[{i}]: expected a finite number, got {v!r}")
-        out.append(float(v))
+        try:
+            f = float(v) if not isinstance(v, bool) and isinstance(v, (int, float)) else math.nan
+        except OverflowError:  # an int beyond float range
+            f = math.inf
+        if not math.isfinite(f):
+            raise SceneValidationError(f"{where}[{i}]: expected a finite number, got {_shown(v)}")
+        out.append(f)
     return tuple(out)
 
 
@@ -98,8 +113,8 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
         if not isinstance(o, dict):
             raise SceneValidationError(f"{where}: expected an object")
         oid = o.get("id")
-        if isinstance(oid, bool) or not isinstance(oid, int) or oid <= 0:
-            raise SceneValidationError(f"{where}.id: expected a positive integer, got {oid!r}")
+        if isinstance(oid, bool) or not isinstance(oid, int) or not 0 < oid < MAX_ID:
+            raise SceneValidationError(f"{where}.id: expected a positive integer below 2**31, got {_shown(oid)}")
         if oid in seen:
             raise SceneValidationError(f"{where}.id: duplicate id {oid}")
         seen.add(oid)
@@ -133,12 +148,19 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
     return SceneGraph(objects=tuple(objects), workspace=Workspace(**ws_vals), scene_id=scene_id)
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; a dataset is shared like any other file
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         os.replace(tmp, path)
@@ -151,17 +173,33 @@ def save_scene(scene: SceneGraph, path: str | os.PathLike) -> None:
     atomic_write_text(path, json.dumps(scene_to_dict(scene), indent=1) + "\n")
 
 
-def load_scene(path: str | os.PathLike) -> SceneGraph:
-    """Read and validate a scene.json; errors name the file (and the field)."""
+def read_json(path: str | os.PathLike, error: type[InputError] = SceneValidationError) -> Any:
+    """The JSON value in a file; every way it can be unreadable (missing, a folder, not UTF-8, malformed,
+    nested too deeply, a number too long to convert) is one ``error`` naming the file."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise SceneValidationError(f"{path}: no such file") from None
+        raise error(f"{path}: no such file") from None
+    except UnicodeDecodeError as e:
+        raise error(f"{path}: not UTF-8 text (byte {e.start}); regenerate or fix the file") from None
     except OSError as e:
-        raise SceneValidationError(f"{path}: cannot read ({e.strerror})") from None
+        raise error(f"{path}: cannot read ({e.strerror})") from None
+    return parse_json(text, str(path), error)
+
+
+def parse_json(text: str, source: str, error: type[InputError] = SceneValidationError) -> Any:
+    """``json.loads(text)``; a malformed text is one ``error`` naming ``source`` (and the line)."""
     try:
-        raw = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as e:
-        raise SceneValidationError(f"{path}: malformed JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
-    return scene_from_dict(raw, source=str(path))
+        raise error(f"{source}: malformed JSON at line {e.lineno} column {e.colno}: {e.msg}") from None
+    except RecursionError:
+        raise error(f"{source}: malformed JSON: nested too deeply") from None
+    except ValueError as e:  # e.g. an integer of more than 4,300 digits
+        raise error(f"{source}: malformed JSON: {str(e).split(';')[0]}") from None
+
+
+def load_scene(path: str | os.PathLike) -> SceneGraph:
+    """Read and validate a scene.json; errors name the file (and the field)."""
+    return scene_from_dict(read_json(path), source=str(path))
