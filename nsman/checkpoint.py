@@ -35,6 +35,19 @@ class MissingInput(InputError, FileNotFoundError):
     """A checkpoint or feature cache that a step needs does not exist; the message says what makes it."""
 
 
+def input_error_in(e: BaseException) -> InputError | None:
+    """The InputError ``e`` is or was raised from (Hydra's ``instantiate`` wraps what a constructor raises
+    in an InstantiationException), else None: what entry points print in one line."""
+    seen: set[int] = set()
+    cur: BaseException | None = e
+    while cur is not None and id(cur) not in seen:
+        if isinstance(cur, InputError):
+            return cur
+        seen.add(id(cur))
+        cur = cur.__cause__ or cur.__context__
+    return None
+
+
 def require_file(path: str | Path | None, key: str | None, make: str) -> str:
     """``path`` when it is a file; else MissingInput "<key>: <path> does not exist; <make>"."""
     if not path or not Path(path).is_file():
@@ -82,4 +95,4 @@ def load_weights_into(module: torch.nn.Module, path: str | Path, strict: bool = 
 
 
 __all__ = ["CONFIG_KEY", "CheckpointError", "InputError", "MissingInput", "load_module", "load_weights_into",
-           "read_checkpoint", "require_file"]
+           "input_error_in", "read_checkpoint", "require_file"]

@@ -13,11 +13,14 @@ from omegaconf import DictConfig
 
 
 def run(cfg: DictConfig) -> dict:
-    from nsman.checkpoint import InputError
+    from nsman.checkpoint import input_error_in
 
     fn = get_method(cfg.task._target_)
     try:
         return fn(cfg)
-    except InputError as e:  # a missing checkpoint or cache: say which and how to make it
-        print(f"error: {e}", file=sys.stderr)
+    except Exception as e:  # a missing checkpoint or cache (maybe inside Hydra's instantiate): say which and how to make it
+        err = input_error_in(e)
+        if err is None:
+            raise
+        print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -45,12 +45,15 @@ def run(cfg: DictConfig) -> dict:
     A missing or malformed input (checkpoint of an earlier stage, feature cache, scene file) ends the run
     with one line naming it and the command that makes it, and exit code 2.
     """
-    from nsman.checkpoint import InputError
+    from nsman.checkpoint import input_error_in
 
     try:
         return _run_stages(cfg) if cfg.get("stages") else _run(cfg)
-    except InputError as e:
-        print(f"error: {e}", file=sys.stderr)
+    except Exception as e:  # an InputError, or one Hydra's instantiate wrapped: one line, exit 2
+        err = input_error_in(e)
+        if err is None:
+            raise
+        print(f"error: {err}", file=sys.stderr)
         raise SystemExit(2) from None
 
 
