@@ -6,7 +6,14 @@ import stat
 
 import pytest
 
-from nsman.scene.io import SceneValidationError, atomic_write_text, load_scene, save_scene, scene_from_dict, scene_to_dict
+from nsman.scene.io import (
+    SceneValidationError,
+    atomic_write_text,
+    load_scene,
+    save_scene,
+    scene_from_dict,
+    scene_to_dict,
+)
 
 
 def _dict(scene):
