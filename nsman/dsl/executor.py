@@ -344,6 +344,8 @@ def execute(
     """Run ``program`` on ``scene``. A str program is parsed first (ProgramParseError on bad text)."""
     if isinstance(program, str):
         program = parse_program(program)
+    if not isinstance(program, Program):
+        raise TypeError(f"execute: program: expected a Program or program text, got {type(program).__name__}")
     result = ExecutionResult(program)
     try:
         out_type = check(program)

@@ -26,7 +26,9 @@ def check(program: Program) -> Type:
     """Return the program's output type, or raise :class:`ProgramTypeError` naming the step and reason."""
     stack: list[Type] = []
     for i, step in enumerate(program.steps):
-        prim = PRIMITIVES[step.name]
+        prim = PRIMITIVES.get(step.name)
+        if prim is None:  # a hand-built Program (parse_program refuses unknown names)
+            raise ProgramTypeError(i, step.name, f"unknown primitive {step.name!r}")
         k = prim.arity
         if len(stack) < k:
             raise ProgramTypeError(
