@@ -3,14 +3,15 @@
 The analytic planner (:func:`nsman.world.grasp.plan_topdown_candidates`) sees the target's points
 alone. Before descending, each of its candidates is checked where the two fingers will land: a
 finger is a rectangle outside the jaw (``thickness`` along the closing direction from its inner
-face at half the opening, ``half_width`` across), its tip ``tip_below_tcp`` under the TCP. The
+face at half the opening, ``half_width`` across), its tip ``tip_below_tcp`` under the TCP; the
+sweep between the grasped width and the opening must be free of other objects too. The
 obstacle heights come from the robot's own view (:class:`ObstacleMap`: the depth image's points,
 binned top-down; cells the camera does not see get the perceived box top of a neighbour that covers
 them), so neighbours and the object's own rim (a mug's far wall) count; no simulator state is read.
 
 Per candidate the widest pre-shaped opening whose two landing zones are clear is kept (``openings``,
 narrowest ``width + min_margin``); if none is clear, the grasp is raised until the fingertips clear
-the zones, as long as the pads still hold ``min_grip`` of the object. Candidates are ranked: clear
+the zones, as long as the fingertips still reach ``min_grip`` below the object's top. Candidates are ranked: clear
 first, then planner quality, then opening; the skill tries them in that order (a blocked descent or
 an empty close moves on to the next).
 """
@@ -37,7 +38,7 @@ class FingerSpec:
     min_margin: float = 0.02  # m: the narrowest pre-shape is the grasp width plus this
     openings: tuple[float, ...] = (0.08, 0.065, 0.05)
     tolerance: float = 0.004  # m: an obstacle this far above the fingertips' final height still counts as clear
-    min_grip: float = 0.006  # m of the object that must stay between the pads when a grasp is raised
+    min_grip: float = 0.01  # m of the object (below its top) that must stay between the fingertips when a grasp is raised
 
 
 @dataclass(frozen=True)
@@ -107,14 +108,15 @@ class ObstacleMap:
         out[inside] = self.heights[r[inside], c[inside]]
         return out
 
-    def finger_zone_max(self, x: float, y: float, phi: float, opening: float, fingers: FingerSpec = FingerSpec()) -> float:
-        """The highest obstacle under either finger of a grasp at (x, y) closing along phi with this opening."""
+    def zone_max(self, x: float, y: float, phi: float, a0: float, a1: float, half_width: float) -> float:
+        """The highest obstacle in the two rectangles at distances [a0, a1] either side of (x, y) along
+        the closing direction phi, ``half_width`` across it."""
+        if a1 <= a0:
+            return 0.0
         d = np.array([math.cos(phi), math.sin(phi)])
         n = np.array([-d[1], d[0]])
         step = self.cell * 0.9
-        a = opening / 2 + np.arange(0.0, fingers.thickness + 1e-9, step)
-        b = np.arange(-fingers.half_width, fingers.half_width + 1e-9, step)
-        A, B = np.meshgrid(a, b)
+        A, B = np.meshgrid(np.append(np.arange(a0, a1, step), a1), np.arange(-half_width, half_width + 1e-9, step))
         A, B = A.ravel(), B.ravel()
         best = 0.0
         for side in (1.0, -1.0):
@@ -123,25 +125,36 @@ class ObstacleMap:
             best = max(best, float(self.at(px, py).max()))
         return best
 
+    def finger_zone_max(self, x: float, y: float, phi: float, opening: float, fingers: FingerSpec = FingerSpec()) -> float:
+        """The highest obstacle under either finger of a grasp at (x, y) closing along phi with this opening."""
+        return self.zone_max(x, y, phi, opening / 2, opening / 2 + fingers.thickness, fingers.half_width)
+
 
 def rank_grasps(target_points: np.ndarray, obstacles: ObstacleMap, fingers: FingerSpec = FingerSpec(),
-                k: int = 16) -> list[RankedGrasp]:
+                k: int = 16, others: ObstacleMap | None = None) -> list[RankedGrasp]:
     """The planner's candidates on the target's points, each with its pre-shaped opening and
-    clearance, ranked clear first, then by quality, then by opening (an empty list: no feasible grasp)."""
-    from nsman.world.grasp import plan_topdown_candidates
+    clearance, ranked clear first, then by quality, then by opening. ``others``: the map without the
+    target's own points; the fingers' sweep (from the grasped width to the opening) must be clear in it
+    too (a neighbour between the fingers would be squeezed with the target). With no feasible
+    candidate, the planner's best infeasible one (quality 0) when it fits the opening; else empty."""
+    from nsman.world.grasp import plan_topdown, plan_topdown_candidates
 
     pts = np.asarray(target_points, float)
     if len(pts) < 3:
         return []
     top = float(pts[:, 2].max())
+    cands = plan_topdown_candidates(pts, k=k)
+    if not cands:
+        g = plan_topdown(pts)
+        cands = [g] if g.width + fingers.min_margin <= fingers.max_opening else []
     out: list[RankedGrasp] = []
-    for g in plan_topdown_candidates(pts, k=k):
+    for g in cands:
         z = max(float(g.z), MIN_TCP_Z)
         narrow = g.width + fingers.min_margin
         openings = sorted({o for o in fingers.openings if o >= narrow} | {min(narrow, fingers.max_opening)}, reverse=True)
         best = None
         for o in openings:
-            clearance = z - fingers.tip_below_tcp - obstacles.finger_zone_max(g.x, g.y, g.angle, o, fingers)
+            clearance = z - fingers.tip_below_tcp - _highest(g, o, obstacles, others, fingers)
             if best is None or clearance > best[1] + 1e-9:
                 best = (o, clearance)
             if clearance >= -fingers.tolerance:
@@ -150,7 +163,7 @@ def rank_grasps(target_points: np.ndarray, obstacles: ObstacleMap, fingers: Fing
         o, clearance = best
         if clearance < -fingers.tolerance:  # raise the grasp until the tips clear, if enough stays between the pads
             raised = z - clearance + 0.002
-            if raised <= top - fingers.min_grip:
+            if raised - fingers.tip_below_tcp <= top - fingers.min_grip:
                 z, clearance = raised, 0.002
         out.append(RankedGrasp(float(g.x), float(g.y), float(z), float(g.angle), float(g.width), float(g.quality), top,
                                float(o), float(clearance)))
@@ -158,7 +171,25 @@ def rank_grasps(target_points: np.ndarray, obstacles: ObstacleMap, fingers: Fing
     return out
 
 
+def _highest(g, opening: float, obstacles: ObstacleMap, others: ObstacleMap | None, fingers: FingerSpec) -> float:
+    """The highest obstacle a grasp's fingers meet: under their landing zones, and (``others``) in
+    their sweep from the grasped width to the opening."""
+    h = obstacles.finger_zone_max(g.x, g.y, g.angle, opening, fingers)
+    if others is not None:
+        h = max(h, others.zone_max(g.x, g.y, g.angle, g.width / 2 + 0.004, opening / 2, fingers.half_width))
+    return h
+
+
 def target_points(perceived, obj_id: int, obstacles: ObstacleMap) -> np.ndarray:
     """The depth points of detection ``obj_id``'s mask (the points perception planned its grasp on)."""
     m = perceived.masks[perceived.index_of[obj_id]]
     return obstacles.points[m & obstacles.valid]
+
+
+def maps_for(perceived, obj_id: int, depth, camera, boxes: np.ndarray) -> tuple[ObstacleMap, ObstacleMap]:
+    """(everything the depth image sees, the same without detection ``obj_id``'s own points); both
+    fill unseen cells from ``boxes`` (the other detections' metric boxes)."""
+    pts, valid = world_points(as_depth_m(depth), camera)
+    own = perceived.masks[perceived.index_of[obj_id]]
+    return (ObstacleMap(pts, valid, perceived.workspace, boxes),
+            ObstacleMap(pts, valid & ~own, perceived.workspace, boxes))

@@ -31,6 +31,10 @@ FINGER_OPEN = 0.04  # per finger (m): 8 cm opening
 # the finger actuators' ctrlrange is widened from [0, 0.04] to [FINGER_CLOSE, 0.04] for that.
 FINGER_CLOSE = -0.015
 TCP_SITE = "tcp"
+# a flat pad on each fingertip (finger frame: x across the jaw, y the closing axis, z towards the tip):
+# 1.8 cm wide, its inner face at y = 0 (the capsules' inner extent), from the tip (z 0.0945) 1.6 cm up
+PAD_HALF = (0.009, 0.004, 0.008)
+PAD_Z = 0.0865
 TCP_Z = 0.245  # on link7: the fingertip pads' middle (the package's end_effector site is ~4 cm higher)
 ARM_BODIES = tuple(f"panda0_link{i}" for i in range(0, 8)) + ("panda0_leftfinger", "panda0_rightfinger")
 
@@ -71,6 +75,11 @@ def panda_xml() -> str:
         chain = re.sub(rf'<body name="{body}"', f'<body name="{body}" gravcomp="1"', chain, count=1)
     tcp = f'<site name="{TCP_SITE}" pos="0 0 {TCP_Z}" size="0.006" rgba="1 0 0 0" group="4"/>'
     chain = chain.replace("<site name='end_effector'", tcp + "\n<site name='end_effector'", 1)
+    # flat fingertip pads (the real Panda's), inside the package's capsule stack: a capsule tip squeezes a
+    # lying pen or marker downward and rides over it; a flat face meets it at its equator
+    for sign, name in (("", "panda0_leftfinger"), ("-", "panda0_rightfinger")):
+        pad = f'<geom name="{name}_pad" size="{PAD_HALF[0]} {PAD_HALF[1]} {PAD_HALF[2]}" pos="0 {sign}{PAD_HALF[1]} {PAD_Z}" type="box" priority="1" solref="0.004 1" solimp="0.95 0.99 0.001"/>'
+        chain = re.sub(rf'(<body name="{name}"[^>]*>)', rf"\1\n{pad}", chain, count=1)
     actuator = _inner((d / "actuator.xml").read_text())
     assets = re.sub(r'\s*user="[^"]*"', "", assets)  # the package's unused actuator user data
     actuator = re.sub(r'\s*user="[^"]*"', "", actuator)

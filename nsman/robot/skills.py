@@ -101,27 +101,31 @@ class Skills:
         self._obstacles = None
 
     def obstacles(self, perceived, obj_id: int):
-        """The obstacle map around detection ``obj_id`` from the view of :meth:`look` (None without one):
-        the depth image's heights, the other detections' boxes filling what the camera does not see."""
-        from nsman.robot.grasp_select import ObstacleMap
+        """(the obstacle map, the same without the target's own points) around detection ``obj_id``
+        from the view of :meth:`look` (None without one): the depth image's heights, the other
+        detections' boxes filling what the camera does not see."""
+        from nsman.robot.grasp_select import maps_for
 
         if self._view is None:
             return None
         key = (id(perceived), obj_id)
         if self._obstacles is None or self._obstacles[0] != key:
             others = np.delete(metric_boxes(perceived), perceived.index_of[obj_id], axis=0)
-            self._obstacles = (key, ObstacleMap.from_depth(*self._view, perceived.workspace, others))
+            self._obstacles = (key, maps_for(perceived, obj_id, *self._view, others))
         return self._obstacles[1]
 
     def grasp_candidates(self, perceived, obj_id: int) -> list[GraspPose]:
         """The grasps to try, in order, each with its pre-shaped opening (``GraspPose.opening``)."""
-        om = self.obstacles(perceived, obj_id) if self.grasp_select == "clearance" else None
-        if om is None:
-            return [grasp_pose(perceived, obj_id)]
+        maps = self.obstacles(perceived, obj_id) if self.grasp_select == "clearance" else None
+        if maps is None:
+            g = grasp_pose(perceived, obj_id)
+            return [g] if g.quality > 0 else []
         from nsman.robot.grasp_select import rank_grasps, target_points
 
-        ranked = rank_grasps(target_points(perceived, obj_id, om), om)
+        full, others = maps
+        ranked = rank_grasps(target_points(perceived, obj_id, full), full, others=others)
         return [GraspPose(r.x, r.y, r.z, r.phi, r.width, r.quality, r.top, r.opening, r.clearance) for r in ranked]
+
     @property
     def world(self):
         return self.c.world
@@ -163,7 +167,6 @@ class Skills:
             cands = self.grasp_candidates(perceived, obj_id)
         except (KeyError, ValueError) as e:
             return SkillOutcome(False, "plan", f"no grasp for object {obj_id}: {e}")
-        cands = [g for g in cands if g.quality > 0]
         if not cands:
             return SkillOutcome(False, "plan", f"object {obj_id}: no feasible top-down grasp")
         h = self.transfer_height(perceived)

@@ -105,7 +105,7 @@ def test_no_clear_zone_raises_the_grasp_while_the_pads_still_hold_the_object():
     best = ranked[0]
     assert best.clear
     assert best.z - FingerSpec().tip_below_tcp >= 0.05 - 0.004  # the tips stop above the fence
-    assert best.z <= best.top - FingerSpec().min_grip
+    assert best.z - FingerSpec().tip_below_tcp <= best.top - FingerSpec().min_grip
     # a fence as high as the object: no grasp is clear, none is raised beyond what the pads need
     tall = [block(0.0, 0.4 + s * 0.05, 0.2, 0.03, 0.099) for s in (-1, 1)] + \
            [block(s * 0.05, 0.4, 0.03, 0.2, 0.099) for s in (-1, 1)]
@@ -124,3 +124,20 @@ def test_unseen_cells_take_a_covering_neighbours_box_top():
     assert om.at(np.array([0.0]), np.array([0.3]))[0] == pytest.approx(0.0)  # seen table stays the table
     om2 = ObstacleMap(pts, valid, WS, None)
     assert om2.at(np.array([0.2]), np.array([0.3]))[0] == pytest.approx(0.0)
+
+
+def test_a_neighbour_between_the_fingers_narrows_the_opening():
+    target = block(0.0, 0.4, 0.012, 0.10, 0.012)  # a pen-like bar along y: grasped across x
+    g = plan_topdown(target)
+    assert abs(math.cos(g.angle)) > 0.9
+    # a low thin neighbour 3.9 cm beside it, all along it: in the full opening's sweep, clear of the
+    # landing zones of the full opening and of the narrowest (width + 2 cm: the fingers land 1.6-3.4 cm out)
+    neighbour = block(0.039, 0.4, 0.0, 0.12, 0.02)
+    pts = np.concatenate([table(), target, neighbour])
+    own = np.zeros(len(pts), bool)
+    own[len(table()):len(table()) + len(target)] = True
+    full = ObstacleMap(pts, np.ones(len(pts), bool), WS)
+    others = ObstacleMap(pts, ~own, WS)
+    assert rank_grasps(target, full)[0].opening == pytest.approx(0.08)  # the landing zones alone miss it
+    best = rank_grasps(target, full, others=others)[0]
+    assert best.clear and best.opening <= 0.04  # the fingers close from inside the gap

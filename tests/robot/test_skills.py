@@ -84,3 +84,15 @@ def test_sort_fills_the_container(world, encoder):
     checks.settle(world, 0.5)
     assert all(checks.in_container(world, ["can_coke", "apple"]))
     assert not checks.in_container(world, ["juice_apple"])[0]
+
+
+def test_a_lying_pen_is_lifted_and_held(world, encoder):
+    """A 12 mm pen: the flat fingertip pads hold it (the capsule tips alone squeezed it out)."""
+    objects = [("pen_blue", 0.0, 0.33, 0.3), ("can_coke", -0.15, 0.45, 0.0), ("apple", 0.22, 0.40, 0.0)]
+    gt, perceived, g2d, c, sk = _setup(world, encoder, objects)
+    mon = checks.LiftMonitor(world, "pen_blue")
+    c.on_step = mon.sample
+    sk.to_work_pose()
+    out = sk.grasp(perceived, g2d[1], hold=1.2)
+    assert out.ok, out.message
+    assert max(mon.samples) >= checks.LIFT and mon.held_for(c.period) >= checks.HOLD
