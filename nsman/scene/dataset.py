@@ -12,17 +12,16 @@ derive from :class:`nsman.checkpoint.InputError`, so entry points print them in 
 
 from __future__ import annotations
 
-import json
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from nsman.checkpoint import InputError
+from nsman.checkpoint import InputError, MissingInput
 from nsman.scene.camera import Camera
 from nsman.scene.graph import SceneGraph, Workspace
-from nsman.scene.io import SceneValidationError, load_scene
+from nsman.scene.io import SceneValidationError, finite_numbers, load_scene, parse_json, read_json, read_text
 
 META = "meta.json"
 SCENE_FILES = ("rgb.png", "depth.png", "mask.png", "scene.json")
@@ -54,14 +53,24 @@ def questions_path(dataset_dir: str | Path, split: str) -> Path:
     return Path(dataset_dir) / "questions" / f"{split}.jsonl"
 
 
-def scene_dirs(dataset_dir: str | Path, split: str, limit: int | None = None, must_exist: bool = True) -> list[Path]:
-    """The scene folders of a split, sorted (hidden / temporary folders skipped)."""
+def scene_dirs(dataset_dir: str | Path, split: str, limit: int | None = None, must_exist: bool = True,
+               meta: dict | None = None) -> list[Path]:
+    """The scene folders of a split, sorted (hidden / temporary folders skipped).
+
+    With the dataset's ``meta`` (:func:`load_meta`), the folders must be exactly the ``meta["splits"][split]``
+    scenes it records (SceneValidationError naming the missing and unexpected ones), so that a deleted
+    scene folder is not silently left out."""
     root = split_dir(dataset_dir, split)
-    if not root.is_dir():
-        if not must_exist:
-            return []
-        raise FileNotFoundError(f"{root}: no such split folder ({GENERATE})")
-    dirs = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not root.is_dir() and must_exist:
+        raise MissingInput(f"{root}: no such split folder ({GENERATE})")
+    dirs = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith(".")) if root.is_dir() else []
+    n = (meta or {}).get("splits", {}).get(split) if isinstance((meta or {}).get("splits"), dict) else None
+    if n is not None:
+        names, expected = [d.name for d in dirs], [scene_id(split, i) for i in range(int(n))]
+        if names != expected:
+            extra, missing = sorted(set(names) - set(expected)), sorted(set(expected) - set(names))
+            raise SceneValidationError(f"{root}: meta.json records {n} scenes; missing {missing[:5]}, "
+                                       f"unexpected {extra[:5]} ({GENERATE}, which resumes)")
     return dirs[:limit] if limit else dirs
 
 
@@ -69,25 +78,30 @@ def scene_dirs(dataset_dir: str | Path, split: str, limit: int | None = None, mu
 def load_meta(dataset_dir: str | Path) -> dict:
     path = Path(dataset_dir) / META
     if not path.is_file():
-        raise FileNotFoundError(f"{path}: no such file ({GENERATE})")
-    try:
-        return json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: malformed JSON ({e.msg} at line {e.lineno})") from None
+        raise MissingInput(f"{path}: no such file ({GENERATE})")
+    meta = read_json(path)
+    if not isinstance(meta, dict):
+        raise SceneValidationError(f"{path}: expected a JSON object at the top level")
+    return meta
 
 
 def camera_from_meta(meta: dict) -> Camera:
-    """The dataset camera (intrinsics + pose) from meta.json's ``camera`` block."""
+    """The dataset camera (intrinsics + pose) from meta.json's ``camera`` block; a missing or malformed
+    field is a SceneValidationError naming it."""
     c = meta.get("camera")
     if not isinstance(c, dict):
-        raise ValueError("meta.json: camera: missing")
-    try:
-        cam = replace(Camera(), width=int(c["width"]), height=int(c["height"]), pos=tuple(c["position"]),
-                      target=tuple(c["target"]), fovy=float(c["fovy_deg"]))
-    except KeyError as e:
-        raise ValueError(f"meta.json: camera.{e.args[0]}: missing") from None
+        raise SceneValidationError("meta.json: camera: missing")
+    for k in ("width", "height", "position", "target", "fovy_deg"):
+        if k not in c:
+            raise SceneValidationError(f"meta.json: camera.{k}: missing")
+    width, height = (c[k] for k in ("width", "height"))
+    if any(isinstance(v, bool) or not isinstance(v, int) or v <= 0 for v in (width, height)):
+        raise SceneValidationError(f"meta.json: camera.width/height: expected positive integers, got {width!r}, {height!r}")
+    cam = replace(Camera(), width=width, height=height, pos=finite_numbers(c["position"], 3, "meta.json: camera.position"),
+                  target=finite_numbers(c["target"], 3, "meta.json: camera.target"),
+                  fovy=finite_numbers([c["fovy_deg"]], 1, "meta.json: camera.fovy_deg")[0])
     if abs(cam.fy - float(c.get("fy", cam.fy))) > 1e-3:
-        raise ValueError(f"meta.json: camera.fy: {c['fy']} disagrees with fovy_deg {cam.fovy} (expected {cam.fy:.4f})")
+        raise SceneValidationError(f"meta.json: camera.fy: {c['fy']} disagrees with fovy_deg {cam.fovy} (expected {cam.fy:.4f})")
     return cam
 
 
@@ -182,14 +196,15 @@ QUESTION_FIELDS = ("words", "tags", "abstract", "program_abstract", "args", "fam
 
 
 def read_jsonl(path: Path | str) -> list[dict]:
+    """The records of a JSON-lines file, each a JSON object; a missing, non-UTF-8 or truncated file or a
+    record that is not an object is one QuestionDataError naming the file and line."""
     out = []
-    with open(path, encoding="utf-8") as f:
-        for n, line in enumerate(f, 1):
-            if line.strip():
-                try:
-                    out.append(json.loads(line))
-                except json.JSONDecodeError as e:
-                    raise ValueError(f"{path}:{n}: malformed JSON: {e.msg}") from None
+    for n, line in enumerate(read_text(path, QuestionDataError).splitlines(), 1):
+        if line.strip():
+            rec = parse_json(line, f"{path}:{n}", QuestionDataError)
+            if not isinstance(rec, dict):
+                raise QuestionDataError(f"{path}:{n}: expected a JSON object, got a {type(rec).__name__}")
+            out.append(rec)
     return out
 
 

@@ -61,7 +61,7 @@ def _shown(v: Any) -> str:
     return r if len(r) <= 60 else r[:57] + "..."
 
 
-def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
+def finite_numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
     if not isinstance(value, (list, tuple)) or len(value) != n:
         got = f"{len(value)} values" if isinstance(value, (list, tuple)) else type(value).__name__
         raise SceneValidationError(f"{where}: expected a list of {n} numbers, got {got}")
@@ -80,7 +80,7 @@ def _numbers(value: Any, n: int, where: str) -> tuple[float, ...]:
 def _number(d: dict, key: str, where: str) -> float:
     if key not in d:
         raise SceneValidationError(f"{where}.{key}: missing")
-    return _numbers([d[key]], 1, f"{where}.{key}")[0]
+    return finite_numbers([d[key]], 1, f"{where}.{key}")[0]
 
 
 def _string(d: dict, key: str, where: str) -> str:
@@ -118,7 +118,7 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
         if oid in seen:
             raise SceneValidationError(f"{where}.id: duplicate id {oid}")
         seen.add(oid)
-        box = _numbers(o.get("box"), 6, f"{where}.box")
+        box = finite_numbers(o.get("box"), 6, f"{where}.box")
         if min(box[3:]) <= 0:
             raise SceneValidationError(f"{where}.box: sizes lx, ly, lz must be positive, got {box[3:]}")
         grasp = None
@@ -127,7 +127,7 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
             gw = f"{where}.grasp"
             if not isinstance(g, dict):
                 raise SceneValidationError(f"{gw}: expected an object")
-            pos = _numbers(g["position"], 3, f"{gw}.position") if g.get("position") is not None else None
+            pos = finite_numbers(g["position"], 3, f"{gw}.position") if g.get("position") is not None else None
             grasp = Grasp(*(_number(g, k, gw) for k in ("u", "v", "angle", "width", "quality")), position=pos)
         objects.append(
             SceneObject(
@@ -137,8 +137,8 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
                 color=_string(o, "color", where),
                 material=_string(o, "material", where),
                 box=box,  # type: ignore[arg-type]
-                pose=_numbers(o.get("pose", [0, 0, 0, 0]), 4, f"{where}.pose"),  # type: ignore[arg-type]
-                bbox2d=_numbers(o["bbox2d"], 4, f"{where}.bbox2d") if o.get("bbox2d") is not None else None,  # type: ignore[arg-type]
+                pose=finite_numbers(o.get("pose", [0, 0, 0, 0]), 4, f"{where}.pose"),  # type: ignore[arg-type]
+                bbox2d=finite_numbers(o["bbox2d"], 4, f"{where}.bbox2d") if o.get("bbox2d") is not None else None,  # type: ignore[arg-type]
                 grasp=grasp,
             )
         )
@@ -173,19 +173,23 @@ def save_scene(scene: SceneGraph, path: str | os.PathLike) -> None:
     atomic_write_text(path, json.dumps(scene_to_dict(scene), indent=1) + "\n")
 
 
-def read_json(path: str | os.PathLike, error: type[InputError] = SceneValidationError) -> Any:
-    """The JSON value in a file; every way it can be unreadable (missing, a folder, not UTF-8, malformed,
-    nested too deeply, a number too long to convert) is one ``error`` naming the file."""
+def read_text(path: str | os.PathLike, error: type[InputError] = SceneValidationError) -> str:
+    """A UTF-8 text file; missing, a folder, unreadable or not UTF-8 is one ``error`` naming the file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise error(f"{path}: no such file") from None
     except UnicodeDecodeError as e:
         raise error(f"{path}: not UTF-8 text (byte {e.start}); regenerate or fix the file") from None
     except OSError as e:
         raise error(f"{path}: cannot read ({e.strerror})") from None
-    return parse_json(text, str(path), error)
+
+
+def read_json(path: str | os.PathLike, error: type[InputError] = SceneValidationError) -> Any:
+    """The JSON value in a file; every way it can be unreadable (missing, a folder, not UTF-8, malformed,
+    nested too deeply, a number too long to convert) is one ``error`` naming the file."""
+    return parse_json(read_text(path, error), str(path), error)
 
 
 def parse_json(text: str, source: str, error: type[InputError] = SceneValidationError) -> Any:

@@ -27,8 +27,17 @@ from typing import Any
 
 import numpy as np
 
+from nsman.checkpoint import InputError
 from nsman.domain.catalogue import synhots
-from nsman.scene.dataset import questions_path, scene_id, split_dir, validate_scene_dir
+from nsman.scene.dataset import (
+    camera_from_meta,
+    load_meta,
+    questions_path,
+    scene_dirs,
+    scene_id,
+    split_dir,
+    validate_scene_dir,
+)
 from nsman.scene.graph import SceneGraph, Workspace
 from nsman.scene.io import SceneValidationError, atomic_write_text, save_scene
 
@@ -357,27 +366,21 @@ def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
     """Validate every scene of a dataset folder against its meta.json; raises on the first bad one."""
     root = Path(root)
     meta_path = root / "meta.json"
-    try:
-        meta = json.loads(meta_path.read_text())
-    except FileNotFoundError:
-        raise SceneValidationError(f"{meta_path}: no such file") from None
-    except json.JSONDecodeError as e:
-        raise SceneValidationError(f"{meta_path}: malformed JSON at line {e.lineno}: {e.msg}") from None
+    if not meta_path.is_file():
+        raise SceneValidationError(f"{meta_path}: no such file")
+    meta = load_meta(root)
     for key in ("camera", "workspace", "catalogue", "seed", "generator_version", "splits"):
         if key not in meta:
             raise SceneValidationError(f"{meta_path}: {key}: missing")
-    w, h = meta["camera"]["width"], meta["camera"]["height"]
+    camera = camera_from_meta(meta)
+    if not isinstance(meta["splits"], dict):
+        raise SceneValidationError(f"{meta_path}: splits: expected an object (split -> number of scenes)")
     counts = {}
-    for split, n in meta["splits"].items():
-        d = split_dir(root, split)
-        names = sorted(p.name for p in d.iterdir()) if d.exists() else []
-        expected = [scene_id(split, i) for i in range(n)]
-        if names != expected:
-            extra, missing = sorted(set(names) - set(expected)), sorted(set(expected) - set(names))
-            raise SceneValidationError(f"{d}: expected {n} scenes; missing {missing[:5]}, unexpected {extra[:5]}")
-        for name in names:
-            validate_scene_dir(d / name, w, h)
-        counts[split] = len(names)
+    for split in meta["splits"]:
+        dirs = scene_dirs(root, split, must_exist=False, meta=meta)
+        for d in dirs:
+            validate_scene_dir(d, camera.width, camera.height)
+        counts[split] = len(dirs)
     return counts
 
 
@@ -392,7 +395,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         counts = validate_dataset(args.root)
-    except SceneValidationError as e:
+    except InputError as e:  # a scene file, an image, meta.json
         print(f"invalid: {e}", file=sys.stderr)
         return 1
     print(f"{args.root}: all scenes valid ({', '.join(f'{s} {n}' for s, n in counts.items())})")

@@ -2,7 +2,7 @@
 
 import pytest
 
-from nsman.checkpoint import MissingInput, input_error_in
+from nsman.checkpoint import MissingInput
 from nsman.pipelines.train import run
 from tests.compose import compose_config
 
@@ -19,6 +19,8 @@ def test_reinforce_without_a_parser_checkpoint_prints_one_line_exit_2(tmp_path, 
 
 def test_input_error_in_finds_the_cause_hydra_wrapped():
     from hydra.errors import InstantiationException
+
+    from nsman.checkpoint import input_error_in
 
     try:
         try:
