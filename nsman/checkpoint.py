@@ -14,6 +14,9 @@ validation errors too), so entry points print it in one line, with no traceback.
 
 from __future__ import annotations
 
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -46,6 +49,20 @@ def input_error_in(e: BaseException) -> InputError | None:
         seen.add(id(cur))
         cur = cur.__cause__ or cur.__context__
     return None
+
+
+@contextmanager
+def exit_on_input_error() -> Iterator[None]:
+    """Around an entry point's work: an InputError (:func:`input_error_in`) prints ``error: <message>``,
+    one line on stderr, and exits with code 2; any other exception propagates."""
+    try:
+        yield
+    except Exception as e:
+        err = input_error_in(e)
+        if err is None:
+            raise
+        print(f"error: {err}", file=sys.stderr)
+        raise SystemExit(2) from None
 
 
 def require_file(path: str | Path | None, key: str | None, make: str) -> str:
@@ -95,4 +112,4 @@ def load_weights_into(module: torch.nn.Module, path: str | Path, strict: bool = 
 
 
 __all__ = ["CONFIG_KEY", "CheckpointError", "InputError", "MissingInput", "load_module", "load_weights_into",
-           "input_error_in", "read_checkpoint", "require_file"]
+           "exit_on_input_error", "input_error_in", "read_checkpoint", "require_file"]

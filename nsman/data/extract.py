@@ -16,10 +16,11 @@ from typing import Any
 import torch
 from omegaconf import OmegaConf
 
+from nsman.checkpoint import exit_on_input_error
 from nsman.data.features import FeatureCache, feature_cache_path, features_of, save_feature_cache
-from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, scene_dirs, workspace_from_meta
 from nsman.perception.matching import gt_masks, match
 from nsman.perception.scene_encoder import SceneEncoder
+from nsman.scene.dataset import camera_from_meta, load_meta, read_rgbd, scene_dirs, workspace_from_meta
 from nsman.scene.io import load_scene
 
 log = logging.getLogger(__name__)
@@ -39,10 +40,12 @@ def encoder_config(cfg: Any) -> dict:
 
 
 def extract_split(encoder: SceneEncoder, dataset_dir: Path, split: str, camera, meta: dict, progress: bool = True,
-                  limit: int | None = None) -> FeatureCache:
+                  limit: int | None = None, dataset_meta: dict | None = None) -> FeatureCache:
+    """The feature cache of one split; with ``dataset_meta`` (meta.json) a split missing a scene folder
+    is refused (:func:`scene_dirs`) rather than cached short."""
     from tqdm import tqdm
 
-    dirs = scene_dirs(dataset_dir, split, limit)
+    dirs = scene_dirs(dataset_dir, split, limit, meta=dataset_meta)
     scenes = {}
     for d in tqdm(dirs, desc=f"features {split}", disable=not progress, unit="scene"):
         rgb, depth, mask = read_rgbd(d, with_mask=True)
@@ -58,10 +61,19 @@ def extract_split(encoder: SceneEncoder, dataset_dir: Path, split: str, camera, 
 
 
 def run(cfg: Any) -> dict[str, str]:
+    """Entry point of ``scripts/extract_features.py``; a bad input (meta.json, a scene folder missing from
+    a split, an unreadable image or scene.json) ends it with one line naming the file, exit 2."""
+    with exit_on_input_error():
+        return _run(cfg)
+
+
+def _run(cfg: Any) -> dict[str, str]:
     torch.set_num_threads(int(cfg.get("threads", 1)))
     dataset_dir = Path(cfg.dataset_dir)
     meta_ds = load_meta(dataset_dir)
     camera = camera_from_meta(meta_ds)
+    for split in cfg.splits:  # every split complete before any work
+        scene_dirs(dataset_dir, split, meta=meta_ds)
     ecfg = encoder_config(cfg)
     encoder = SceneEncoder(ecfg, workspace=workspace_from_meta(meta_ds))
     out = {}
@@ -72,7 +84,7 @@ def run(cfg: Any) -> dict[str, str]:
                 "grasp": ecfg["grasp"]["name"], "heightmap": {"cell": encoder.spec.cell, "crop": encoder.spec.crop},
                 "match_iou": 0.5, "bf16": ecfg["encoder"]["bf16"]}
         cache = extract_split(encoder, dataset_dir, split, camera, meta, progress=bool(cfg.get("progress", True)),
-                              limit=cfg.get("limit"))
+                              limit=cfg.get("limit"), dataset_meta=meta_ds)
         path = feature_cache_path(dataset_dir, cfg.encoder, cfg.segmentation, split)
         save_feature_cache(cache, path)
         n_obj = sum(len(s) for s in cache.scenes.values())

@@ -6,21 +6,13 @@ dict of the numbers it printed, so scripts reproducing the paper's tables can co
 
 from __future__ import annotations
 
-import sys
-
 from hydra.utils import get_method
 from omegaconf import DictConfig
 
 
 def run(cfg: DictConfig) -> dict:
-    from nsman.checkpoint import input_error_in
+    from nsman.checkpoint import exit_on_input_error
 
     fn = get_method(cfg.task._target_)
-    try:
+    with exit_on_input_error():  # a missing checkpoint or cache: say which and how to make it
         return fn(cfg)
-    except Exception as e:  # a missing checkpoint or cache (maybe inside Hydra's instantiate): say which and how to make it
-        err = input_error_in(e)
-        if err is None:
-            raise
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None

@@ -18,7 +18,6 @@ checkpoint of a stage this run trained; a checkpoint trained with other settings
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -45,16 +44,10 @@ def run(cfg: DictConfig) -> dict:
     A missing or malformed input (checkpoint of an earlier stage, feature cache, scene file) ends the run
     with one line naming it and the command that makes it, and exit code 2.
     """
-    from nsman.checkpoint import input_error_in
+    from nsman.checkpoint import exit_on_input_error
 
-    try:
+    with exit_on_input_error():  # an InputError, or one Hydra's instantiate wrapped: one line, exit 2
         return _run_stages(cfg) if cfg.get("stages") else _run(cfg)
-    except Exception as e:  # an InputError, or one Hydra's instantiate wrapped: one line, exit 2
-        err = input_error_in(e)
-        if err is None:
-            raise
-        print(f"error: {err}", file=sys.stderr)
-        raise SystemExit(2) from None
 
 
 def saved_config(cfg: DictConfig) -> dict[str, Any]:
