@@ -79,22 +79,35 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     if not path.is_file():
         raise CheckpointError(f"{path}: no such checkpoint")
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        ckpt = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
         raise CheckpointError(f"{path}: cannot read checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
+        raise CheckpointError(f"{path}: not a training checkpoint (a {type(ckpt).__name__} without a 'state_dict'); "
+                              "name the <stage>.ckpt that python train.py wrote")
+    return ckpt
 
 
-def load_module(path: str | Path) -> torch.nn.Module:
-    """Rebuild a stage's module from its checkpoint alone (config + weights)."""
+def load_module(path: str | Path, expect: type | None = None, make: str | None = None) -> torch.nn.Module:
+    """Rebuild a stage's module from its checkpoint alone (config + weights). ``expect``: the module class
+    the caller needs (a checkpoint of another stage is a CheckpointError naming both, and ``make``)."""
     from hydra.utils import instantiate
     from omegaconf import OmegaConf
 
     ckpt = read_checkpoint(path)
     cfg = ckpt.get(CONFIG_KEY)
-    if cfg is None or "module" not in cfg:
+    if not isinstance(cfg, dict) or "module" not in cfg:
         raise CheckpointError(f"{path}: not a self-describing NS-MAN checkpoint (no '{CONFIG_KEY}.module')")
     module = instantiate(OmegaConf.create(cfg["module"]))
-    module.load_state_dict(ckpt["state_dict"])
+    if expect is not None and not isinstance(module, expect):
+        raise CheckpointError(f"{path}: a {cfg.get('stage_name') or '?'} checkpoint ({type(module).__name__}), "
+                              f"expected {expect.__name__}{'; ' + make if make else ''}")
+    try:
+        module.load_state_dict(ckpt["state_dict"])
+    except RuntimeError as e:  # missing / unexpected keys, shape mismatches
+        first = str(e).strip().splitlines()
+        raise CheckpointError(f"{path}: weights do not fit {type(module).__name__} as its stored config builds it "
+                              f"({' '.join(x.strip() for x in first[:2])[:300]})") from None
     if hasattr(module, "attach_run_config"):
         module.attach_run_config(cfg)
     module.eval()

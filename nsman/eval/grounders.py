@@ -21,7 +21,7 @@ import torch
 from omegaconf import DictConfig
 from torchmetrics.classification import BinaryF1Score
 
-from nsman.checkpoint import load_module
+from nsman.checkpoint import load_module, require_file
 from nsman.data.features import detection_scene, feature_cache_path, load_feature_cache
 from nsman.data.grounding import build_split
 from nsman.domain.spatial import HYPER_RELATIONS, RELATIONS
@@ -30,6 +30,7 @@ from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTES
 from nsman.eval.question_types import TABLE2_COLUMNS, column_of
+from nsman.models.lit_grounders import LitGrounders
 from nsman.models.neural_backend import NeuralBackend
 from nsman.scene.dataset import load_scenes, questions_path, read_jsonl
 
@@ -80,7 +81,8 @@ def program_accuracy(questions, scenes, cache, backends: dict) -> dict[str, dict
 def run(cfg: DictConfig) -> dict:
     torch.set_num_threads(1)
     t = cfg.task
-    module = load_module(t.grounders_ckpt)
+    module = load_module(require_file(t.grounders_ckpt, "task.grounders_ckpt", "train it first: python train.py stage=grounders"),
+                         expect=LitGrounders, make="task.grounders_ckpt names the grounders stage's checkpoint")
     encoder, segmentation = module.feature_source(t.encoder, t.segmentation)
     dataset_dir = Path(cfg.paths.dataset_dir)
     split_name = cfg.split

@@ -26,11 +26,12 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
-from nsman.checkpoint import MissingInput, load_module, require_file
+from nsman.checkpoint import load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, run_parsed, score
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
+from nsman.models.lit_grounders import LitGrounders
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
@@ -51,7 +52,8 @@ def build_model(cfg: DictConfig, split: str):
     """(NSMAN over the split's feature cache, the cache's name) from the checkpoints named in ``task``."""
 
     t, data = cfg.task, cfg.data.name
-    grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data))
+    grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data), expect=LitGrounders,
+                            make=f"task.grounders_ckpt names the grounders stage's checkpoint ({TRAIN_HINT['grounders_ckpt']})")
     encoder, segmentation = grounders.feature_source(t.get("encoder"), t.get("segmentation"))
     path = feature_cache_path(cfg.paths.dataset_dir, encoder, segmentation, split)
     require_file(path, None, f"extract it first: python scripts/extract_features.py "
@@ -70,11 +72,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         return run_model(cfg)
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
     split, data = cfg.split, cfg.data.name
-    try:
-        model, feats_name = build_model(cfg, split)
-    except MissingInput as e:
-        print(f"error: {e}")
-        raise SystemExit(2) from None
+    model, feats_name = build_model(cfg, split)  # a missing / wrong checkpoint: one line (pipelines.evaluate.run)
     records = load_questions(cfg.paths.dataset_dir, split)
     if cfg.task.get("n_questions"):
         records = records[: int(cfg.task.n_questions)]

@@ -47,6 +47,7 @@ from nsman.data.questions import sample_uniform
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
+from nsman.models.lit_grounders import LitGrounders
 from nsman.models.lit_parser import ParsedAbstract, example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
@@ -117,7 +118,8 @@ class LitReinforce(KeepBestParser, NSManModule):
             return
         h = self.hparams
         grounders = load_module(require_file(h.grounders_ckpt, "model.grounders_ckpt",
-                                             "train it first: python train.py stage=grounders"))
+                                             "train it first: python train.py stage=grounders"),
+                                expect=LitGrounders, make="model.grounders_ckpt names the grounders stage's checkpoint")
         for p in grounders.parameters():
             p.requires_grad_(False)
         enc, seg = grounders.feature_source()

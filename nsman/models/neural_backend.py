@@ -64,7 +64,10 @@ class NeuralBackend:
     @classmethod
     def from_checkpoint(cls, path, features: Mapping[str, SceneFeatures] | None = None, **kw) -> NeuralBackend:
 
-        return cls(load_module(path).model, features, **kw)
+        from nsman.models.lit_grounders import LitGrounders
+
+        return cls(load_module(path, expect=LitGrounders, make="train it: python train.py stage=grounders").model,
+                   features, **kw)
 
     @property
     def memory(self):

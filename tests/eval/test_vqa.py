@@ -42,7 +42,7 @@ def test_missing_checkpoint_is_a_clear_message(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         run(cfg)
     assert e.value.code == 2
-    out = capsys.readouterr().out
+    out = capsys.readouterr().err
     assert "grounders_ckpt" in out and "python train.py stage=grounders" in out
 
 
