@@ -47,6 +47,7 @@ def run(cfg: DictConfig) -> dict:
     from nsman.checkpoint import exit_on_input_error
 
     with exit_on_input_error():  # an InputError, or one Hydra's instantiate wrapped: one line, exit 2
+        check_override_types(cfg)
         return _run_stages(cfg) if cfg.get("stages") else _run(cfg)
 
 
@@ -58,7 +59,59 @@ def saved_config(cfg: DictConfig) -> dict[str, Any]:
     return resolved
 
 
+# Settings whose default is a number but that Lightning also takes as text (devices=auto, precision=bf16-mixed,
+# val_check_interval / limit_*_batches as a fraction or count, ...): the override type check leaves them alone.
+TEXT_OR_NUMBER = frozenset({"devices", "precision", "num_nodes", "val_check_interval", "check_val_every_n_epoch",
+                            "limit_train_batches", "limit_val_batches", "limit_test_batches", "limit_predict_batches",
+                            "gradient_clip_val", "accumulate_grad_batches", "max_time", "fast_dev_run",
+                            "overfit_batches", "log_every_n_steps"})
+
+
+def check_override_types(cfg: DictConfig) -> None:
+    """A command-line ``key=value`` whose default is a number (``trainer.max_epochs=abc``, ``model.lr=abc``,
+    ``seed=abc``) is an InputError naming the key, its value and the default, before anything is built
+    (Lightning would end in a bare AssertionError, a module's optimiser in a TypeError mid-fit)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    from nsman.checkpoint import InputError
+
+    if not HydraConfig.initialized():
+        return
+    hc = HydraConfig.get()
+    groups = set(hc.runtime.get("choices") or {})
+    choose, values = [], []
+    for o in hc.overrides.task:
+        key = o.split("=", 1)[0].lstrip("+~")
+        (choose if key in groups or "/" in key or o.startswith("~") else values).append((key, o))
+    if not values:
+        return
+    searchpath = [o for o in hc.overrides.hydra if o.lstrip("+~").startswith("hydra.searchpath")]
+    base = _compose(hc.job.get("config_name") or "train", searchpath + [o for _, o in choose])
+    for key, o in values:
+        default, value = OmegaConf.select(base, key, default=None), OmegaConf.select(cfg, key, default=None)
+        if key.rsplit(".", 1)[-1] in TEXT_OR_NUMBER or isinstance(default, bool) or not isinstance(default, (int, float)):
+            continue
+        if isinstance(value, str) or isinstance(value, bool) or (isinstance(default, int) and isinstance(value, float)):
+            want = "an integer" if isinstance(default, int) else "a number"
+            raise InputError(f"{o}: {key} expects {want} (default {default!r}), got {value!r}")
+
+
+def _compose(config_name: str, overrides: list[str]) -> DictConfig:
+    """``configs/<config_name>.yaml`` composed with ``overrides``, inside train.py's @hydra.main or not."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    if GlobalHydra.instance().is_initialized():  # inside train.py's @hydra.main
+        return compose(config_name, overrides=overrides)
+    with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):  # composed by hand (tests/compose.py)
+        return compose(config_name, overrides=overrides)
+
+
 def _run(cfg: DictConfig) -> dict:
+    if cfg.get("ckpt_path"):
+        from nsman.checkpoint import read_checkpoint
+
+        read_checkpoint(cfg.ckpt_path)  # a missing or unreadable file: named now, not after the datamodule is built
     pl.seed_everything(cfg.seed, workers=True)
     resolved = saved_config(cfg)
     datamodule = instantiate(cfg.datamodule)
@@ -112,8 +165,6 @@ def _run_stages(cfg: DictConfig) -> dict:
 def compose_stage(cfg: DictConfig, name: str) -> DictConfig:
     """``train.yaml`` with ``stage=<name>`` and this run's command line (its ``stage=`` aside), the
     experiment's values for that stage merged in, the run's paths, outputs under ``<output_dir>/<name>``."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.global_hydra import GlobalHydra
     from hydra.core.hydra_config import HydraConfig
 
     if not HydraConfig.initialized():
@@ -121,12 +172,7 @@ def compose_stage(cfg: DictConfig, name: str) -> DictConfig:
     hc = HydraConfig.get()
     overrides = [o for o in hc.overrides.hydra if o.lstrip("+~").startswith("hydra.searchpath")]
     overrides += [o for o in hc.overrides.task if not o.lstrip("+~").startswith("stage=")] + [f"stage={name}"]
-    config_name = hc.job.get("config_name") or "train"
-    if GlobalHydra.instance().is_initialized():  # inside train.py's @hydra.main
-        stage_cfg = compose(config_name, overrides=overrides)
-    else:  # composed by hand (tests/compose.py)
-        with initialize_config_dir(str(CONFIG_DIR), version_base="1.3"):
-            stage_cfg = compose(config_name, overrides=overrides)
+    stage_cfg = _compose(hc.job.get("config_name") or "train", overrides)
     with open_dict(stage_cfg):
         stage_cfg.paths = OmegaConf.to_container(cfg.paths, resolve=True)
         stage_cfg.paths.output_dir = str(Path(cfg.paths.output_dir) / name)

@@ -30,3 +30,40 @@ def test_input_error_in_finds_the_cause_hydra_wrapped():
     except InstantiationException as outer:
         assert str(input_error_in(outer)) == "x.ckpt does not exist"
     assert input_error_in(ValueError("no")) is None
+
+
+HERE = __import__("pathlib").Path(__file__).resolve().parent
+
+
+def _toy(tmp_path, *overrides):
+    return compose_config("train", tmp_path, f"hydra.searchpath=[file://{HERE / 'configs'}]", "stage=toy", *overrides)
+
+
+@pytest.mark.parametrize("override, message", [
+    ("trainer.max_epochs=abc", "trainer.max_epochs=abc: trainer.max_epochs expects an integer (default 30), got 'abc'"),
+    ("trainer.max_epochs=1.5", "trainer.max_epochs expects an integer (default 30), got 1.5"),
+    ("model.lr=abc", "model.lr=abc: model.lr expects a number (default 0.05), got 'abc'"),
+    ("model.hidden=abc", "model.hidden expects an integer (default 8), got 'abc'"),
+    ("seed=abc", "seed=abc: seed expects an integer (default 0), got 'abc'"),
+])
+def test_bad_override_type_prints_one_line_exit_2(tmp_path, capsys, override, message):
+    with pytest.raises(SystemExit) as e:
+        run(_toy(tmp_path, override))
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("error: ") and message in err
+
+
+def test_ckpt_path_garbage_prints_one_line_exit_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        run(_toy(tmp_path, f"ckpt_path={tmp_path / 'garbage'}"))
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {tmp_path / 'garbage'}: no such checkpoint"
+
+
+def test_text_valued_lightning_settings_pass_the_type_check(tmp_path):
+    from nsman.pipelines.train import check_override_types
+
+    check_override_types(_toy(tmp_path, "trainer.devices=auto", "trainer.precision=bf16-mixed", "model.lr=0.01",
+                              "trainer.max_epochs=2", "model.hidden=3"))
