@@ -8,8 +8,9 @@ Mask R-CNN) through the same function without importing the model layer. torch i
 when a checkpoint is read, so the light layers (scene files, the DSL) can raise these errors cheaply.
 
 Every error that means "a file the user must make or fix" derives from :class:`InputError`
-(here: :class:`MissingInput`, :class:`CheckpointError`; the feature cache's and the scene files'
-validation errors too), so entry points print it in one line, with no traceback.
+(here: :class:`MissingInput`, :class:`CheckpointError`, :class:`ConfigError` for a bad setting; the feature
+cache's and the scene files' validation errors too), so entry points print it in one line, with no traceback
+(:func:`exit_on_input_error`).
 """
 
 from __future__ import annotations
@@ -36,6 +37,10 @@ class CheckpointError(InputError, RuntimeError):
 
 class MissingInput(InputError, FileNotFoundError):
     """A checkpoint or feature cache that a step needs does not exist; the message says what makes it."""
+
+
+class ConfigError(InputError, ValueError):
+    """A setting (a config value or command-line override) the user must fix; the message names it."""
 
 
 def input_error_in(e: BaseException) -> InputError | None:
@@ -124,5 +129,5 @@ def load_weights_into(module: torch.nn.Module, path: str | Path, strict: bool = 
     module.load_state_dict(matched, strict=strict)
 
 
-__all__ = ["CONFIG_KEY", "CheckpointError", "InputError", "MissingInput", "load_module", "load_weights_into",
+__all__ = ["CONFIG_KEY", "CheckpointError", "ConfigError", "InputError", "MissingInput", "load_module", "load_weights_into",
            "exit_on_input_error", "input_error_in", "read_checkpoint", "require_file"]

@@ -11,6 +11,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from nsman.checkpoint import exit_on_input_error  # noqa: E402
 from nsman.questions.stats import stats_markdown  # noqa: E402
 
 
@@ -18,11 +19,8 @@ def main(argv: list[str]) -> int:
     if len(argv) != 1 or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0 if argv else 2
-    try:
+    with exit_on_input_error():  # a missing or malformed question file: one line, exit 2
         print(stats_markdown(argv[0]))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 2
     return 0
 
 

@@ -73,7 +73,7 @@ def check_override_types(cfg: DictConfig) -> None:
     (Lightning would end in a bare AssertionError, a module's optimiser in a TypeError mid-fit)."""
     from hydra.core.hydra_config import HydraConfig
 
-    from nsman.checkpoint import InputError
+    from nsman.checkpoint import ConfigError
 
     if not HydraConfig.initialized():
         return
@@ -93,7 +93,7 @@ def check_override_types(cfg: DictConfig) -> None:
             continue
         if isinstance(value, str) or isinstance(value, bool) or (isinstance(default, int) and isinstance(value, float)):
             want = "an integer" if isinstance(default, int) else "a number"
-            raise InputError(f"{o}: {key} expects {want} (default {default!r}), got {value!r}")
+            raise ConfigError(f"{o}: {key} expects {want} (default {default!r}), got {value!r}")
 
 
 def _compose(config_name: str, overrides: list[str]) -> DictConfig:

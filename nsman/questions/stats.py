@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections import Counter, defaultdict
 from pathlib import Path
 
+from nsman.checkpoint import MissingInput
 from nsman.domain.vocabulary import vocabulary
 from nsman.questions.template import FAMILIES, TASKS, default_templates
 from nsman.questions.text import pluralise
@@ -12,6 +13,9 @@ from nsman.scene.dataset import read_jsonl
 
 TASK_LABEL = {"count": "VQA count", "exist": "VQA exist", "query": "VQA query", "compare_number": "VQA compare number",
               "compare_attribute": "VQA compare attribute", "ref": "REF", "grasp": "Grasp"}
+
+
+STATS_FIELDS = ("scene_id", "family", "template", "task", "words", "program", "program_tokens", "args", "answer")
 
 
 def question_files(path: Path | str) -> list[Path]:
@@ -22,7 +26,7 @@ def question_files(path: Path | str) -> list[Path]:
         files = sorted(d.glob("*.jsonl"))
         if files:
             return files
-    raise FileNotFoundError(f"{p}: no questions/*.jsonl or *.jsonl")
+    raise MissingInput(f"{p}: no questions/*.jsonl or *.jsonl")
 
 
 def _pct(a: int, b: int) -> str:
@@ -31,7 +35,7 @@ def _pct(a: int, b: int) -> str:
 
 def stats_markdown(path: Path | str) -> str:
     files = question_files(path)
-    recs = [r for f in files for r in read_jsonl(f)]
+    recs = [r for f in files for r in read_jsonl(f, STATS_FIELDS)]
     library = default_templates()
     lines = [f"# Dataset statistics: {path}", ""]
     lines.append(f"Files: {', '.join(f.name for f in files)}")

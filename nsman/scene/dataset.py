@@ -195,15 +195,19 @@ def validate_scene_dir(path: str | Path, width: int | None = None, height: int |
 QUESTION_FIELDS = ("words", "tags", "abstract", "program_abstract", "args", "family", "template", "task", "answer")
 
 
-def read_jsonl(path: Path | str) -> list[dict]:
-    """The records of a JSON-lines file, each a JSON object; a missing, non-UTF-8 or truncated file or a
-    record that is not an object is one QuestionDataError naming the file and line."""
+def read_jsonl(path: Path | str, fields: tuple[str, ...] = ()) -> list[dict]:
+    """The records of a JSON-lines file, each a JSON object holding ``fields``; a missing, non-UTF-8 or
+    truncated file, a record that is not an object or lacks a field is one QuestionDataError naming the
+    file and line."""
     out = []
     for n, line in enumerate(read_text(path, QuestionDataError).splitlines(), 1):
         if line.strip():
             rec = parse_json(line, f"{path}:{n}", QuestionDataError)
             if not isinstance(rec, dict):
                 raise QuestionDataError(f"{path}:{n}: expected a JSON object, got a {type(rec).__name__}")
+            missing = [k for k in fields if k not in rec]
+            if missing:
+                raise QuestionDataError(f"{path}:{n}: record {rec.get('id', '?')!r} lacks {', '.join(missing)}")
             out.append(rec)
     return out
 
@@ -215,11 +219,8 @@ def load_questions(dataset_dir: str | Path, split: str) -> list[dict[str, Any]]:
         raise QuestionDataError(
             f"{path}: no such question file; generate the dataset first (python scripts/generate_data.py data=<name>)"
         )
-    records = read_jsonl(path)
+    records = read_jsonl(path, QUESTION_FIELDS)
     for n, r in enumerate(records, 1):
-        missing = [k for k in QUESTION_FIELDS if k not in r]
-        if missing:
-            raise QuestionDataError(f"{path}:{n}: record {r.get('id', '?')!r} lacks {', '.join(missing)}")
         if len(r["words"]) != len(r["tags"]):
             raise QuestionDataError(f"{path}:{n}: {len(r['words'])} words but {len(r['tags'])} tags")
     return records

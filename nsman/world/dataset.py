@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from nsman.checkpoint import InputError
+from nsman.checkpoint import ConfigError, InputError, exit_on_input_error
 from nsman.domain.catalogue import synhots
 from nsman.scene.dataset import (
     camera_from_meta,
@@ -72,39 +72,54 @@ class GenConfig:
         """From the composed Hydra config (``configs/generate.yaml`` + ``configs/data/*.yaml``)."""
         d = cfg["data"]
 
-        def need(mapping, key, where):
-            if key not in mapping:
-                raise ValueError(f"{where}.{key}: missing from the config")
-            return mapping[key]
+        def need(mapping, key, where, typ=None, default=...):
+            """``mapping[key]`` (as ``typ``: int, float or bool); missing or mistyped: a ConfigError naming it."""
+            if key not in mapping and default is ...:
+                raise ConfigError(f"{where + '.' if where else ''}{key}: missing from the config")
+            v = mapping.get(key, default)
+            if typ is None:
+                return v
+            ok = (isinstance(v, bool) if typ is bool else
+                  not isinstance(v, bool) and isinstance(v, int if typ is int else (int, float)))
+            if not ok:
+                name = {int: "an integer", float: "a number", bool: "true or false"}[typ]
+                raise ConfigError(f"{where + '.' if where else ''}{key}: expected {name}, got {v!r}")
+            return typ(v)
 
         splits = need(d, "splits", "data")
+        if not isinstance(splits, dict):
+            raise ConfigError(f"data.splits: expected a mapping split -> number of scenes, got {splits!r}")
         for s, n in splits.items():
             if s not in SPLITS:
-                raise ValueError(f"data.splits.{s}: unknown split (choose from {', '.join(SPLITS)})")
-            if not isinstance(n, int) or n < 0:
-                raise ValueError(f"data.splits.{s}: expected a non-negative integer, got {n!r}")
-        lo, hi = need(d, "n_objects", "data")
+                raise ConfigError(f"data.splits.{s}: unknown split (choose from {', '.join(SPLITS)})")
+            if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+                raise ConfigError(f"data.splits.{s}: expected a non-negative integer, got {n!r}")
+        n_obj = need(d, "n_objects", "data")
+        if not (isinstance(n_obj, (list, tuple)) and len(n_obj) == 2
+                and all(isinstance(v, int) and not isinstance(v, bool) for v in n_obj)):
+            raise ConfigError(f"data.n_objects: expected [min, max] integers, got {n_obj!r}")
+        lo, hi = n_obj
         if not 1 <= lo <= hi:
-            raise ValueError(f"data.n_objects: expected [min, max] with 1 <= min <= max, got {[lo, hi]}")
+            raise ConfigError(f"data.n_objects: expected [min, max] with 1 <= min <= max, got {[lo, hi]}")
         image = need(d, "image", "data")
         r = cfg.get("render", {}) or {}
         return GenConfig(
             name=str(need(d, "name", "data")),
             out_dir=str(need(cfg, "out_dir", "")),
-            seed=int(need(d, "seed", "data")),
+            seed=need(d, "seed", "data", int),
             splits=tuple((str(s), int(n)) for s, n in splits.items()),
-            width=int(need(image, "width", "data.image")),
-            height=int(need(image, "height", "data.image")),
+            width=need(image, "width", "data.image", int),
+            height=need(image, "height", "data.image", int),
             n_objects=(int(lo), int(hi)),
-            crowded_fraction=float(d.get("crowded_fraction", 0.3)),
+            crowded_fraction=need(d, "crowded_fraction", "data", float, 0.3),
             distractors=tuple(int(v) for v in d.get("distractors", (1, 3))),  # type: ignore[arg-type]
-            per_scene=int(d.get("per_scene", 66)),
-            settle_time=float(r.get("settle_time", 0.6)),
-            shadows=bool(r.get("shadows", True)),
-            antialias=bool(r.get("antialias", False)),
-            workers=int(cfg.get("workers", 2)),
-            progress=bool(cfg.get("progress", True)),
-            questions=bool(cfg.get("questions", True)),
+            per_scene=need(d, "per_scene", "data", int, 66),
+            settle_time=need(r, "settle_time", "render", float, 0.6),
+            shadows=need(r, "shadows", "render", bool, True),
+            antialias=need(r, "antialias", "render", bool, False),
+            workers=need(cfg, "workers", "", int, 2),
+            progress=need(cfg, "progress", "", bool, True),
+            questions=need(cfg, "questions", "", bool, True),
         )
 
     def identity(self) -> dict[str, Any]:
@@ -269,9 +284,9 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: malformed JSON ({e.msg}); delete it or choose another out_dir") from None
+            raise ConfigError(f"{path}: malformed JSON ({e.msg}); delete it or choose another out_dir") from None
         if old.get("config") != meta["config"] or old.get("generator_version") != GENERATOR_VERSION:
-            raise ValueError(
+            raise ConfigError(
                 f"{path}: an existing dataset with a different config or generator version "
                 f"(config {old.get('config')} vs {meta['config']}); set overwrite=true or choose another out_dir"
             )
@@ -345,7 +360,13 @@ def generate_question_files(cfg: GenConfig, root: Path) -> list[str]:
 
 
 def run(cfg: Any) -> dict[str, Any]:
-    """Entry point of ``scripts/generate_data.py``: scenes, questions, card."""
+    """Entry point of ``scripts/generate_data.py``: scenes, questions, card. A bad setting or input file
+    (ConfigError, an InputError) ends it with one line naming it, exit 2."""
+    with exit_on_input_error():
+        return _run(cfg)
+
+
+def _run(cfg: Any) -> dict[str, Any]:
     gcfg = GenConfig.from_cfg(cfg)
     root = Path(gcfg.out_dir)
     if cfg.get("overwrite", False) and root.exists():

@@ -85,10 +85,11 @@ def test_rerun_skips_finished_scenes_and_reproduces_files(tiny, tmp_path):
             assert (fresh / rel / f).read_bytes() == (out / rel / f).read_bytes(), (rel, f)
 
 
-def test_resume_refuses_a_different_config(tiny):
+def test_resume_refuses_a_different_config(tiny, capsys):
     out, _ = tiny
-    with pytest.raises(ValueError, match="meta.json"):
+    with pytest.raises(SystemExit) as e:  # one line naming meta.json, exit 2 (was a ValueError traceback)
         run(compose_cfg(out, 3, 1, 1, workers=1, **{"data.seed": 5}))
+    assert e.value.code == 2 and "meta.json: an existing dataset with a different config" in capsys.readouterr().err
 
 
 def test_validation_names_the_bad_file(tiny, tmp_path):

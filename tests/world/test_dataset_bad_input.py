@@ -2,7 +2,10 @@
 
 import json
 
-from nsman.world.dataset import main
+import pytest
+from omegaconf import OmegaConf
+
+from nsman.world.dataset import main, run
 
 
 def test_validate_on_meta_with_empty_camera_names_the_field(tmp_path, capsys):
@@ -17,3 +20,23 @@ def test_validate_on_a_non_utf8_meta_json_names_the_file(tmp_path, capsys):
     (tmp_path / "meta.json").write_bytes(b"\xff\xfe{}")
     assert main(["validate", str(tmp_path)]) == 1
     assert "meta.json: not UTF-8 text" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key, value, message", [
+    ("workers", "abc", "workers: expected an integer, got 'abc'"),
+    ("data.seed", "abc", "data.seed: expected an integer, got 'abc'"),
+    ("data.n_objects", "[2]", "data.n_objects: expected [min, max] integers, got [2]"),
+    ("data.splits.test", "3", "data.splits.test: unknown split"),
+    ("render.shadows", "maybe", "render.shadows: expected true or false, got 'maybe'"),
+])
+def test_generate_data_config_error_is_one_line_exit_2(tmp_path, capsys, key, value, message):
+    from tests.compose import compose_config
+
+    none = ["data.splits.train=0", "data.splits.val=0", "data.splits.gen_test=0", "questions=false"]  # renders nothing if unchecked
+    cfg = compose_config("generate", tmp_path, f"out_dir={tmp_path / 'ds'}", *none, f"++{key}={value}")
+    with pytest.raises(SystemExit) as e:
+        run(OmegaConf.to_container(cfg, resolve=True))
+    assert e.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith("error: ") and message in err
+    assert not (tmp_path / "ds").exists()  # nothing was generated
