@@ -15,17 +15,15 @@ from omegaconf import DictConfig
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from nsman.checkpoint import exit_on_input_error  # noqa: E402
 from nsman.questions.generate import generate_questions  # noqa: E402
 
 
 @hydra.main(config_path="../configs", config_name="questions", version_base=None)
 def main(cfg: DictConfig) -> None:
-    try:
-        summary = generate_questions(cfg.scenes, cfg.out, per_scene=int(cfg.per_scene), seed=int(cfg.seed),
+    with exit_on_input_error():  # a bad setting or scene file: one line, exit 2
+        summary = generate_questions(str(cfg.scenes), cfg.out, per_scene=cfg.per_scene, seed=cfg.seed,
                                      split=cfg.split, progress=bool(cfg.progress))
-    except (FileNotFoundError, ValueError) as e:
-        print(f"error: {e}", file=sys.stderr)
-        sys.exit(2)
     print(json.dumps(summary))
 
 

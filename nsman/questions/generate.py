@@ -15,9 +15,10 @@ from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 
+from nsman.checkpoint import ConfigError, MissingInput
 from nsman.questions.engine import SPLITS, QuestionEngine
 from nsman.scene.graph import SceneGraph
-from nsman.scene.io import atomic_write_text, load_scene
+from nsman.scene.io import SceneValidationError, atomic_write_text, load_scene
 from nsman.scene.sample import LayoutConfig, sample_layout
 
 FIELD_ORDER = ("id", "scene_id", "split", "family", "template", "task", "question", "words", "tags", "abstract",
@@ -40,17 +41,30 @@ def sampled_scenes(n: int, split: str = "train", seed: int = 0) -> Iterator[Scen
 def scene_paths(directory: Path | str) -> list[Path]:
     d = Path(directory)
     if not d.is_dir():
-        raise FileNotFoundError(f"scenes: {d} is not a directory")
+        raise MissingInput(f"scenes: {d} is not a directory")
     paths = sorted(d.glob("**/scene.json"))
     if not paths:
-        raise FileNotFoundError(f"scenes: no scene.json below {d}")
+        raise MissingInput(f"scenes: no scene.json below {d}")
     return paths
+
+
+def _unique_ids(paths: list[Path]) -> Iterator[SceneGraph]:
+    """The scenes of ``paths``; two with one scene_id (their question ids would collide) are a
+    SceneValidationError naming both files."""
+    seen: dict[str, Path] = {}
+    for p in paths:
+        scene = load_scene(p)
+        if scene.scene_id in seen:
+            raise SceneValidationError(f"{p}: scene_id {scene.scene_id!r} is also the scene_id of {seen[scene.scene_id]}; "
+                                       "question ids would repeat (give each scene its own id)")
+        seen[scene.scene_id] = p
+        yield scene
 
 
 def infer_split(scenes: str, split: str | None) -> str:
     if split:
         if split not in SPLITS:
-            raise ValueError(f"split: {split!r} is not one of {', '.join(SPLITS)}")
+            raise ConfigError(f"split: {split!r} is not one of {', '.join(SPLITS)}")
         return split
     name = Path(scenes).name
     return name if name in SPLITS else "train"
@@ -90,13 +104,23 @@ def generate_questions(
     scenes_dir = str(scenes_dir)
     split = infer_split(scenes_dir, split)
     out_path = Path(out_path) if out_path else default_out(scenes_dir, split)
+    if isinstance(per_scene, bool) or not isinstance(per_scene, int) or per_scene < 1:
+        raise ConfigError(f"per_scene: expected a positive integer, got {per_scene!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(f"seed: expected an integer, got {seed!r}")
+    if out_path.is_dir():
+        raise ConfigError(f"out: {out_path} is a directory; name the question file to write "
+                          "(e.g. out=data/questions/train.jsonl)")
     if scenes_dir.startswith("sampled:"):
-        n = int(scenes_dir.split(":", 1)[1])
+        n_text = scenes_dir.split(":", 1)[1]
+        if not n_text.isdigit() or int(n_text) < 1:
+            raise ConfigError(f"scenes: {scenes_dir!r}: expected sampled:<N> with N a positive integer")
+        n = int(n_text)
         scenes: Iterator[SceneGraph] = sampled_scenes(n, split, seed)
         total = n
     else:
         paths = scene_paths(scenes_dir)
-        scenes = (load_scene(p) for p in paths)
+        scenes = _unique_ids(paths)
         total = len(paths)
     engine = engine or QuestionEngine()
     records: list[dict] = []
