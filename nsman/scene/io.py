@@ -6,6 +6,7 @@ import json
 import math
 import os
 import tempfile
+from functools import cache
 from pathlib import Path
 from typing import Any
 
@@ -90,6 +91,31 @@ def _string(d: dict, key: str, where: str) -> str:
     return v
 
 
+ATTRIBUTES = ("category", "color", "material")
+# Normalised box centres of objects on the table are x in [-0.5, 0.5], y in [0, 1], z in [0, 1]; a centre
+# farther out than this margin is a unit or hand-editing mistake (metres, pixels) that no relation would match.
+CENTRE_RANGE = ((-1.0, 1.0), (-0.5, 1.5), (-0.5, 1.5))
+
+
+@cache
+def known_values(attribute: str) -> frozenset[str]:
+    """The values of ``attribute`` a scene may hold: the vocabulary's concepts and both catalogues' values."""
+    from nsman.domain.catalogue import hots, synhots
+    from nsman.domain.vocabulary import vocabulary
+
+    cats = (synhots(), hots())
+    return frozenset(vocabulary().values(attribute)) | {getattr(i, attribute) for c in cats for i in c}
+
+
+def _known(value: str, attribute: str, where: str) -> str:
+    known = known_values(attribute)
+    if value not in known:
+        near = [k for k in sorted(known) if k.lower() == value.lower().strip()]
+        hint = f"did you mean {near[0]!r}?" if near else f"known: {', '.join(sorted(known))}"
+        raise SceneValidationError(f"{where}.{attribute}: {value!r} is not a known {attribute} ({hint})")
+    return value
+
+
 def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
     """Build a SceneGraph from its JSON dict; every error names ``source`` and the field path."""
     if not isinstance(d, dict):
@@ -121,6 +147,10 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
         box = finite_numbers(o.get("box"), 6, f"{where}.box")
         if min(box[3:]) <= 0:
             raise SceneValidationError(f"{where}.box: sizes lx, ly, lz must be positive, got {box[3:]}")
+        for axis, v, (lo, hi) in zip("xyz", box[:3], CENTRE_RANGE):
+            if not lo <= v <= hi:
+                raise SceneValidationError(f"{where}.box: centre {axis}={v:g} is outside the workspace (normalised: "
+                                           "x in [-0.5, 0.5], y and z in [0, 1]; metres divide by the workspace extents)")
         grasp = None
         if o.get("grasp") is not None:
             g = o["grasp"]
@@ -133,9 +163,9 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
             SceneObject(
                 id=oid,
                 instance=_string(o, "instance", where),
-                category=_string(o, "category", where),
-                color=_string(o, "color", where),
-                material=_string(o, "material", where),
+                category=_known(_string(o, "category", where), "category", where),
+                color=_known(_string(o, "color", where), "color", where),
+                material=_known(_string(o, "material", where), "material", where),
                 box=box,  # type: ignore[arg-type]
                 pose=finite_numbers(o.get("pose", [0, 0, 0, 0]), 4, f"{where}.pose"),  # type: ignore[arg-type]
                 bbox2d=finite_numbers(o["bbox2d"], 4, f"{where}.bbox2d") if o.get("bbox2d") is not None else None,  # type: ignore[arg-type]

@@ -73,3 +73,24 @@ def test_atomic_write_honours_the_umask(tmp_path):
         os.umask(old)
     assert stat.S_IMODE((tmp_path / "a.txt").stat().st_mode) == 0o644
     assert stat.S_IMODE((tmp_path / "b.txt").stat().st_mode) == 0o600
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("color", "Red", r"objects\[0\]\.color: 'Red' is not a known color \(did you mean 'red'\?\)"),
+    ("category", "unicorn", r"objects\[0\]\.category: 'unicorn' is not a known category \(known: apple, banana"),
+    ("material", "adamantium", r"objects\[0\]\.material: 'adamantium' is not a known material"),
+])
+def test_scene_with_an_unknown_colour_or_category_names_it(toy_scene, field, value, message):
+    d = _dict(toy_scene)
+    d["objects"][0][field] = value
+    with pytest.raises(SceneValidationError, match=message):
+        scene_from_dict(d, source="x.json")
+
+
+def test_scene_with_a_box_centre_at_x_50_names_it(toy_scene):
+    d = _dict(toy_scene)
+    d["objects"][2]["box"][0] = 50
+    with pytest.raises(SceneValidationError, match=r"objects\[2\]\.box: centre x=50 is outside the workspace"):
+        scene_from_dict(d, source="x.json")
+    d["objects"][2]["box"][0] = 0.55  # just off the table edge: a real layout can do that
+    assert scene_from_dict(d).objects[2].box[0] == 0.55
