@@ -29,7 +29,7 @@ from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.perception.relation_features import relation_features
-from nsman.scene.dataset import questions_path, read_jsonl, scene_dir
+from nsman.scene.dataset import GENERATE, QuestionDataError, questions_path, read_jsonl, scene_dir, split_dir
 from nsman.scene.graph import SceneGraph
 from nsman.scene.io import load_scene
 
@@ -101,8 +101,11 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
     keys = {a: {k: i for i, k in enumerate(attribute_keys(vocab, a))} for a in ATTRIBUTES}
     programs: dict[str, list[str]] = {}
     qpath = questions_path(dataset_dir, split)
-    if with_positives and qpath.is_file():
-        for q in read_jsonl(qpath):
+    if with_positives:  # the concept positives come from the split's questions: without them, say so
+        if not qpath.is_file():
+            raise QuestionDataError(f"{qpath}: no such question file (the grounders' concept positives come from it); "
+                                    f"{GENERATE}, or python scripts/generate_questions.py scenes={split_dir(dataset_dir, split)}")
+        for q in read_jsonl(qpath, ("scene_id", "program")):
             programs.setdefault(q["scene_id"], []).append(q["program"])
     backend = SymbolicBackend(vocab)
     vis, matched, open_l, scenes = [], [], [], []
