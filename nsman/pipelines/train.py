@@ -18,6 +18,7 @@ checkpoint of a stage this run trained; a checkpoint trained with other settings
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 from typing import Any
 
@@ -131,16 +132,34 @@ def _run(cfg: DictConfig) -> dict:
     out = {"metrics": metrics}
     if not trainer.fast_dev_run:
         ckpt = Path(cfg.paths.ckpt_dir) / f"{cfg.stage_name}.ckpt"
-        ckpt.parent.mkdir(parents=True, exist_ok=True)
-        tmp = ckpt.with_suffix(".ckpt.tmp")
-        trainer.save_checkpoint(tmp)
-        tmp.replace(ckpt)
+        hand_over_checkpoint(trainer, ckpt)
         out["checkpoint"] = str(ckpt)
         log.info("stage %s checkpoint: %s", cfg.stage_name, ckpt)
         print(f"checkpoint: {ckpt}")
     if metrics:
         print("final metrics: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
     return out
+
+
+def hand_over_checkpoint(trainer: pl.Trainer, ckpt: Path) -> None:
+    """Write the stage's checkpoint to ``ckpt`` atomically, under DDP too.
+
+    ``trainer.save_checkpoint`` is collective: every rank calls it and Lightning writes the file on rank 0
+    only. So rank 0 alone renames its temporary, whose name is unique to this process (two concurrent runs
+    of one stage never write the same temporary), and the other ranks wait at a barrier until the checkpoint
+    is in place."""
+    import uuid
+
+    ckpt.parent.mkdir(parents=True, exist_ok=True)
+    tmp = ckpt.parent / f".{ckpt.name}.{os.getpid()}-{uuid.uuid4().hex[:8]}.tmp"
+    try:
+        trainer.save_checkpoint(tmp)
+        if trainer.is_global_zero:
+            os.replace(tmp, ckpt)
+    finally:
+        if trainer.is_global_zero:
+            tmp.unlink(missing_ok=True)
+    trainer.strategy.barrier("nsman_checkpoint_hand_over")
 
 
 # ---------------------------------------------------------------------- experiments: stages in order
