@@ -14,6 +14,7 @@ from nsman.dsl.backends.base import UnknownConcept
 from nsman.dsl.primitives import ATTRIBUTE_KINDS
 from nsman.dsl.program import Program
 from nsman.scene.graph import SceneGraph
+from nsman.scene.relations import hyper_relation_slice
 
 RELATION_KINDS = ("relation",)
 LOCATION_KINDS = ("location", "relation")
@@ -83,4 +84,4 @@ class SymbolicGrounding:
 
     def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
         h = HYPER_INDEX[self.backend.resolve(HYPER_KINDS, hyper)[1]]
-        return self.scene.hyper_relations[h, :, obj_m, obj_k].copy()
+        return hyper_relation_slice(self.scene.boxes, obj_m, obj_k)[h]  # O(N): no N^3 tensor for one pair
