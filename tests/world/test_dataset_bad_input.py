@@ -40,3 +40,16 @@ def test_generate_data_config_error_is_one_line_exit_2(tmp_path, capsys, key, va
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and err.startswith("error: ") and message in err
     assert not (tmp_path / "ds").exists()  # nothing was generated
+
+
+def test_resume_regenerates_a_non_utf8_scene_json(tmp_path, toy_scene):
+    """The generator's resume check (_complete) sees a non-UTF-8 scene.json as incomplete (was UnicodeDecodeError)."""
+    from nsman.scene.io import save_scene
+    from nsman.world.dataset import GenConfig, _complete
+
+    d = tmp_path / "train_000000"
+    save_scene(toy_scene, d / "scene.json")
+    for f in ("rgb.png", "depth.png", "mask.png"):
+        (d / f).write_bytes(b"")
+    (d / "scene.json").write_bytes(b'{"objects": [\xff]}')
+    assert _complete(d, GenConfig()) is False
