@@ -28,6 +28,8 @@ from nsman.robot.grasp_select import MIN_TCP_Z
 PLACE_GAP = 0.035  # m between a placed object's box and its reference's
 EMPTY_GRIP = 0.004  # m: fingers closer than this hold nothing
 REACH_TOL = 0.02  # m: the TCP this far from the grasp pose after descending was blocked
+# (relation margin, clearance from other objects) of a placement, tried in order until a spot is free
+PLACE_TIERS = ((PLACE_GAP, 0.02), (0.02, 0.015), (0.01, 0.01))
 
 
 @dataclass(frozen=True)
@@ -258,7 +260,10 @@ class Skills:
         return out
 
     def pick_and_place(self, perceived, obj_id: int, ref_id: int, relation: str) -> SkillOutcome:
-        spot = placement(perceived, obj_id, ref_id, relation, self.world.container)
+        # the relation's margin and the clearance from other objects shrink when no spot has the full ones
+        spot = next((sp for gap, margin in PLACE_TIERS
+                     if (sp := placement(perceived, obj_id, ref_id, relation, self.world.container, gap, margin=margin))),
+                    None)
         if spot is None:
             return SkillOutcome(False, "plan", f"no free spot {relation} of object {ref_id} for object {obj_id}")
         out = self.pick(perceived, obj_id)
@@ -293,10 +298,11 @@ def container_slots(cont, n: int) -> list[tuple[float, float]]:
 
 
 def placement(perceived, obj_id: int, ref_id: int, relation: str, container=None, gap: float = PLACE_GAP,
-              cell: float = 0.015):
+              cell: float = 0.015, margin: float = 0.02):
     """A free table spot (x, y) where the held object's box would be ``relation`` of the reference's
-    (appendix rules, on perceived metric boxes) by a margin of ``gap``, clear of every other perceived
-    object and within reach; the candidate of a grid nearest the reference wins. None if none."""
+    (appendix rules, on perceived metric boxes) by a margin of ``gap``, ``margin`` clear of every
+    other perceived object and within reach; the candidate of a grid nearest the reference wins.
+    None if none."""
     from nsman.domain.spatial import RELATIONS
     from nsman.scene.relations import relation_tensor
 
@@ -316,7 +322,7 @@ def placement(perceived, obj_id: int, ref_id: int, relation: str, container=None
     for k in range(len(B)):
         if k == i:
             continue
-        clear &= (np.abs(X - B[k, 0]) >= (ox + B[k, 3]) / 2 + 0.02) | (np.abs(Y - B[k, 1]) >= (oy + B[k, 4]) / 2 + 0.02)
+        clear &= (np.abs(X - B[k, 0]) >= (ox + B[k, 3]) / 2 + margin) | (np.abs(Y - B[k, 1]) >= (oy + B[k, 4]) / 2 + margin)
     # the relation with a margin: test the candidate box grown by the gap on every side
     grown = np.stack([X, Y, np.full(len(X), o[5] / 2), np.full(len(X), ox + 2 * gap), np.full(len(X), oy + 2 * gap),
                       np.full(len(X), o[5])], 1)

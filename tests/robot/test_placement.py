@@ -40,3 +40,16 @@ def test_no_spot_for_size_relations_or_a_full_side():
     # the reference at the table's right edge: nothing fits right of it
     s = _scene([(-0.2, 0.45, 0.06, 0.06, 0.12), (0.40, 0.4, 0.08, 0.05, 0.1)])
     assert placement(s, 1, 2, "right") is None
+
+
+def test_a_smaller_margin_finds_a_spot_the_full_one_does_not():
+    from nsman.robot.skills import PLACE_TIERS
+
+    # the reference near the front edge: "front" of it leaves a strip of 4.5 cm before the reachable limit
+    s = _scene([(-0.2, 0.45, 0.06, 0.06, 0.12), (0.05, 0.26, 0.08, 0.05, 0.1)])
+    strict = placement(s, 1, 2, "front", gap=PLACE_TIERS[0][0], margin=PLACE_TIERS[0][1])
+    relaxed = placement(s, 1, 2, "front", gap=PLACE_TIERS[-1][0], margin=PLACE_TIERS[-1][1])
+    assert strict is None and relaxed is not None
+    b = s.boxes.copy()
+    b[0, 0], b[0, 1] = relaxed[0] / s.workspace.width, relaxed[1] / s.workspace.depth
+    assert relation_tensor(b)[RELATIONS.index("front"), 0, 1]
