@@ -20,6 +20,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -39,9 +40,32 @@ SPLITS = ("train", "val", "gen_test")
 class Step:
     name: str
     argv: list[str]
-    outputs: list[Path]  # the step is done when all exist
+    outputs: list[Path]  # the step is done when all exist (and ``incomplete`` finds nothing missing)
     deps: list[str] = field(default_factory=list)
     show: bool = False  # print the step's stdout tables
+    incomplete: Callable[[], str | None] | None = None  # why existing outputs are not the whole result
+
+    def missing(self) -> str | None:
+        """None when the step's outputs are complete, else what is missing."""
+        absent = [p for p in self.outputs if not p.exists()]
+        if absent:
+            return f"{absent[0]} does not exist"
+        return self.incomplete() if self.incomplete else None
+
+
+def dataset_incomplete(ds: Path) -> str | None:
+    """What a generated dataset lacks: a split whose scene folders differ from meta.json's count (a deleted
+    scene folder), read as :func:`nsman.scene.dataset.scene_dirs` reads it; None when complete."""
+    from nsman.checkpoint import InputError
+    from nsman.scene.dataset import load_meta, scene_dirs
+
+    try:
+        meta = load_meta(ds)
+        for split in meta.get("splits") or {}:
+            scene_dirs(ds, split, must_exist=False, meta=meta)
+    except InputError as e:
+        return str(e)
+    return None
 
 
 def steps(data: str, gen_test: bool) -> list[Step]:
@@ -51,7 +75,8 @@ def steps(data: str, gen_test: bool) -> list[Step]:
     quiet = ["callbacks.progress=null"]
     out = [
         Step("generate", py + ["scripts/generate_data.py", f"data={data}"],
-             [ds / "meta.json"] + [ds / "questions" / f"{s}.jsonl" for s in SPLITS]),
+             [ds / "meta.json"] + [ds / "questions" / f"{s}.jsonl" for s in SPLITS],
+             incomplete=lambda: dataset_incomplete(ds)),
         Step("features", py + ["scripts/extract_features.py", f"data={data}", f"encoder={ENCODER}",
                                f"segmentation={SEGMENTATION}", "progress=false"], feats, ["generate"]),
         Step("tagger", py + ["train.py", "stage=tagger", f"data={data}", "datamodule.n_samples=500"] + quiet,
@@ -110,11 +135,14 @@ def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path
                 continue
             pending.remove(s)
             forced = force if isinstance(force, bool) else s.name in force
-            if s.outputs and all(p.exists() for p in s.outputs) and not forced:
+            why = s.missing() if s.outputs else "no outputs"
+            if why is None and not forced:
                 print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
                       f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
                 done[s.name] = 0.0
                 continue
+            if s.outputs and all(p.exists() for p in s.outputs) and why and not forced:
+                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: outputs incomplete ({why}); rerunning", flush=True)
             log = log_dir / f"{s.name.replace(' ', '_')}.log"
             print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
                   f"  (log {log.relative_to(ROOT)})", flush=True)

@@ -1,0 +1,38 @@
+"""Issue 17: the demo reruns generation when meta.json and the question files exist but a scene folder is gone."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import sys
+
+from tests.compose import ROOT
+
+spec = importlib.util.spec_from_file_location("demo_script", ROOT / "scripts" / "demo.py")
+demo = importlib.util.module_from_spec(spec)
+sys.modules["demo_script"] = demo  # its dataclasses look their module up
+spec.loader.exec_module(demo)
+
+
+def _dataset(ds, n=2):
+    (ds / "questions").mkdir(parents=True)
+    (ds / "meta.json").write_text(json.dumps({"splits": {"train": n}}))
+    (ds / "questions" / "train.jsonl").write_text("")
+    for i in range(n):
+        (ds / "scenes" / "train" / f"train_{i:06d}").mkdir(parents=True)
+    return ds
+
+
+def test_demo_generate_step_with_a_scene_dir_missing_is_not_done(tmp_path):
+    ds = _dataset(tmp_path / "ds")
+    step = demo.Step("generate", [], [ds / "meta.json", ds / "questions" / "train.jsonl"],
+                     incomplete=lambda: demo.dataset_incomplete(ds))
+    assert step.missing() is None
+    shutil.rmtree(ds / "scenes" / "train" / "train_000001")
+    assert "missing ['train_000001']" in step.missing()
+
+
+def test_demo_generate_step_checks_its_dataset():
+    gen = next(s for s in demo.steps("mini", gen_test=False) if s.name == "generate")
+    assert gen.incomplete is not None  # the step the demo skips is checked beyond its files existing
