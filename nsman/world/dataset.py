@@ -15,6 +15,7 @@ finished scenes (an invalid one is regenerated) and renders only the missing one
 
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import multiprocessing as mp
@@ -32,6 +33,7 @@ from nsman.domain.catalogue import synhots
 from nsman.scene.dataset import (
     camera_from_meta,
     load_meta,
+    load_questions,
     questions_path,
     scene_dirs,
     scene_id,
@@ -39,7 +41,7 @@ from nsman.scene.dataset import (
     validate_scene_dir,
 )
 from nsman.scene.graph import SceneGraph, Workspace
-from nsman.scene.io import SceneValidationError, atomic_write_text, save_scene
+from nsman.scene.io import SceneValidationError, atomic_write_text, read_json, save_scene
 
 log = logging.getLogger(__name__)
 
@@ -304,6 +306,10 @@ def pending(cfg: GenConfig, root: Path) -> list[tuple[str, int]]:
             p = d / scene_id(split, i)
             if not (p.exists() and _complete(p, cfg)):
                 todo.append((split, i))
+        for extra in d.glob(f"{split}_" + "[0-9]" * 6):  # a scene of an earlier, larger run of this split
+            if extra.is_dir() and int(extra.name.rsplit("_", 1)[1]) >= n:
+                log.warning("removing %s (the split now has %d scenes)", extra, n)
+                shutil.rmtree(extra)
     return todo
 
 
@@ -377,10 +383,59 @@ def _run(cfg: Any) -> dict[str, Any]:
     from nsman.world.card import write_card
 
     stats = write_card(gcfg, root, info)
+    write_manifest(root)  # last: the checksums of what this run leaves
     info.update(total_seconds=time.time() - t0, questions=qfiles, stats=stats)
     log.info("done: %d scenes rendered in %.1f s (%.1f s total); card %s", info["rendered"], info["seconds"],
              info["total_seconds"], root / "README.md")
     return info
+
+
+MANIFEST = "manifest.json"
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def dataset_files(root: Path) -> list[Path]:
+    """The files a dataset's content is: every scene file and question file (hidden temporaries aside)."""
+    files = [p for sub in ("scenes", "questions") for p in (root / sub).rglob("*") if p.is_file()]
+    return sorted(p for p in files if not any(part.startswith(".") for part in p.relative_to(root).parts))
+
+
+def write_manifest(root: Path) -> Path:
+    """``<root>/manifest.json``: the sha256 of every :func:`dataset_files` file, what validate checks."""
+    path = root / MANIFEST
+    sums = {p.relative_to(root).as_posix(): _sha256(p) for p in dataset_files(root)}
+    atomic_write_text(path, json.dumps({"sha256": sums}, indent=1) + "\n")
+    return path
+
+
+def check_manifest(root: Path) -> int:
+    """Every file manifest.json lists exists with its recorded sha256 (a deleted, truncated or hand-edited
+    scene or question file is a SceneValidationError naming it), and no scene / question file is unlisted.
+    Returns the number of files checked."""
+    path = root / MANIFEST
+    manifest = read_json(path)
+    sums = manifest.get("sha256") if isinstance(manifest, dict) else None
+    if not isinstance(sums, dict):
+        raise SceneValidationError(f"{path}: sha256: expected an object (file -> sha256)")
+    fix = f"regenerate it: python scripts/generate_data.py out_dir={root} (the generator resumes)"
+    for rel, want in sorted(sums.items()):
+        f = root / rel
+        if not f.is_file():
+            raise SceneValidationError(f"{f}: listed in {MANIFEST} but missing; {fix}")
+        if _sha256(f) != want:
+            raise SceneValidationError(f"{f}: content differs from {MANIFEST} (edited or truncated); {fix}")
+    unlisted = [p.relative_to(root).as_posix() for p in dataset_files(root) if p.relative_to(root).as_posix() not in sums]
+    if unlisted:
+        raise SceneValidationError(f"{path}: does not list {', '.join(unlisted[:3])}{' ...' if len(unlisted) > 3 else ''}; "
+                                   "a file added after generation")
+    return len(sums)
 
 
 def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
@@ -397,11 +452,17 @@ def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
     if not isinstance(meta["splits"], dict):
         raise SceneValidationError(f"{meta_path}: splits: expected an object (split -> number of scenes)")
     counts = {}
-    for split in meta["splits"]:
+    for split, n in meta["splits"].items():
         dirs = scene_dirs(root, split, must_exist=False, meta=meta)
         for d in dirs:
             validate_scene_dir(d, camera.width, camera.height)
+        if n and questions_path(root, split).exists():
+            load_questions(root, split)  # every record readable, with its fields
         counts[split] = len(dirs)
+    if (root / MANIFEST).is_file():
+        check_manifest(root)
+    else:
+        log.warning("%s: no %s (a dataset generated before content checksums): file contents not checked", root, MANIFEST)
     return counts
 
 

@@ -152,3 +152,64 @@ def test_killed_run_resumes_to_a_complete_identical_dataset(tmp_path):
         validate_scene_dir(split / name, 320, 240)
         for f in ("scene.json", "rgb.png", "depth.png", "mask.png"):
             assert (split / name / f).read_bytes() == (ref / "scenes" / "train" / name / f).read_bytes(), (name, f)
+
+
+# ---------------------------------------------------------------------- issue 17: content checksums, resume
+def _copy_with_questions(tiny, tmp_path) -> Path:
+    import shutil
+
+    from nsman.questions.generate import generate_questions
+    from nsman.scene.dataset import questions_path, split_dir
+    from nsman.world.dataset import write_manifest
+
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny[0], ds)
+    generate_questions(split_dir(ds, "train"), questions_path(ds, "train"), per_scene=4, seed=0, split="train",
+                       progress=False)
+    write_manifest(ds)
+    assert validate_dataset(ds) == {"train": 3, "val": 1, "gen_test": 1}
+    return ds
+
+
+def test_tiny_dataset_has_a_manifest_of_its_files(tiny):
+    out, _ = tiny
+    manifest = json.loads((out / "manifest.json").read_text())["sha256"]
+    assert "scenes/train/train_000000/scene.json" in manifest and len(manifest) == 5 * 4
+
+
+def test_validate_fails_with_a_questions_file_deleted(tiny, tmp_path):
+    ds = _copy_with_questions(tiny, tmp_path)
+    (ds / "questions" / "train.jsonl").unlink()
+    with pytest.raises(SceneValidationError, match=r"questions/train.jsonl: listed in manifest.json but missing"):
+        validate_dataset(ds)
+
+
+def test_validate_fails_with_a_questions_file_truncated(tiny, tmp_path):
+    from nsman.scene.dataset import QuestionDataError
+
+    ds = _copy_with_questions(tiny, tmp_path)
+    q = ds / "questions" / "train.jsonl"
+    q.write_bytes(q.read_bytes()[:-40])
+    with pytest.raises(QuestionDataError, match=r"train.jsonl:\d+: malformed JSON"):
+        validate_dataset(ds)
+
+
+def test_validate_fails_with_a_scene_json_edited_by_hand(tiny, tmp_path):
+    ds = _copy_with_questions(tiny, tmp_path)
+    sj = ds / "scenes" / "val" / "val_000000" / "scene.json"
+    d = json.loads(sj.read_text())
+    d["objects"][0]["material"] = "glass" if d["objects"][0]["material"] != "glass" else "paper"
+    sj.write_text(json.dumps(d))  # still a valid scene
+    with pytest.raises(SceneValidationError, match=r"val_000000/scene.json: content differs from manifest.json"):
+        validate_dataset(ds)
+
+
+def test_resume_removes_an_extra_scene_dir(tiny, tmp_path):
+    import shutil
+
+    ds = tmp_path / "ds"
+    shutil.copytree(tiny[0], ds)
+    shutil.copytree(ds / "scenes" / "train" / "train_000002", ds / "scenes" / "train" / "train_000003")
+    info = run(compose_cfg(ds, 3, 1, 1, workers=1))
+    assert info["rendered"] == 0 and not (ds / "scenes" / "train" / "train_000003").exists()
+    assert validate_dataset(ds) == {"train": 3, "val": 1, "gen_test": 1}
