@@ -223,10 +223,32 @@ def _work(args) -> tuple[str, int, str, float]:
     return split, index, mode, out.max_speed
 
 
-def _init_worker() -> None:
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_parent(parent: int | None = None) -> bool:
+    """Ask the kernel to SIGKILL this process when its parent dies (Linux ``prctl(PR_SET_PDEATHSIG)``): a
+    SIGKILLed generator leaves no pool worker rendering on (and racing a resumed run). If the parent
+    ``parent`` is already gone, exit now. False where the platform has no prctl."""
+    import ctypes
+    import ctypes.util
+    import signal
+
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6", use_errno=True)
+        ok = libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+    if ok and parent is not None and os.getppid() != parent:  # it died before the call
+        os._exit(1)
+    return ok
+
+
+def _init_worker(parent: int | None = None) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _die_with_parent(parent)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -337,7 +359,7 @@ def generate_scenes(cfg: GenConfig) -> dict[str, Any]:
             _close_renderer()
         else:
             ctx = mp.get_context("spawn")  # no GL context may cross a fork
-            with ctx.Pool(cfg.workers, initializer=_init_worker, maxtasksperchild=None) as pool:
+            with ctx.Pool(cfg.workers, initializer=_init_worker, initargs=(os.getpid(),), maxtasksperchild=None) as pool:
                 for _ in pool.imap_unordered(_work, jobs, chunksize=1):
                     if bar:
                         bar.update(1)

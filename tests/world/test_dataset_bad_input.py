@@ -53,3 +53,59 @@ def test_resume_regenerates_a_non_utf8_scene_json(tmp_path, toy_scene):
         (d / f).write_bytes(b"")
     (d / "scene.json").write_bytes(b'{"objects": [\xff]}')
     assert _complete(d, GenConfig()) is False
+
+
+PARENT = '''
+import multiprocessing as mp, os, sys, time
+sys.path.insert(0, sys.argv[1])
+from nsman.world.dataset import _init_worker
+
+if __name__ == "__main__":
+    pool = mp.get_context("spawn").Pool(1, initializer=_init_worker, initargs=(os.getpid(),))
+    print(pool.apply(os.getpid), flush=True)
+    pool.apply_async(time.sleep, (120,))
+    time.sleep(120)
+'''
+
+
+def test_pool_worker_dies_when_the_generator_is_sigkilled(tmp_path):
+    """A SIGKILL of the generator (its process alone, not its group) takes its pool workers with it."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = tmp_path / "parent.py"
+    script.write_text(PARENT)
+    proc = subprocess.Popen([sys.executable, str(script), str(Path(__file__).resolve().parents[2])],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        import select
+
+        assert select.select([proc.stdout], [], [], 60)[0], "the pool worker never started"
+        worker = int(proc.stdout.readline())
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+        deadline = time.time() + 10
+        while time.time() < deadline and _alive(worker):
+            time.sleep(0.1)
+        assert not _alive(worker), f"pool worker {worker} still running after its parent was killed"
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+def _alive(pid: int) -> bool:
+    import os
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie (dead, not yet reaped by init) counts as gone
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except OSError:
+        return False
