@@ -12,13 +12,13 @@ enters the features) comes from the dataset's meta.json. ``geometry.fit_box_corr
 matrix; it is printed in the format of the constant with its max abs difference from the committed one,
 and the box centre / size error (cm, as in ``eval.py task=perception``) of the matched detections of
 ``--eval-split`` with the visible box, the committed constant and the refit. ``--write`` replaces the
-constant's values in nsman/perception/geometry.py (nothing else is written).
+matrix in nsman/perception/data/box_correction.json (atomically; the file geometry.py reads, no code is
+rewritten).
 """
 
 from __future__ import annotations
 
 import argparse
-import re
 import sys
 import time
 from dataclasses import dataclass
@@ -111,21 +111,13 @@ def box_errors(dets: list[MatchedDetection], ws: Workspace, camera_pos=None, cor
     return float(np.mean(cen)), float(np.mean(size))
 
 
-def write_constant(W: np.ndarray, path: Path = Path(geometry.__file__)) -> None:
-    src = path.read_text()
-    pat = re.compile(r"^BOX_CORRECTION = np\.array\(\[\n.*?^\]\)$", re.M | re.S)
-    if len(pat.findall(src)) != 1:
-        raise ValueError(f"{path}: cannot find one `BOX_CORRECTION = np.array([...])` block to replace")
-    path.write_text(pat.sub(lambda _: "BOX_CORRECTION = " + format_matrix(W), src))
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--dataset", default="data/mini", help="dataset folder (meta.json, scenes/<split>/)")
     ap.add_argument("--split", default="train", help="split to fit on")
     ap.add_argument("--max-scenes", type=int, default=None, help="first N scenes of each split (default: all)")
     ap.add_argument("--eval-split", default="val", help="split for the box error comparison ('none': skip)")
-    ap.add_argument("--write", action="store_true", help="replace BOX_CORRECTION in nsman/perception/geometry.py")
+    ap.add_argument("--write", action="store_true", help="write the refit into nsman/perception/data/box_correction.json")
     ap.add_argument("--no-progress", action="store_true")
     a = ap.parse_args(argv)
     ds = Path(a.dataset)
@@ -163,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {name:26s} {c:.3f} / {s:.3f}")
         print(f"  ({time.perf_counter() - t0:.1f} s)")
     if a.write:
-        write_constant(W)
-        print(f"\nwrote the refit into {geometry.__file__}")
+        geometry.save_box_correction(W)
+        print(f"\nwrote the refit into {geometry.BOX_CORRECTION_FILE}")
     return 0
 
 

@@ -7,12 +7,15 @@ meta.json (:func:`nsman.scene.dataset.camera_from_meta`).
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
 from nsman.scene.camera import Camera
 from nsman.scene.graph import Workspace
+from nsman.scene.io import SceneValidationError, atomic_write_text, finite_numbers, read_json
 
 
 def world_points(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
@@ -64,14 +67,34 @@ def heights_above(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
 # segmentation, matched detections, 1,383 objects, category-agnostic). Reading: the visible extent misses
 # ~5% of the width on each x side (percentile trim, silhouette pixels that fail the height test) and the
 # hidden back (y_hi) grows with the object's height times the obliqueness of the view (2.2 * top * tan).
-# Produced by: PYTHONPATH=. python scripts/fit_box_correction.py --dataset data/mini --split train
-BOX_CORRECTION = np.array([
-    [0.0013, -0.0012, 0.0024, 0.0069, 0.0028],
-    [-0.0502, 0.0462, -0.0242, 0.0134, -0.0071],
-    [-0.0247, 0.0274, -0.0423, 0.0040, -0.0091],
-    [-0.0087, 0.0043, 0.0090, -0.0052, 0.0013],
-    [0.0120, -0.0034, 0.0001, 0.0221, -0.0066],
-])
+# The numbers live in data/box_correction.json (written atomically by
+# PYTHONPATH=. python scripts/fit_box_correction.py --dataset data/mini --split train --write), not in code.
+BOX_CORRECTION_FILE = Path(__file__).with_name("data") / "box_correction.json"
+
+
+def load_box_correction(path: str | Path = BOX_CORRECTION_FILE) -> np.ndarray:
+    """The (5, 5) correction matrix of ``path`` (a SceneValidationError naming the file when malformed)."""
+    raw = read_json(path)
+    m = raw.get("matrix") if isinstance(raw, dict) else None
+    if not (isinstance(m, list) and len(m) == 5):
+        raise SceneValidationError(f"{path}: matrix: expected 5 rows of 5 numbers")
+    return np.array([finite_numbers(row, 5, f"{path}: matrix[{i}]") for i, row in enumerate(m)])
+
+
+def save_box_correction(W: np.ndarray, path: str | Path = BOX_CORRECTION_FILE, decimals: int = 4) -> None:
+    """Write ``W`` (rounded to ``decimals``) into ``path`` atomically, keeping the file's other keys."""
+    W = np.asarray(W, dtype=float)
+    if W.shape != (5, 5) or not np.isfinite(W).all():
+        raise ValueError(f"box correction: expected a finite 5 x 5 matrix, got shape {W.shape}")
+    path = Path(path)
+    doc = read_json(path) if path.is_file() else {}
+    doc = {k: v for k, v in doc.items() if k != "matrix"} if isinstance(doc, dict) else {}
+    rows = ",\n".join("  [" + ", ".join(f"{round(float(v), decimals):.{decimals}f}" for v in row) + "]" for row in W)
+    head = json.dumps(doc, indent=1)[:-2] + ",\n" if doc else "{\n"
+    atomic_write_text(path, head + f' "matrix": [\n{rows}\n ]\n}}\n')
+
+
+BOX_CORRECTION = load_box_correction()
 
 
 def _visible_extent(pts: np.ndarray, lo_q: float, hi_q: float) -> tuple[np.ndarray, np.ndarray, float]:

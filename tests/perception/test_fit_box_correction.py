@@ -1,7 +1,7 @@
 """scripts/fit_box_correction.py: the refit of geometry.BOX_CORRECTION from matched detections."""
 
 import importlib.util
-import re
+import json
 import sys
 from pathlib import Path
 
@@ -57,17 +57,16 @@ def test_fit_recovers_a_known_correction_and_object_box_applies_it_back():
     assert c_fit < 0.05 and s_fit < 0.05 and s_vis > 10 * s_fit
 
 
-def test_format_and_write_constant_round_trip(tmp_path):
+def test_fit_box_correction_writes_a_data_file_not_geometry_py(tmp_path):
+    """Issue 17: the refit goes into the JSON file geometry.py reads (atomically), the code is not rewritten."""
     W = np.arange(25, dtype=float).reshape(5, 5) / 1e4 - 0.001
-    path = tmp_path / "geometry.py"
-    src = Path(geometry.__file__).read_text()
-    path.write_text(src)
-    fbc.write_constant(W, path)
-    out = path.read_text()
-    block = re.search(r"^BOX_CORRECTION = (np\.array\(\[\n.*?^\]\))$", out, re.M | re.S).group(1)
-    assert np.allclose(eval(block, {"np": np}), np.round(W, 4))
-    pat = re.compile(r"^BOX_CORRECTION = np\.array\(\[\n.*?^\]\)$", re.M | re.S)
-    assert pat.sub("X", out) == pat.sub("X", src)  # nothing else changed
+    path = tmp_path / "box_correction.json"
+    path.write_text(geometry.BOX_CORRECTION_FILE.read_text())
+    geometry.save_box_correction(W, path)
+    assert np.allclose(geometry.load_box_correction(path), np.round(W, 4))
+    assert json.loads(path.read_text())["produced_by"].startswith("PYTHONPATH=. python scripts/fit_box_correction.py")
+    assert "re.compile" not in _SCRIPT.read_text() and "geometry.__file__" not in _SCRIPT.read_text()
+    assert np.array_equal(geometry.BOX_CORRECTION, geometry.load_box_correction())  # the committed file
 
 
 def test_script_runs_on_a_tiny_dataset_and_names_a_missing_split(tiny_dataset, capsys):
