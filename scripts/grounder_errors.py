@@ -27,12 +27,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from nsman.checkpoint import load_module
+from nsman.checkpoint import exit_on_input_error, load_module
 from nsman.data.features import UNMATCHED_ID0, detection_scene, feature_cache_path, load_feature_cache
 from nsman.dsl.answers import answers_match
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
 from nsman.dsl.primitives import Type
+from nsman.models.lit_grounders import LitGrounders
 from nsman.models.neural_backend import NeuralBackend
 from nsman.scene.dataset import load_scenes, questions_path, read_jsonl
 from nsman.scene.graph import SceneGraph, SceneObject
@@ -145,7 +146,7 @@ def main() -> None:
     elif not args.ckpt:
         ap.error("--ckpt is required unless --skip-neural")
     else:
-        module = load_module(args.ckpt)
+        module = load_module(args.ckpt, expect=LitGrounders, make="--ckpt names the grounders stage's checkpoint")
         enc, seg = module.feature_source(args.encoder, args.segmentation)
     ds = Path(args.dataset)
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, args.split))
@@ -253,4 +254,5 @@ def main() -> None:
 
 if __name__ == "__main__":
     np.set_printoptions(precision=3)
-    main()
+    with exit_on_input_error():  # a missing / wrong checkpoint, feature cache or question file: one line, exit 2
+        main()

@@ -21,10 +21,17 @@ from nsman.dsl import execute  # noqa: E402
 from nsman.scene.sample import LayoutConfig, sample_layout  # noqa: E402
 
 
+def positive_int(text: str) -> int:
+    """argparse type: a positive integer (a negative count printed an empty table with exit 0)."""
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenes", type=int, default=500)
-    ap.add_argument("--n-objects", type=int, default=8)
+    ap.add_argument("--scenes", type=positive_int, default=500)
+    ap.add_argument("--n-objects", type=positive_int, default=8)
     ap.add_argument("--mode", choices=["scattered", "crowded"], default="scattered")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)

@@ -1,0 +1,50 @@
+"""Issue 17: every entry point ends a user error with one line naming the culprit and exit 2, no traceback.
+
+One bad input each, run as the user runs it (a subprocess). argparse scripts print their usage line
+before the error line, as argparse does.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from tests.compose import ROOT
+
+CASES = {
+    "train.py": (["train.py", "trainer.max_epochs=abc", "paths.root_dir={t}", "hydra.run.dir={t}/h"],
+                 "trainer.max_epochs expects an integer"),
+    "eval.py": (["eval.py", "task=vqa", "paths.root_dir={t}", "hydra.run.dir={t}/h"],
+                "grounders_ckpt: {t}/checkpoints/mini/grounders.ckpt does not exist"),
+    "extract_features": (["scripts/extract_features.py", "paths.dataset_dir={t}/nods", "hydra.run.dir={t}/h"],
+                         "{t}/nods/meta.json: no such file"),
+    "generate_data": (["scripts/generate_data.py", "workers=abc", "out_dir={t}/ds", "hydra.run.dir={t}/h"],
+                      "workers: expected an integer, got 'abc'"),
+    "generate_questions": (["scripts/generate_questions.py", "scenes=sampled:-3", "out={t}/q.jsonl"],
+                           "scenes: 'sampled:-3'"),
+    "dataset_stats": (["scripts/dataset_stats.py", "{t}/none"], "{t}/none: no questions/*.jsonl"),
+    "grounder_errors": (["scripts/grounder_errors.py", "--ckpt", "{t}/none.ckpt"], "{t}/none.ckpt: no such checkpoint"),
+    "fit_box_correction": (["scripts/fit_box_correction.py", "--dataset", "{t}/nods"], "{t}/nods: no such dataset folder"),
+    "relation_stats": (["scripts/relation_stats.py", "--scenes", "-3"], "--scenes: expected a positive integer"),
+    "benchmark": (["scripts/benchmark.py", "nope"], "unknown benchmark 'nope'"),
+    "python -m nsman.dsl": (["-m", "nsman.dsl", "--scene", "{t}/none.json", "--program", "scene count"],
+                            "{t}/none.json: no such file"),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_entry_point_bad_input_is_one_line_exit_2(name, tmp_path):
+    argv, message = CASES[name]
+    argv = [a.format(t=tmp_path) for a in argv]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl", "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, *argv], cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
+    err = r.stderr.strip()
+    assert r.returncode == 2, err[-2000:]
+    assert "Traceback" not in err, err[-2000:]
+    last = err.splitlines()[-1]
+    assert message.format(t=tmp_path) in last, err[-2000:]
+    lines = [ln for ln in err.splitlines() if not ln.startswith(("usage:", " "))]
+    assert len(lines) == 1, err  # the error line (and, from argparse, its usage lines)
