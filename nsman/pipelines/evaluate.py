@@ -13,6 +13,9 @@ from omegaconf import DictConfig
 def run(cfg: DictConfig) -> dict:
     from nsman.checkpoint import exit_on_input_error
 
+    from nsman.pipelines.train import check_override_types
+
     fn = get_method(cfg.task._target_)
-    with exit_on_input_error():  # a missing checkpoint or cache: say which and how to make it
+    with exit_on_input_error():  # a missing checkpoint or cache, a mistyped setting: say which and how to fix it
+        check_override_types(cfg, "eval")
         return fn(cfg)

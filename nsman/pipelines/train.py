@@ -68,9 +68,9 @@ TEXT_OR_NUMBER = frozenset({"devices", "precision", "num_nodes", "val_check_inte
                             "overfit_batches", "log_every_n_steps"})
 
 
-def check_override_types(cfg: DictConfig) -> None:
+def check_override_types(cfg: DictConfig, config_name: str = "train") -> None:
     """A command-line ``key=value`` whose default is a number (``trainer.max_epochs=abc``, ``model.lr=abc``,
-    ``seed=abc``) is an InputError naming the key, its value and the default, before anything is built
+    ``seed=abc``; eval.py's ``task.n_best=abc``) is a ConfigError naming the key, its value and the default, before anything is built
     (Lightning would end in a bare AssertionError, a module's optimiser in a TypeError mid-fit)."""
     from hydra.core.hydra_config import HydraConfig
 
@@ -87,7 +87,7 @@ def check_override_types(cfg: DictConfig) -> None:
     if not values:
         return
     searchpath = [o for o in hc.overrides.hydra if o.lstrip("+~").startswith("hydra.searchpath")]
-    base = _compose(hc.job.get("config_name") or "train", searchpath + [o for _, o in choose])
+    base = _compose(hc.job.get("config_name") or config_name, searchpath + [o for _, o in choose])
     for key, o in values:
         default, value = OmegaConf.select(base, key, default=None), OmegaConf.select(cfg, key, default=None)
         if key.rsplit(".", 1)[-1] in TEXT_OR_NUMBER or isinstance(default, bool) or not isinstance(default, (int, float)):

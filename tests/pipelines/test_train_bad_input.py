@@ -67,3 +67,12 @@ def test_text_valued_lightning_settings_pass_the_type_check(tmp_path):
 
     check_override_types(_toy(tmp_path, "trainer.devices=auto", "trainer.precision=bf16-mixed", "model.lr=0.01",
                               "trainer.max_epochs=2", "model.hidden=3"))
+
+
+def test_eval_bad_override_type_prints_one_line_exit_2(tmp_path, capsys):
+    from nsman.pipelines.evaluate import run as evaluate
+
+    with pytest.raises(SystemExit) as e:
+        evaluate(compose_config("eval", tmp_path, "task=vqa", "task.n_best=abc"))
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip() == "error: task.n_best=abc: task.n_best expects an integer (default 4), got 'abc'"
