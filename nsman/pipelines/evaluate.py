@@ -12,7 +12,6 @@ from omegaconf import DictConfig
 
 def run(cfg: DictConfig) -> dict:
     from nsman.checkpoint import exit_on_input_error
-
     from nsman.pipelines.train import check_override_types
 
     fn = get_method(cfg.task._target_)
