@@ -1,5 +1,6 @@
 """Issue 17: seeded fuzzing of the readers a user feeds by hand: scene dicts / files (``load_scene``),
-program text (``parse_program`` / ``execute`` / the DSL CLI) and question files (``read_jsonl``). Each
+program text (``parse_program`` / ``execute`` / the DSL CLI), question files (``read_jsonl``) and query text through
+``NSMAN.answer`` (with a stub parser: the trained parser's own tests cover it). Each
 input ends in a result or the reader's one error type naming it, never another exception.
 
 Standard-library ``random`` with fixed seeds (no new dependency); the default run is bounded to a few
@@ -153,9 +154,37 @@ def test_fuzz_dsl_cli_ends_every_bad_input_with_exit_2_or_3(tmp_path, toy_scene,
             assert (rc != 2) or (err.startswith("error: ") and "\n" not in err)
 
 
+def _random_text(rng: random.Random) -> str:
+    pool = ["pick", "up", "the", "red", "mug", "how", "many", "things", "?", ",", "'s", "-", "  ", "\t", "\u00e9",
+            "\u4e2d", "\U0001f600", "\x00", "\ufeff", "[", "]", "scene", "count", "Red", "MUG", "...", "colour"]
+    return "".join(rng.choice(pool) + rng.choice(["", " "]) for _ in range(rng.randint(0, 15)))
+
+
+def _fuzz_nsman_answer(n, toy_scene):
+    """Random text (and a few non-scenes) through NSMAN.answer with the stub parser of tests/models/test_nsman.py:
+    the query path (split_words, query_error, execution) returns a Result with a message, never raises."""
+    from nsman.dsl.backends.symbolic import SymbolicBackend
+    from nsman.models.nsman import NSMAN
+    from tests.models.test_nsman import StubParser
+
+    rng = random.Random(22)
+    model = NSMAN(StubParser({"how many things": "scene count", "the red mug": "scene filter_color[red] unique"}),
+                  SymbolicBackend())
+    for i in range(n):
+        text = _random_text(rng) if i % 7 else rng.choice(["how many things", "the red mug"])
+        scene = toy_scene if i % 11 else rng.choice([None, "no_such_scene", 123])
+        r = model.answer(scene, text)
+        assert r.ok or r.message, (text, scene)
+
+
+def test_fuzz_nsman_answer_with_random_text(toy_scene):
+    _fuzz_nsman_answer(FAST, toy_scene)
+
+
 @pytest.mark.slow
 def test_fuzz_long_profile(tmp_path, toy_scene):
     _fuzz_scene_dicts(SLOW, toy_scene)
     _fuzz_scene_files(SLOW, tmp_path, toy_scene)
     _fuzz_programs(SLOW, toy_scene)
     _fuzz_question_files(SLOW, tmp_path)
+    _fuzz_nsman_answer(SLOW, toy_scene)
