@@ -179,6 +179,14 @@ def scene_from_dict(d: Any, source: str = "scene") -> SceneGraph:
 
 
 def _umask() -> int:
+    """The process umask, read without changing it where Linux shows it (os.umask sets it, briefly, for
+    every thread)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except OSError:
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return mask
