@@ -36,7 +36,7 @@ from nsman.models.components.baselines.nsvqa_seq2seq import END, PAD, SPECIALS, 
 from nsman.models.fit_timer import FitTimer
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import ParseResult
-from nsman.models.reinforce_policy import KeepBestParser, policy_parser
+from nsman.models.reinforce_policy import CarriesParserConfig, KeepBestParser, policy_parser
 from nsman.scene.dataset import load_questions, load_scenes
 
 
@@ -170,7 +170,7 @@ def program_or_error(tokens: list[str]) -> tuple[Program | None, str | None]:
         return None, f"cannot parse the query: invalid program ({e})"
 
 
-class LitNSVQAReinforce(KeepBestParser, FitTimer, NSManModule):
+class LitNSVQAReinforce(CarriesParserConfig, KeepBestParser, FitTimer, NSManModule):
     LOG_NAME = "NS-VQA REINFORCE"
 
     stage = "nsvqa_reinforce"
@@ -190,11 +190,6 @@ class LitNSVQAReinforce(KeepBestParser, FitTimer, NSManModule):
         self._scenes: dict[str, Any] = {}
         self._cache: dict[tuple[str, str], float] = {}
         self.nsvqa = NSMAN(NSVQAParser(self.parser), SymbolicBackend.default())
-
-    def attach_run_config(self, cfg: dict[str, Any]) -> None:
-        if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
-            cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
-        super().attach_run_config(cfg)
 
     def setup(self, stage: str | None = None) -> None:
         if self._scenes or self.trainer is None:

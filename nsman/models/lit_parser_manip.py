@@ -35,9 +35,9 @@ from torchmetrics import MeanMetric
 from nsman.checkpoint import CONFIG_KEY, MissingInput, load_module
 from nsman.dsl.program import canonical_program
 from nsman.models.base import NSManModule
-from nsman.models.lit_parser import ParsedAbstract, example_of
+from nsman.models.lit_parser import example_of
 from nsman.models.parser import Parser
-from nsman.models.reinforce_policy import policy_parser
+from nsman.models.reinforce_policy import DropInParser, policy_parser
 
 MAKE_SOURCE = "python train.py stage=parser (or stage=reinforce)"
 
@@ -51,7 +51,7 @@ def source_parser(parser_ckpts: list[str] | tuple[str, ...] | str) -> str:
     raise MissingInput(f"model.parser_ckpts: none of {', '.join(map(str, paths))} exists; train it first: {MAKE_SOURCE}")
 
 
-class LitParserManip(NSManModule):
+class LitParserManip(DropInParser, NSManModule):
     def __init__(
         self,
         parser_ckpts: list[str] | tuple[str, ...] | str | None = None,
@@ -81,26 +81,6 @@ class LitParserManip(NSManModule):
         self.new_words: list[str] = []
         self._tags: dict[str, list[str]] = {}
         self._frozen: dict[str, Any] = {}  # the tagger (not a parameter)
-
-    # ------------------------------------------------------------------ a drop-in parser checkpoint
-    @property
-    def in_vocab(self):
-        return self.parser.in_vocab
-
-    @property
-    def out_vocab(self):
-        return self.parser.out_vocab
-
-    def parse_abstract(self, queries, batch_size: int = 512) -> list[ParsedAbstract]:
-        return self.parser.parse_abstract(queries, batch_size)
-
-    def parse_abstract_nbest(self, queries, k: int, batch_size: int = 128) -> list[list[ParsedAbstract]]:
-        return self.parser.parse_abstract_nbest(queries, k, batch_size)
-
-    def attach_run_config(self, cfg: dict[str, Any]) -> None:
-        if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
-            cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
-        super().attach_run_config(cfg)
 
     # ------------------------------------------------------------------ accuracy with the tagger's tags
     def _tag(self, records: list[dict]) -> None:

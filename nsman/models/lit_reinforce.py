@@ -48,15 +48,15 @@ from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.lit_grounders import LitGrounders
-from nsman.models.lit_parser import ParsedAbstract, example_of
+from nsman.models.lit_parser import example_of
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
-from nsman.models.reinforce_policy import KeepBestParser, policy_parser
+from nsman.models.reinforce_policy import DropInParser, KeepBestParser, policy_parser
 from nsman.scene.dataset import load_questions
 
 
-class LitReinforce(KeepBestParser, NSManModule):
+class LitReinforce(DropInParser, KeepBestParser, NSManModule):
     def __init__(
         self,
         parser_ckpt: str | None = None,
@@ -91,26 +91,6 @@ class LitReinforce(KeepBestParser, NSManModule):
         self._queries: dict[str, Abstracted | None] = {}
         self._tags: dict[str, list[str]] = {}  # question id -> the tagger's (or gold) tags, tagged once
         self._frozen: dict[str, Any] = {}  # tagger, grounders, the NSMAN model (not parameters)
-
-    # ------------------------------------------------------------------ a drop-in parser checkpoint
-    @property
-    def in_vocab(self):
-        return self.parser.in_vocab
-
-    @property
-    def out_vocab(self):
-        return self.parser.out_vocab
-
-    def parse_abstract(self, queries: list[Abstracted], batch_size: int = 512) -> list[ParsedAbstract]:
-        return self.parser.parse_abstract(queries, batch_size)
-
-    def parse_abstract_nbest(self, queries: list[Abstracted], k: int, batch_size: int = 128) -> list[list[ParsedAbstract]]:
-        return self.parser.parse_abstract_nbest(queries, k, batch_size)
-
-    def attach_run_config(self, cfg: dict[str, Any]) -> None:
-        if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
-            cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
-        super().attach_run_config(cfg)
 
     # ------------------------------------------------------------------ frozen parts, prepared once
     def setup(self, stage: str | None = None) -> None:

@@ -1,8 +1,11 @@
-"""The policy of a REINFORCE stage: the parser it starts from, and the best weights it ends with.
+"""The policy of a stage that fine-tunes a parser: the parser it starts from, what its checkpoint
+says about it, and the best weights it ends with.
 
-Shared by NS-MAN's REINFORCE (:class:`~nsman.models.lit_reinforce.LitReinforce`) and NS-VQA's
-(:class:`~nsman.models.lit_nsvqa_parser.LitNSVQAReinforce`). :func:`policy_parser` builds the parser
-to fine-tune; :class:`KeepBestParser` (the module has ``self.parser``, a ``val/acc`` MeanMetric
+Shared by NS-MAN's REINFORCE (:class:`~nsman.models.lit_reinforce.LitReinforce`), NS-VQA's
+(:class:`~nsman.models.lit_nsvqa_parser.LitNSVQAReinforce`) and the manipulation fine-tune
+(:class:`~nsman.models.lit_parser_manip.LitParserManip`). :func:`policy_parser` builds the parser
+to fine-tune; :class:`CarriesParserConfig` writes that parser's own config into the stage's checkpoint;
+:class:`DropInParser` lets the checkpoint load wherever a parser checkpoint does; :class:`KeepBestParser` (the module has ``self.parser``, a ``val/acc`` MeanMetric
 ``self.acc`` and a ``keep_best`` hyper-parameter, and calls :meth:`KeepBestParser.remember_start` with
 the accuracy before the first update: the start counts as a candidate) ends with the parser weights
 of the best val accuracy.
@@ -38,6 +41,38 @@ def policy_parser(parser_module: Any, parser_ckpt: str | None, make: str) -> nn.
         if module_cfg is not None:
             parser.attach_run_config({"module": dict(module_cfg)})
     return parser
+
+
+class CarriesParserConfig:
+    """The stage's checkpoint carries the fine-tuned parser's own module config (``module.parser_module``,
+    set as ``self._parser_module`` in ``__init__``), so it rebuilds the parser without the checkpoint it
+    started from."""
+
+    _parser_module: dict | None = None
+
+    def attach_run_config(self, cfg: dict[str, Any]) -> None:
+        if self._parser_module is not None and "module" in cfg and "parser_module" not in (cfg["module"] or {}):
+            cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
+        super().attach_run_config(cfg)
+
+
+class DropInParser(CarriesParserConfig):
+    """NS-MAN's parsing interface of ``self.parser`` (a :class:`~nsman.models.lit_parser.LitParser`), so the
+    stage's checkpoint is a drop-in parser checkpoint (:meth:`nsman.models.parser.Parser.from_checkpoints`)."""
+
+    @property
+    def in_vocab(self):
+        return self.parser.in_vocab
+
+    @property
+    def out_vocab(self):
+        return self.parser.out_vocab
+
+    def parse_abstract(self, queries, batch_size: int = 512):
+        return self.parser.parse_abstract(queries, batch_size)
+
+    def parse_abstract_nbest(self, queries, k: int, batch_size: int = 128):
+        return self.parser.parse_abstract_nbest(queries, k, batch_size)
 
 
 class KeepBestParser:
