@@ -14,8 +14,27 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # noqa: E402
+
+MODELS = ("san", "rn", "film")
+
+
+def parse_args(argv: list[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for a in argv:
+        k, sep, v = a.partition("=")
+        if not sep or k not in ("data", "split"):
+            raise ConfigError(f"usage: python scripts/baseline_image_ablation.py [data=mini] [split=val]; got {a!r}")
+        out[k] = v
+    return out
+
 
 def main(argv: list[str]) -> None:
+    with exit_on_input_error():  # a bad argument, no checkpoint, a missing questions file: one line, exit 2
+        run(argv)
+
+
+def run(argv: list[str]) -> None:
     import torch
 
     from nsman.checkpoint import load_module
@@ -24,13 +43,17 @@ def main(argv: list[str]) -> None:
     from nsman.dsl.answers import answers_match
     from nsman.scene.dataset import load_questions
 
-    args = dict(a.split("=", 1) for a in argv)
+    args = parse_args(argv)
     data, split = args.get("data", "mini"), args.get("split", "val")
     torch.set_num_threads(1)
+    ckpt_dir = ROOT / "checkpoints" / data
+    if not any((ckpt_dir / f"{m}.ckpt").is_file() for m in MODELS):  # nothing to score (printed three notes, exit 0)
+        raise MissingInput(f"no holistic checkpoint: {ckpt_dir}/{{{','.join(MODELS)}}}.ckpt; train one first: "
+                           f"python train.py stage=san data={data}")
     dataset = ROOT / "data" / data
     records = [r for r in load_questions(dataset, split) if r["task"] in CLOSED_TASKS]
-    for name in ("san", "rn", "film"):
-        ckpt = ROOT / "checkpoints" / data / f"{name}.ckpt"
+    for name in MODELS:
+        ckpt = ckpt_dir / f"{name}.ckpt"
         if not ckpt.is_file():
             print(f"{name}: no {ckpt} (python train.py stage={name} data={data})")
             continue

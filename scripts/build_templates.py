@@ -485,6 +485,10 @@ def render(doc: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv:  # it takes none (an argument was ignored and the templates rewritten)
+        print(f"error: build_templates.py takes no arguments, got {' '.join(argv)!r}", file=sys.stderr)
+        return 2
     TEMPLATE_DIR.mkdir(exist_ok=True)
     for family, doc in build().items():
         (TEMPLATE_DIR / f"{family}.json").write_text(render(doc), encoding="utf-8")

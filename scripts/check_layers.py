@@ -1,6 +1,6 @@
 """Fail when a module of ``nsman`` imports from a higher layer, or when modules import each other.
 
-    python scripts/check_layers.py            # prints every violation; exit 1 if any, else 0
+    python scripts/check_layers.py            # prints every violation; exit 1 if any, else 0 (2: an argument)
 
 The layers (DESIGN.md section 2, docs/design.md), lowest first; a module may import its own layer
 and the layers below it, never one above:
@@ -140,6 +140,9 @@ def cycles(graph: dict[str, set[str]]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
+    if argv:  # it takes none (an argument was ignored: a path meant to narrow the check checked everything)
+        print(f"error: check_layers.py takes no arguments, got {' '.join(argv)!r}", file=sys.stderr)
+        return 2
     upward, cyc, n = check()
     for line in upward:
         print(line)

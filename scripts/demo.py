@@ -30,6 +30,8 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("TRANSFORMERS_VERBOSITY", "error")  # no weight-loading reports between the tables
 os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 
+from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
+
 DATA = "mini"
 ENCODER = "efficientnet_lite0"
 SEGMENTATION = "depth"
@@ -107,7 +109,7 @@ def downstream(todo: list[Step], names: list[str]) -> set[str]:
     known = {s.name.split()[0] for s in todo} | {s.name for s in todo}
     bad = [n for n in names if n not in known]
     if bad:
-        raise SystemExit(f"demo: unknown step(s) {', '.join(bad)}; steps: {', '.join(s.name for s in todo)}")
+        raise ConfigError(f"demo: --rerun: unknown step(s) {', '.join(bad)}; steps: {', '.join(s.name for s in todo)}")
     out = {s.name for s in todo if s.name in names or s.name.split()[0] in names}
     changed = True
     while changed:
@@ -219,9 +221,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", default=DATA)
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    print(f"NS-MAN demo on data={args.data}: generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
     todo = steps(args.data, not args.no_gen_test)
-    force = True if args.force else downstream(todo, args.rerun)
+    with exit_on_input_error():  # --rerun <no such step>: one line, exit 2
+        force = True if args.force else downstream(todo, args.rerun)
+    print(f"NS-MAN demo on data={args.data}: generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
     times = run_steps(todo, max(1, args.jobs), force, ROOT / "outputs" / "demo")
     print()
     show_trace(args.data)

@@ -24,21 +24,40 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
+
+
+def parse_args(argv: list[str]) -> dict:
+    """key=value arguments; a bad one is a ConfigError naming it before anything is loaded."""
+    args = {"ckpt_dir": "checkpoints/mini", "parser": None, "seed": "0", "scene": "scattered", "robot": "true", "script": None,
+            "out": "outputs/interact"}
+    for a in argv:
+        k, eq, v = a.partition("=")
+        if not eq or k not in args:
+            raise ConfigError(f"interact: expected key=value with key in {', '.join(args)}, got {a!r}")
+        args[k] = v
+    if not args["seed"].isdigit():
+        raise ConfigError(f"interact: seed={args['seed']!r}: expected a non-negative integer")
+    for k, allowed in {"scene": ("scattered", "crowded"), "robot": ("true", "false")}.items():
+        if args[k] not in allowed:
+            raise ConfigError(f"interact: {k}={args[k]!r} is not one of {', '.join(allowed)}")
+    if args["script"] and not Path(args["script"]).is_file():
+        raise ConfigError(f"interact: script={args['script']}: no such file")
+    return args
+
 
 def main(argv: list[str] | None = None) -> int:
+    with exit_on_input_error():  # a bad argument or a missing checkpoint: one line, exit 2
+        return run(parse_args(sys.argv[1:] if argv is None else argv))
+
+
+def run(args: dict) -> int:
     import imageio.v2 as iio
 
     from nsman.interact import Dialogue
     from nsman.robot.env import TabletopEnv
     from nsman.robot.trials import load_model
 
-    args = {"ckpt_dir": "checkpoints/mini", "parser": None, "seed": "0", "scene": "scattered", "robot": "true", "script": None,
-            "out": "outputs/interact"}
-    for a in (sys.argv[1:] if argv is None else argv):
-        k, _, v = a.partition("=")
-        if k not in args:
-            raise SystemExit(f"interact: unknown argument {k!r} (known: {', '.join(args)})")
-        args[k] = v
     model, enc_cfg, parser_ckpt = load_model(args["ckpt_dir"], parser=args["parser"])
     print(f"parser: {parser_ckpt}")
     env = TabletopEnv(encoder_cfg=enc_cfg)

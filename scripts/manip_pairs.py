@@ -30,6 +30,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "egl")
 
+from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
+
 DEFAULTS = {"data": "mini", "scenes": "50", "per_scene": "10", "held_out": "20", "seed": "1000",
             "held_out_seed": "2000", "out_dir": None}
 
@@ -63,13 +65,24 @@ def _write_jsonl(path: Path, rows: list[dict]) -> None:
     tmp.replace(path)
 
 
-def main(argv: list[str] | None = None) -> int:
+def parse_args(argv: list[str]) -> dict:
+    """key=value arguments; a bad one is a ConfigError naming it (``scenes=abc`` was a ValueError traceback)."""
     args = dict(DEFAULTS)
-    for a in sys.argv[1:] if argv is None else argv:
+    for a in argv:
         k, eq, v = a.partition("=")
         if not eq or k not in args:
-            raise SystemExit(f"manip_pairs: expected key=value with key in {', '.join(args)}, got {a!r}")
+            raise ConfigError(f"manip_pairs: expected key=value with key in {', '.join(args)}, got {a!r}")
         args[k] = v
+    for k in ("scenes", "per_scene", "held_out", "seed", "held_out_seed"):
+        if not args[k].isdigit() or (k in ("scenes", "per_scene") and int(args[k]) < 1):
+            kind = "a positive" if k in ("scenes", "per_scene") else "a non-negative"
+            raise ConfigError(f"manip_pairs: {k}={args[k]!r}: expected {kind} integer")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    with exit_on_input_error():  # a bad argument: one line, exit 2
+        args = parse_args(sys.argv[1:] if argv is None else argv)
     out = Path(args["out_dir"] or ROOT / "data" / args["data"] / "manip")
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

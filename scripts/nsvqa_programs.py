@@ -17,6 +17,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
+
 OPTIONS = ("data", "split", "ckpt", "top", "out")
 
 
@@ -25,8 +27,10 @@ def parse_args(argv: list[str]) -> dict[str, str]:
     for a in argv:
         k, sep, v = a.partition("=")
         if not sep or k not in OPTIONS:
-            raise SystemExit(f"usage: python scripts/nsvqa_programs.py [{'=... '.join(OPTIONS)}=...]; got {a!r}")
+            raise ConfigError(f"usage: python scripts/nsvqa_programs.py [{'=... '.join(OPTIONS)}=...]; got {a!r}")
         out[k] = v
+    if not out.get("top", "3").isdigit() or int(out.get("top", "3")) < 1:
+        raise ConfigError(f"top={out['top']!r}: expected a positive integer")
     return out
 
 
@@ -65,9 +69,14 @@ def markdown(rows: list[dict], title: str) -> str:
 
 
 def main(argv: list[str]) -> None:
+    with exit_on_input_error():  # a bad argument, a missing or wrong checkpoint, a missing questions file: one line, exit 2
+        run(argv)
+
+
+def run(argv: list[str]) -> None:
     import torch
 
-    from nsman.checkpoint import InputError, load_module, require_file
+    from nsman.checkpoint import CheckpointError, load_module, require_file
     from nsman.scene.dataset import load_questions
 
     args = parse_args(argv)
@@ -75,15 +84,12 @@ def main(argv: list[str]) -> None:
     ckpt = args.get("ckpt") or f"checkpoints/{data}/nsvqa_reinforce.ckpt"
     out = Path(args.get("out") or f"outputs/tables/nsvqa_programs_{data}_{split}_{Path(ckpt).stem}.md")
     torch.set_num_threads(1)
-    try:
-        require_file(ROOT / ckpt, "ckpt", f"train it first: python train.py stage=nsvqa_reinforce data={data}")
-        records = load_questions(ROOT / "data" / data, split)
-    except InputError as e:
-        raise SystemExit(f"error: {e}") from None
+    require_file(ROOT / ckpt, "ckpt", f"train it first: python train.py stage=nsvqa_reinforce data={data}")
+    records = load_questions(ROOT / "data" / data, split)
     module = load_module(ROOT / ckpt)  # ROOT / an absolute path is that path
     parser = getattr(module, "parser", module)  # a REINFORCE module holds the generator it fine-tuned
     if not hasattr(parser, "parse_tokens"):
-        raise SystemExit(f"error: ckpt: {ckpt} is not an NS-VQA program generator ({type(module).__name__})")
+        raise CheckpointError(f"ckpt: {ckpt} is not an NS-VQA program generator ({type(module).__name__})")
     predicted = parser.parse_tokens([r["words"] for r in records])
     text = markdown(summarise(records, predicted, int(args.get("top", 3))),
                     f"NS-VQA programs on {data}/{split} ({len(records)} questions; {ckpt})")

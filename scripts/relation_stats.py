@@ -18,7 +18,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from nsman.domain.spatial import HYPER_RELATIONS, LOCATIONS, RELATIONS  # noqa: E402
 from nsman.dsl import execute  # noqa: E402
-from nsman.scene.sample import LayoutConfig, sample_layout  # noqa: E402
+from nsman.scene.sample import LayoutConfig, LayoutError, sample_layout  # noqa: E402
 
 
 def positive_int(text: str) -> int:
@@ -28,10 +28,17 @@ def positive_int(text: str) -> int:
     return int(text)
 
 
+def object_count(text: str) -> int:
+    """argparse type: at least 2 objects (relations are shares of ordered pairs: 1 object divided by zero)."""
+    if not text.isdigit() or int(text) < 2:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 2 (relations hold between pairs), got {text!r}")
+    return int(text)
+
+
 def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--scenes", type=positive_int, default=500)
-    ap.add_argument("--n-objects", type=positive_int, default=8)
+    ap.add_argument("--n-objects", type=object_count, default=8)
     ap.add_argument("--mode", choices=["scattered", "crowded"], default="scattered")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -41,7 +48,10 @@ def main(argv: list[str]) -> int:
     hyp = np.zeros(len(HYPER_RELATIONS))
     loc_ok = np.zeros(len(LOCATIONS))
     for _ in range(args.scenes):
-        s = sample_layout(rng, LayoutConfig(n_objects=n, mode=args.mode))
+        try:
+            s = sample_layout(rng, LayoutConfig(n_objects=n, mode=args.mode))
+        except LayoutError as e:  # more objects than the catalogue holds or the table fits
+            ap.error(f"--n-objects {n}: {e}")
         rel += s.relations.sum(axis=(1, 2)) / (n * (n - 1))
         hyp += s.hyper_relations.sum(axis=(1, 2, 3)) / max(1, n * (n - 1) * (n - 2))
         loc_ok += [execute(f"scene locate[{loc}]", s, trace=False).ok for loc in LOCATIONS]

@@ -30,6 +30,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # noqa: E402
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS  # noqa: E402
 
 CLOSED = ("Count", "Exist", "Compare Number", "Compare Attribute", "Query")
@@ -50,6 +51,7 @@ PAPER_TABLE4 = {  # paper.tex, Table 4 (gen-test: unseen category / colour / mat
 HOLISTIC = ("san", "rn", "film")
 NSVQA = ("nsvqa_scene", "nsvqa_parser", "nsvqa_reinforce")
 NSMAN = ("grounders", "tagger", "reinforce")  # what eval task=vqa reads (parser: reinforce's init)
+MODELS = ("majority", *HOLISTIC, "nsvqa", "nsman")  # the rows models= may name
 
 
 def parse_args(argv: list[str]) -> dict[str, str]:
@@ -57,9 +59,16 @@ def parse_args(argv: list[str]) -> dict[str, str]:
     for a in argv:
         k, sep, v = a.partition("=")
         if not sep or k not in out:
-            raise SystemExit(f"usage: python scripts/reproduce.py table=2|4 data=mini [retrain=false] [n_questions=N] "
-                             f"[models=san,rn,...]; got {a!r}")
+            raise ConfigError(f"usage: python scripts/reproduce.py table=2|4 data=mini [retrain=false] [n_questions=N] "
+                              f"[models=san,rn,...]; got {a!r}")
         out[k] = v
+    if out["table"] not in ("2", "4"):
+        raise ConfigError(f"table={out['table']!r}: expected 2 or 4")
+    if out["n_questions"] and (not out["n_questions"].isdigit() or int(out["n_questions"]) < 1):
+        raise ConfigError(f"n_questions={out['n_questions']!r}: expected a positive integer")
+    bad = sorted({m for m in out["models"].split(",") if m} - set(MODELS))
+    if bad:
+        raise ConfigError(f"models: unknown {', '.join(bad)} (known: {', '.join(MODELS)})")
     return out
 
 
@@ -243,13 +252,16 @@ def markdown(table: int, data: str, rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    with exit_on_input_error():  # a bad argument, a missing dataset or feature cache: one line, exit 2
+        run(sys.argv[1:] if argv is None else argv)
+
+
+def run(argv: list[str]) -> None:
     import torch
 
     torch.set_num_threads(1)
-    args = parse_args(sys.argv[1:] if argv is None else argv)
+    args = parse_args(argv)
     table, data = int(args["table"]), args["data"]
-    if table not in (2, 4):
-        raise SystemExit("table=2 or table=4")
     models = {m for m in args["models"].split(",") if m}
     flag = args["retrain"].lower()
     retrain: bool | set[str] = True if flag in ("1", "true", "yes") else {s for s in flag.split(",") if s not in ("", "0", "false", "no")}
@@ -263,11 +275,11 @@ def main(argv: list[str] | None = None) -> None:
         stages += list(NSMAN)
     dataset = ROOT / "data" / data
     if not (dataset / "meta.json").is_file():
-        raise SystemExit(f"error: no dataset {dataset}; generate it first: python scripts/generate_data.py data={data}")
+        raise MissingInput(f"no dataset {dataset}; generate it first: python scripts/generate_data.py data={data}")
     detections = dataset / "features" / "efficientnet_lite0-depth" / "train.pt"
     if not detections.is_file():
-        raise SystemExit(f"error: no {detections} (NS-VQA's and NS-MAN's detections); extract it first: python "
-                         f"scripts/extract_features.py data={data} encoder=efficientnet_lite0 segmentation=depth")
+        raise MissingInput(f"no {detections} (NS-VQA's and NS-MAN's detections); extract it first: python "
+                           f"scripts/extract_features.py data={data} encoder=efficientnet_lite0 segmentation=depth")
     new: dict = {}
     ensure_checkpoints(stages, data, retrain, new)
     times.update(new)

@@ -30,6 +30,8 @@ sys.path.insert(0, str(ROOT))
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
+from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
+
 
 def parse_args(argv: list[str]) -> dict:
     args = {"task": "grasp", "trials": "20", "ckpt_dir": "checkpoints/mini", "parser": None, "oracle": "none", "seed": "0",
@@ -45,24 +47,45 @@ def parse_args(argv: list[str]) -> dict:
                 next(it)
             continue
         if "=" not in a:
-            raise SystemExit(f"robot_trials: expected key=value or --video, got {a!r}")
+            raise ConfigError(f"robot_trials: expected key=value or --video, got {a!r}")
         k, v = a.split("=", 1)
         if k not in args:
-            raise SystemExit(f"robot_trials: unknown argument {k!r} (known: {', '.join(args)})")
+            raise ConfigError(f"robot_trials: unknown argument {k!r} (known: {', '.join(args)})")
         args[k] = v
+    check_args(args)
     return args
 
 
+def check_args(args: dict) -> None:
+    """A bad value is a ConfigError naming it before anything is loaded (``trials=abc`` was a ValueError traceback)."""
+    from nsman.robot.skills import GRASP_SELECT
+    from nsman.robot.trials import TASKS
+
+    if args["task"] not in TASKS:
+        raise ConfigError(f"robot_trials: task={args['task']!r} is not one of {', '.join(TASKS)}")
+    for k in ("trials", "threads", "seed"):
+        v = args[k]
+        if not v.isdigit() or (k != "seed" and int(v) < 1):
+            raise ConfigError(f"robot_trials: {k}={v!r}: expected a {'non-negative' if k == 'seed' else 'positive'} integer")
+    choices = {"oracle": ("none", "parse", "grounding"), "grasp": GRASP_SELECT, "resume": ("true", "false")}
+    for k, allowed in choices.items():
+        if args[k] not in allowed:
+            raise ConfigError(f"robot_trials: {k}={args[k]!r} is not one of {', '.join(allowed)}")
+
+
 def main(argv: list[str] | None = None) -> int:
+    with exit_on_input_error():  # a bad argument or a missing checkpoint: one line, exit 2
+        return run(sys.argv[1:] if argv is None else argv)
+
+
+def run(argv: list[str]) -> int:
     import torch
 
-    from nsman.robot.trials import SPLITS, TASKS, TrialRunner, load_model, table5, table6, write_outputs
+    from nsman.robot.trials import SPLITS, TrialRunner, load_model, table5, table6, write_outputs
     from nsman.robot.video import VideoRecorder
 
-    a = parse_args(sys.argv[1:] if argv is None else argv)
+    a = parse_args(argv)
     task, n = a["task"], int(a["trials"])
-    if task not in TASKS:
-        raise SystemExit(f"robot_trials: task={task!r} is not one of {', '.join(TASKS)}")
     torch.set_num_threads(int(a["threads"]))
     oracle = None if a["oracle"] == "none" else a["oracle"]
     model, enc_cfg, parser_ckpt = (None, None, None)

@@ -381,7 +381,7 @@ def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None 
     first of parser_manip / reinforce / parser that exists: the manipulation fine-tune is the robot's
     parser), with the SceneEncoder config the grounders' features were extracted with.
     Returns (model, encoder_cfg, the parser checkpoint used)."""
-    from nsman.checkpoint import load_module
+    from nsman.checkpoint import MissingInput, load_module
     from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
@@ -392,7 +392,7 @@ def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None 
         (d / f"{s}.ckpt" for s in PARSER_STAGES if (d / f"{s}.ckpt").is_file()), d / "parser.ckpt")
     for p in (*need.values(), parser_ckpt):
         if not p.is_file():
-            raise FileNotFoundError(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")
+            raise MissingInput(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")
     grounders = load_module(need["grounders"])
     encoder, segmentation = grounders.feature_source(None, None)
     lang = Parser.from_checkpoints(need["tagger"], parser_ckpt)

@@ -489,7 +489,8 @@ def validate_dataset(root: str | os.PathLike) -> dict[str, int]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m nsman.world.dataset validate data/mini``: check a generated dataset."""
+    """``python -m nsman.world.dataset validate data/mini``: check a generated dataset (exit 0; 2 with one line
+    naming the first bad file)."""
     import argparse
     import sys
 
@@ -499,9 +500,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         counts = validate_dataset(args.root)
-    except InputError as e:  # a scene file, an image, meta.json
+    except InputError as e:  # a scene file, an image, meta.json: a user error like every entry point's, exit 2
         print(f"invalid: {e}", file=sys.stderr)
-        return 1
+        return 2
     print(f"{args.root}: all scenes valid ({', '.join(f'{s} {n}' for s, n in counts.items())})")
     return 0
 
