@@ -96,25 +96,36 @@ def load_feature_cache(path: str | Path) -> FeatureCache:
         raw = torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
         raise FeatureCacheError(f"{path}: cannot read ({type(e).__name__})") from None
-    if not isinstance(raw, dict) or raw.get("version") != FORMAT_VERSION:
-        raise FeatureCacheError(f"{path}: version: expected {FORMAT_VERSION}, got {raw.get('version') if isinstance(raw, dict) else type(raw).__name__}")
+    version = raw.get("version") if isinstance(raw, dict) else None
+    if type(version) is not int or version != FORMAT_VERSION:  # (a tensor's != is a tensor)
+        raise FeatureCacheError(f"{path}: version: expected {FORMAT_VERSION}, got "
+                                f"{f'{version!r:.40}' if isinstance(raw, dict) else type(raw).__name__}")
     meta = raw.get("meta")
     if not isinstance(meta, dict) or "dim" not in meta:
         raise FeatureCacheError(f"{path}: meta.dim: missing")
-    dim = int(meta["dim"])
+    dim = meta["dim"]
+    if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:  # 'abc', nan: ValueError from int()
+        raise FeatureCacheError(f"{path}: meta.dim: expected a positive integer, got {dim!r:.40}")
+    raw_scenes = raw.get("scenes", {})
+    if not isinstance(raw_scenes, dict):  # a list, None: AttributeError 'items'
+        raise FeatureCacheError(f"{path}: scenes: expected a mapping scene id -> tensors, got {type(raw_scenes).__name__}")
     scenes = {}
-    for sid, s in raw.get("scenes", {}).items():
-        where = f"{path}: scenes[{sid!r}]"
-        try:
-            ids, vis, boxes = s["object_ids"], s["visual"], s["boxes"]
-        except (KeyError, TypeError):
-            raise FeatureCacheError(f"{where}: needs object_ids, visual and boxes") from None
+    for sid, s in raw_scenes.items():
+        where = f"{path}: scenes[{sid!r:.60}]"
+        if not isinstance(s, dict) or not {"object_ids", "visual", "boxes"} <= s.keys():
+            raise FeatureCacheError(f"{where}: needs object_ids, visual and boxes")
+        ids, vis, boxes, grasps = s["object_ids"], s["visual"], s["boxes"], s.get("grasps")
+        for name, t, ndim in (("object_ids", ids, 1), ("visual", vis, 2), ("boxes", boxes, 2), ("grasps", grasps, 2)):
+            if name == "grasps" and t is None:
+                continue
+            if not isinstance(t, torch.Tensor) or t.dim() != ndim:  # a list, None, a 0-d tensor: AttributeError / IndexError
+                got = f"a {t.dim()}-d tensor" if isinstance(t, torch.Tensor) else type(t).__name__
+                raise FeatureCacheError(f"{where}.{name}: expected a {ndim}-d tensor, got {got}")
         n = ids.shape[0]
         if vis.shape != (n, dim):
             raise FeatureCacheError(f"{where}.visual: shape {tuple(vis.shape)}, expected ({n}, {dim})")
         if boxes.shape != (n, 6):
             raise FeatureCacheError(f"{where}.boxes: shape {tuple(boxes.shape)}, expected ({n}, 6)")
-        grasps = s.get("grasps")
         if grasps is not None and grasps.shape != (n, 5):
             raise FeatureCacheError(f"{where}.grasps: shape {tuple(grasps.shape)}, expected ({n}, 5)")
         scenes[sid] = SceneFeatures(sid, ids.long(), vis.float(), boxes.float(), None if grasps is None else grasps.float())
