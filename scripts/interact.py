@@ -102,6 +102,9 @@ def run(args: dict) -> int:
             break
         if text.startswith(":scene"):
             parts = text.split()
+            if len(parts) > 1 and not parts[1].isdigit():  # was a ValueError that ended the session
+                print(f"robot> :scene takes a seed (a non-negative integer), got {parts[1]!r}")
+                continue
             perceived = new_scene(int(parts[1]) if len(parts) > 1 else int(args["seed"]) + 1)
             dialogue.reset(perceived)
             continue
