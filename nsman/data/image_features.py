@@ -187,14 +187,17 @@ def main(argv: list[str] | None = None) -> None:
     """``python -m nsman.data.image_features data/mini [encoder] [splits...]``: extract the caches."""
     import sys
 
+    from nsman.checkpoint import exit_on_input_error
+
     args = list(sys.argv[1:] if argv is None else argv)
     torch.set_num_threads(1)
     dataset = args[0] if args else "data/mini"
     encoder = args[1] if len(args) > 1 else "efficientnet_lite0"
     splits = args[2:] or ["train", "val", "gen_test"]
-    for split, path in ensure_image_features(dataset, encoder, splits).items():
-        f = load_image_features(path)
-        print(f"{split}: {len(f.scene_ids)} scenes, feature map {f.shape} (C, h, w) at {path}")
+    with exit_on_input_error():
+        for split, path in ensure_image_features(dataset, encoder, splits).items():
+            f = load_image_features(path)
+            print(f"{split}: {len(f.scene_ids)} scenes, feature map {f.shape} (C, h, w) at {path}")
 
 
 if __name__ == "__main__":

@@ -97,17 +97,19 @@ def main(argv: list[str] | None = None) -> int:
     import os
 
     os.environ.setdefault("MUJOCO_GL", "egl")
+    from nsman.checkpoint import ConfigError, exit_on_input_error
     from nsman.perception.scene_encoder import SceneEncoder
     from nsman.robot.trials import load_model
 
     args = {"ckpt_dir": "checkpoints/mini", "parser": None}
-    for a in (sys.argv[1:] if argv is None else argv):
-        k, _, v = a.partition("=")
-        if k not in args:
-            raise SystemExit(f"freeform: unknown argument {k!r}")
-        args[k] = v
-    model, enc_cfg, parser_ckpt = load_model(args["ckpt_dir"], parser=args["parser"])
-    out = evaluate(model, SceneEncoder(enc_cfg))
+    with exit_on_input_error():
+        for a in (sys.argv[1:] if argv is None else argv):
+            k, sep, v = a.partition("=")
+            if k not in args or not sep:
+                raise ConfigError(f"python -m nsman.robot.freeform: unknown argument {a!r} (options: ckpt_dir=, parser=)")
+            args[k] = v
+        model, enc_cfg, parser_ckpt = load_model(args["ckpt_dir"], parser=args["parser"])
+        out = evaluate(model, SceneEncoder(enc_cfg))
     print(f"free-form instructions ({FREEFORM}), parser {parser_ckpt}")
     print("| task | n | Pars.Acc | Prog.Acc (GT scene) | Grounded (perceived scene) |\n|---|---|---|---|---|")
     tot = {"n": 0, "parse": 0, "program": 0, "grounded": 0}

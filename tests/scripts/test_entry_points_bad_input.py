@@ -57,6 +57,14 @@ CASES = {
     "check_layers unknown argument": (["scripts/check_layers.py", "nsman/dsl"],
                                       "check_layers.py takes no arguments, got 'nsman/dsl'"),
     "demo --rerun bogus": (["scripts/demo.py", "--rerun", "bogus"], "--rerun: unknown step(s) bogus"),
+    "python -m nsman.scene.sample too many objects": (["-m", "nsman.scene.sample", "--n-objects", "1000", "--out",
+                                                       "{t}/s.json"], "n_objects: 1000 exceeds the 58 instances"),
+    "python -m nsman.robot.freeform missing checkpoint": (["-m", "nsman.robot.freeform", "ckpt_dir={t}/ck"],
+                                                          "{t}/ck/tagger.ckpt: missing; train the stages first"),
+    "python -m nsman.robot.freeform unknown argument": (["-m", "nsman.robot.freeform", "seed=3"],
+                                                        "unknown argument 'seed=3'"),
+    "python -m nsman.data.image_features no dataset": (["-m", "nsman.data.image_features", "{t}/nodata"],
+                                                       "{t}/nodata/scenes/train: no such split folder"),
 }
 
 
