@@ -127,7 +127,10 @@ def _run(cfg: DictConfig) -> dict:
     trainer: pl.Trainer = instantiate(
         cfg.trainer, logger=_instantiate_group(cfg.get("logger")) or False, callbacks=_instantiate_group(cfg.get("callbacks"))
     )
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    try:
+        trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    finally:
+        finish_wandb_runs(trainer)
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items()}
     out = {"metrics": metrics}
     if not trainer.fast_dev_run:
@@ -139,6 +142,19 @@ def _run(cfg: DictConfig) -> dict:
     if metrics:
         print("final metrics: " + ", ".join(f"{k}={v:.4f}" for k, v in sorted(metrics.items())))
     return out
+
+
+def finish_wandb_runs(trainer: pl.Trainer) -> None:
+    """End the stage's wandb run (``logger=wandb``), which writes its summary (``files/wandb-summary.json``).
+
+    Lightning's WandbLogger leaves the run open and reuses an open run for the next logger, so without
+    this every stage of an experiment, and every job of an in-process multirun, would log into the first
+    stage's run."""
+    from lightning.pytorch.loggers import WandbLogger
+
+    for lg in trainer.loggers:
+        if isinstance(lg, WandbLogger) and trainer.is_global_zero and lg._experiment is not None:
+            lg._experiment.finish()
 
 
 def hand_over_checkpoint(trainer: pl.Trainer, ckpt: Path) -> None:

@@ -95,3 +95,70 @@ def test_settings_changed_ignores_paths_and_what_a_module_adds():
     old["trainer"]["max_epochs"], old["seed"] = 3, 1
     del old["datamodule"]["n"]
     assert settings_changed(new, old) == ["datamodule.n: '(absent)' -> 3", "trainer.max_epochs: 3 -> 2", "seed: 1 -> 0"]
+
+
+
+def wandb_records(run_dir: Path) -> list:
+    """The records of an offline wandb run (``run-<id>.wandb``: wandb's LevelDB-log framing of protobuf
+    Records, 32 KiB blocks of ``crc32 | length | type`` chunks after a 7-byte ``:W&B`` header)."""
+    import struct
+
+    from wandb.proto import wandb_internal_pb2
+
+    data = next(run_dir.glob("run-*.wandb")).read_bytes()
+    assert data[:4] == b":W&B"
+    pos, buf, out = 7, b"", []
+    while pos + 7 <= len(data):
+        left = 32768 - pos % 32768
+        _, n, kind = struct.unpack("<IHB", data[pos:pos + 7]) if left >= 7 else (0, 0, 0)
+        if left < 7 or (n, kind) == (0, 0):  # block padding
+            pos += left
+            continue
+        buf, pos = buf + data[pos + 7:pos + 7 + n], pos + 7 + n
+        if kind in (1, 4):  # a full record, or the last chunk of one
+            out.append(wandb_internal_pb2.Record.FromString(buf))
+            buf = b""
+    return out
+
+
+def finished_wandb_records(run_dir: Path, wait_s: float = 20.0) -> list:
+    """The run's records once its file ends in the exit record (wandb-core, a process of its own, writes
+    the file; it may land a moment after ``finish()`` returns)."""
+    import time
+
+    from google.protobuf.message import DecodeError
+
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            records = wandb_records(run_dir)
+            if records and records[-1].HasField("exit"):
+                return records
+        except DecodeError:  # a record half written
+            pass
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{run_dir}: no exit record after {wait_s} s (run not finished)")
+        time.sleep(0.2)
+
+
+def test_wandb_offline_writes_one_finished_run_per_stage_with_its_metrics(tmp_path, monkeypatch):
+    """logger=wandb with WANDB_MODE=offline: each stage of an experiment is its own offline run under
+    <output_dir>/<stage>/wandb (Lightning would log the second stage into the first stage's open run),
+    finished when the stage ends, with the stage's metrics per epoch; the CSV log beside it."""
+    import json
+
+    monkeypatch.setenv("WANDB_MODE", "offline")
+    monkeypatch.setenv("WANDB_DIR", str(tmp_path / "wandb_dir"))
+    monkeypatch.setenv("WANDB_SILENT", "true")
+    (tmp_path / "wandb_dir").mkdir()
+    out = run_experiment(tmp_path, "logger=wandb")["stages"]
+    for name, epochs in (("toy", 30), ("toy_tuned", 5)):
+        runs = sorted((tmp_path / "out" / name / "wandb").glob("offline-run-*"))
+        assert len(runs) == 1, f"{name}: {runs}"
+        records = finished_wandb_records(runs[0])  # finished, not left open for the next stage
+        assert next(r.run for r in records if r.HasField("run")).display_name == f"{name}-mini"
+        history = [{i.key or "/".join(i.nested_key): json.loads(i.value_json) for i in r.history.item} for r in records if r.HasField("history")]
+        val = [h["val/loss"] for h in history if "val/loss" in h]
+        assert len(val) == epochs and any("train/loss" in h for h in history)
+        assert val[-1] == pytest.approx(out[name]["metrics"]["val/loss"])
+        assert (tmp_path / "out" / name / "csv").is_dir()
