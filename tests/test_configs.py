@@ -105,6 +105,35 @@ def test_trainer_options_build_trainers_of_their_kind(tmp_path):
     assert set(compose("train", tmp_path, "logger=wandb")["logger"]) == {"csv", "wandb"}
 
 
+
+@pytest.mark.parametrize("launcher, target", [
+    ("joblib", "hydra_plugins.hydra_joblib_launcher.joblib_launcher.JoblibLauncher"),
+    ("submitit_slurm", "hydra_plugins.hydra_submitit_launcher.submitit_launcher.SlurmLauncher"),
+])
+def test_sweep_launchers_compose_every_job_of_a_sweep(launcher, target, tmp_path):
+    """``python train.py -m hydra/launcher=<launcher> seed=0,1 datamodule.n_samples=50,100``: the sweep
+    splits into its four jobs (Hydra's basic sweeper), each composes with the launcher's plugin config
+    (Slurm is not run here)."""
+    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.types import RunMode
+
+    sweep = OverridesParser.create().parse_overrides(["seed=0,1", "datamodule.n_samples=50,100"])
+    (jobs,) = BasicSweeper.split_arguments(sweep, None)
+    seen = set()
+    for job in jobs:
+        cfg = compose_config("train", tmp_path, "stage=tagger", f"hydra/launcher={launcher}", "hydra.mode=MULTIRUN",
+                             *job, keep_hydra=True)
+        assert cfg.hydra.mode == RunMode.MULTIRUN and cfg.hydra.runtime.choices["hydra/launcher"] == launcher
+        assert cfg.hydra.launcher._target_ == target and get_object(target)
+        check(cfg)
+        seen.add((cfg.seed, cfg.datamodule.n_samples))
+    assert seen == {(0, 50), (0, 100), (1, 50), (1, 100)}
+    if launcher == "submitit_slurm":  # the cluster's settings are the plugin's keys
+        slurm = compose_config("train", tmp_path, "hydra/launcher=submitit_slurm", "hydra.launcher.partition=gpu",
+                               "hydra.launcher.gpus_per_node=1", "hydra.launcher.timeout_min=240", keep_hydra=True)
+        assert (slurm.hydra.launcher.partition, slurm.hydra.launcher.gpus_per_node) == ("gpu", 1)
+
 @pytest.mark.parametrize("experiment", options("experiment"))
 def test_every_experiment_composes_its_stages(experiment, tmp_path):
     cfg = compose_config("train", tmp_path, f"experiment={experiment}", keep_hydra=True)

@@ -162,3 +162,26 @@ def test_wandb_offline_writes_one_finished_run_per_stage_with_its_metrics(tmp_pa
         assert len(val) == epochs and any("train/loss" in h for h in history)
         assert val[-1] == pytest.approx(out[name]["metrics"]["val/loss"])
         assert (tmp_path / "out" / name / "csv").is_dir()
+
+
+def test_joblib_multirun_of_two_seeds_trains_each_job_in_its_own_folder(tmp_path):
+    """``python train.py -m hydra/launcher=joblib ... seed=0,1``: the joblib launcher runs both jobs, each in
+    <sweep dir>/<job num> with its checkpoint there (``paths.ckpt_dir=${paths.output_dir}/checkpoints``, the
+    setting a sweep needs: by default every job of a stage writes the same <ckpt_dir>/<stage>.ckpt)."""
+    import os
+    import subprocess
+    import sys
+
+    root = HERE.parents[1]
+    r = subprocess.run([sys.executable, "train.py", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2",
+                        f"hydra.searchpath=[file://{HERE / 'configs'}]", "stage=toy", "seed=0,1", "trainer.max_epochs=3",
+                        "logger=csv", "callbacks.progress=null", f"paths.root_dir={tmp_path}",
+                        f"hydra.sweep.dir={tmp_path / 'multirun'}", "paths.ckpt_dir=${paths.output_dir}/checkpoints"],
+                       cwd=root, env={**os.environ, "PYTHONPATH": str(root)}, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Joblib.Parallel(n_jobs=2" in r.stdout + r.stderr  # the joblib launcher, not the basic one
+    for job in (0, 1):
+        cfg = read_checkpoint(tmp_path / "multirun" / str(job) / "checkpoints" / "toy.ckpt")[CONFIG_KEY]
+        assert cfg["seed"] == job and cfg["paths"]["output_dir"] == str(tmp_path / "multirun" / str(job))
+        assert (tmp_path / "multirun" / str(job) / "csv").is_dir()
+    assert not (tmp_path / "checkpoints").exists()
