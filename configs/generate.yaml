@@ -1,4 +1,4 @@
-# python scripts/generate_data.py data=mini|synhots [workers=2] [overwrite=true] [out_dir=...]
+# python scripts/generate_data.py data=mini|small|scale2k|synhots [workers=2] [overwrite=true] [out_dir=...]
 defaults:
   - data: mini
   - _self_

@@ -170,6 +170,21 @@ def test_every_eval_task_composes(task, tmp_path):
             assert cfg["task"]["name"] == task and callable(get_object(cfg["task"]["_target_"]))
 
 
+
+def test_data_presets_scale_mini_in_scenes_only(tmp_path):
+    """data=small (2,000 + 400 + 400) and data=scale2k are mini with more scenes: the same generator
+    settings, so their first scenes are mini's (a scene depends only on (seed, split, index))."""
+    def data(name):
+        return {k: v for k, v in compose("generate", tmp_path, f"data={name}")["data"].items() if k != "name"}
+
+    mini = data("mini")
+    assert "small" in options("data")
+    for preset, splits in (("small", {"train": 2000, "val": 400, "gen_test": 400}),
+                           ("scale2k", {"train": 2000, "val": 50, "gen_test": 50})):
+        d = data(preset)
+        assert d.pop("splits") == splits
+        assert d == {k: v for k, v in mini.items() if k != "splits"}, preset
+
 @pytest.mark.parametrize("name", ["generate", "extract_features", "questions"])
 def test_other_entry_point_configs_compose(name, tmp_path):
     for data in options("data") if name != "questions" else [None]:
