@@ -1,4 +1,4 @@
-# python scripts/generate_data.py data=mini|small|scale2k|synhots [workers=2] [overwrite=true] [out_dir=...]
+# python scripts/generate_data.py data=mini|small|scale2k|synhots [workers=2] [overwrite=true] [out_dir=...] [shard=i/n]
 defaults:
   - data: mini
   - _self_
@@ -7,6 +7,7 @@ out_dir: data/${data.name}
 workers: 2
 overwrite: false     # true: delete out_dir first; false: resume (same config required)
 progress: true
+shard: null         # i/n: render only the scenes whose index is i mod n (resumable; the union is the unsharded run)
 questions: true      # questions/<split>.jsonl through nsman.questions.generate, when it exists
 render:
   shadows: true

@@ -11,6 +11,14 @@ Every scene depends only on ``(seed, split, index)``, so any number of workers a
 identical files. A scene is written into a hidden temporary folder and renamed into place, so a
 killed run never leaves a half-written scene; a rerun removes stale temporaries, re-checks the
 finished scenes (an invalid one is regenerated) and renders only the missing ones.
+
+Sharded (``shard=i/n``): the run renders only the scenes whose index (within its split) is ``i`` mod ``n``,
+so ``n`` processes or machines sharing ``out_dir`` split the work; each shard resumes like a whole run and
+touches only its own scenes and temporaries. Since a scene depends only on ``(seed, split, index)``, the
+union of the shards is byte for byte the unsharded run. Questions, the manifest and the card need every
+scene: a shard writes them only if it finds every scene of every split present when its own are done
+(under a lock on ``<out_dir>/.finish.lock``, so two shards never write them at once); the last shard to
+finish does it, and rerunning any shard (or the unsharded command) afterwards does it too.
 """
 
 from __future__ import annotations
@@ -68,6 +76,7 @@ class GenConfig:
     workers: int = 2
     progress: bool = True
     questions: bool = True
+    shard: tuple[int, int] = (0, 1)  # (i, n): only the scenes whose index is i mod n
 
     @staticmethod
     def from_cfg(cfg: Any) -> GenConfig:
@@ -122,14 +131,31 @@ class GenConfig:
             workers=need(cfg, "workers", "", int, 2),
             progress=need(cfg, "progress", "", bool, True),
             questions=need(cfg, "questions", "", bool, True),
+            shard=parse_shard(cfg.get("shard")),
         )
 
     def identity(self) -> dict[str, Any]:
         """What fixes the content of the files (a resume must match it)."""
         d = asdict(self)
-        for k in ("out_dir", "workers", "progress", "questions", "splits"):
+        for k in ("out_dir", "workers", "progress", "questions", "splits", "shard"):
             d.pop(k)
         return d
+
+
+def parse_shard(value: Any) -> tuple[int, int]:
+    """``shard=i/n`` (text ``"i/n"``, 0 <= i < n) as ``(i, n)``; None: the whole dataset, ``(0, 1)``."""
+    if value is None:
+        return (0, 1)
+    parts = value.split("/") if isinstance(value, str) else []
+    if len(parts) == 2 and all(p.strip().isdigit() for p in parts):
+        i, n = int(parts[0]), int(parts[1])
+        if 0 <= i < n:
+            return (i, n)
+    raise ConfigError(f"shard: expected i/n with 0 <= i < n (e.g. shard=0/4 ... shard=3/4), got {value!r}")
+
+
+def in_shard(index: int, shard: tuple[int, int]) -> bool:
+    return index % shard[1] == shard[0]
 
 
 def scene_rng(seed: int, split: str, index: int, attempt: int = 0) -> np.random.Generator:
@@ -317,19 +343,29 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
     atomic_write_text(path, json.dumps(meta, indent=1) + "\n")
 
 
+def _index(name: str) -> int | None:
+    """The scene index in a scene folder's name (``train_000012``) or its temporary's (``.train_000012.tmp-<pid>``)."""
+    stem = name.lstrip(".").split(".tmp-", 1)[0]
+    tail = stem.rsplit("_", 1)[-1]
+    return int(tail) if tail.isdigit() else None
+
+
 def pending(cfg: GenConfig, root: Path) -> list[tuple[str, int]]:
+    """This run's scenes (its shard's) that are missing or invalid; removes its stale temporaries and
+    its scenes beyond a split's size."""
     todo = []
     for split, n in cfg.splits:
         d = split_dir(root, split)
         d.mkdir(parents=True, exist_ok=True)
         for stale in d.glob(".*.tmp-*"):
-            shutil.rmtree(stale, ignore_errors=True)
+            if (i := _index(stale.name)) is None or in_shard(i, cfg.shard):  # another shard's may be in use
+                shutil.rmtree(stale, ignore_errors=True)
         for i in range(n):
             p = d / scene_id(split, i)
-            if not (p.exists() and _complete(p, cfg)):
+            if in_shard(i, cfg.shard) and not (p.exists() and _complete(p, cfg)):
                 todo.append((split, i))
         for extra in d.glob(f"{split}_" + "[0-9]" * 6):  # a scene of an earlier, larger run of this split
-            if extra.is_dir() and int(extra.name.rsplit("_", 1)[1]) >= n:
+            if extra.is_dir() and int(extra.name.rsplit("_", 1)[1]) >= n and in_shard(_index(extra.name), cfg.shard):
                 log.warning("removing %s (the split now has %d scenes)", extra, n)
                 shutil.rmtree(extra)
     return todo
@@ -341,8 +377,9 @@ def generate_scenes(cfg: GenConfig) -> dict[str, Any]:
     root.mkdir(parents=True, exist_ok=True)
     write_meta(cfg, root)
     todo = pending(cfg, root)
-    total = sum(n for _, n in cfg.splits)
-    log.info("%s: %d of %d scenes to render (%d workers)", root, len(todo), total, cfg.workers)
+    total = sum(1 for _, n in cfg.splits for i in range(n) if in_shard(i, cfg.shard))
+    log.info("%s: %d of %d scenes to render (%d workers%s)", root, len(todo), total, cfg.workers,
+             "" if cfg.shard == (0, 1) else f", shard {cfg.shard[0]}/{cfg.shard[1]}")
     jobs = [(cfg, s, i, str(split_dir(root, s))) for s, i in todo]
     t0 = time.time()
     bar = None
@@ -397,19 +434,58 @@ def run(cfg: Any) -> dict[str, Any]:
 def _run(cfg: Any) -> dict[str, Any]:
     gcfg = GenConfig.from_cfg(cfg)
     root = Path(gcfg.out_dir)
+    if cfg.get("overwrite", False) and gcfg.shard != (0, 1):
+        raise ConfigError(f"overwrite=true with shard={gcfg.shard[0]}/{gcfg.shard[1]}: one shard would delete the others' "
+                          f"scenes; delete {root} once before starting the shards")
     if cfg.get("overwrite", False) and root.exists():
         shutil.rmtree(root)
     t0 = time.time()
     info = generate_scenes(gcfg)
-    qfiles = generate_question_files(gcfg, root) if gcfg.questions else []
-    from nsman.world.card import write_card
+    with _finish_lock(root):  # shards: the one that finds every scene present writes questions, card, manifest
+        missing = missing_scenes(gcfg, root) if gcfg.shard != (0, 1) else 0
+        if missing:
+            log.info("shard %d/%d done; %d scenes of other shards missing: questions, card and manifest are written "
+                     "by the run that finds every scene present", *gcfg.shard, missing)
+            info.update(total_seconds=time.time() - t0, questions=[], missing=missing)
+            return info
+        qfiles = generate_question_files(gcfg, root) if gcfg.questions else []
+        from nsman.world.card import write_card
 
-    stats = write_card(gcfg, root, info)
-    write_manifest(root)  # last: the checksums of what this run leaves
-    info.update(total_seconds=time.time() - t0, questions=qfiles, stats=stats)
+        stats = write_card(gcfg, root, info)
+        write_manifest(root)  # last: the checksums of what this run leaves
+    info.update(total_seconds=time.time() - t0, questions=qfiles, stats=stats, missing=0)
     log.info("done: %d scenes rendered in %.1f s (%.1f s total); card %s", info["rendered"], info["seconds"],
              info["total_seconds"], root / "README.md")
     return info
+
+
+def missing_scenes(cfg: GenConfig, root: Path) -> int:
+    """How many scenes of the whole dataset (every shard's) are not present and valid; touches nothing."""
+    n_missing = 0
+    for split, n in cfg.splits:
+        for i in range(n):
+            try:
+                validate_scene_dir(split_dir(root, split) / scene_id(split, i), cfg.width, cfg.height)
+            except InputError:  # missing, or unreadable: the shard that owns it renders it
+                n_missing += 1
+    return n_missing
+
+
+class _finish_lock:
+    """An exclusive ``flock`` on ``<root>/.finish.lock`` (shards sharing a folder write its last files one at a time)."""
+
+    def __init__(self, root: Path):
+        self.path = root / ".finish.lock"
+
+    def __enter__(self):
+        import fcntl
+
+        self.f = open(self.path, "w")
+        fcntl.flock(self.f, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        self.f.close()  # releases the lock
 
 
 MANIFEST = "manifest.json"

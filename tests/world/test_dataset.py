@@ -213,3 +213,41 @@ def test_resume_removes_an_extra_scene_dir(tiny, tmp_path):
     info = run(compose_cfg(ds, 3, 1, 1, workers=1))
     assert info["rendered"] == 0 and not (ds / "scenes" / "train" / "train_000003").exists()
     assert validate_dataset(ds) == {"train": 3, "val": 1, "gen_test": 1}
+
+
+def test_shards_resume_and_their_union_is_the_unsharded_run_byte_for_byte(tmp_path):
+    """shard=0/2 then shard=1/2 into one folder: each renders only its indices (index mod 2), a rerun renders
+    nothing, the first leaves questions / manifest to the shard that finds every scene present, and the
+    scene, question and meta files equal the unsharded run's."""
+    from nsman.world.dataset import dataset_files
+
+    whole = tmp_path / "whole"
+    run(compose_cfg(whole, 3, 1, 1, workers=1, questions="true"))
+    out = tmp_path / "sharded"
+    first = run(compose_cfg(out, 3, 1, 1, workers=1, questions="true", shard="0/2"))
+    assert first["rendered"] == 4 and first["missing"] == 1  # train 0, 2; val 0; gen_test 0
+    assert sorted(p.name for p in (out / "scenes" / "train").iterdir()) == ["train_000000", "train_000002"]
+    assert not (out / "questions").exists() and not (out / "manifest.json").exists()
+    assert run(compose_cfg(out, 3, 1, 1, workers=1, questions="true", shard="0/2"))["rendered"] == 0  # resumes
+    last = run(compose_cfg(out, 3, 1, 1, workers=1, questions="true", shard="1/2"))
+    assert last["rendered"] == 1 and last["missing"] == 0 and len(last["questions"]) == 3
+    files = [p.relative_to(whole) for p in dataset_files(whole)]
+    assert files == [p.relative_to(out) for p in dataset_files(out)] and any(f.parts[0] == "questions" for f in files)
+    for rel in [*files, Path("meta.json"), Path("manifest.json")]:
+        assert (out / rel).read_bytes() == (whole / rel).read_bytes(), rel
+    assert validate_dataset(out) == {"train": 3, "val": 1, "gen_test": 1}
+
+
+@pytest.mark.parametrize("shard", ["3/2", "2/2", "1/0", "abc", "-1/2", "1"])
+def test_a_bad_shard_is_one_line_exit_2(shard, tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        run(compose_cfg(tmp_path / "ds", 1, workers=1, shard=shard))
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and "\n" not in err and "shard: expected i/n with 0 <= i < n" in err
+    assert not (tmp_path / "ds").exists()
+
+
+def test_overwrite_with_a_shard_is_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit) as e:
+        run(compose_cfg(tmp_path / "ds", 1, workers=1, shard="1/2", overwrite="true"))
+    assert e.value.code == 2 and "overwrite=true with shard=1/2" in capsys.readouterr().err
