@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+from nsman.checkpoint import ConfigError
+
 spec = importlib.util.spec_from_file_location("nsvqa_programs", Path(__file__).parents[2] / "scripts" / "nsvqa_programs.py")
 mod = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(mod)
@@ -23,5 +25,5 @@ def test_a_shortcut_shows_as_one_tail_for_a_whole_column():
 
 
 def test_unknown_option_is_refused():
-    with pytest.raises(SystemExit, match="got 'split_name=val'"):
+    with pytest.raises(ConfigError, match="got 'split_name=val'"):
         mod.parse_args(["split_name=val"])

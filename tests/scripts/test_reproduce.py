@@ -7,6 +7,7 @@ import math
 
 import pytest
 
+from nsman.checkpoint import ConfigError
 from tests.compose import ROOT
 
 spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
@@ -33,6 +34,6 @@ def test_markdown_rows_name_checkpoints_and_dash_missing_columns():
 
 
 def test_unknown_option_is_refused():
-    with pytest.raises(SystemExit, match="usage"):
+    with pytest.raises(ConfigError, match="usage"):
         reproduce.parse_args(["tabel=2"])
     assert reproduce.parse_args(["table=4", "retrain=nsvqa_reinforce"])["retrain"] == "nsvqa_reinforce"
