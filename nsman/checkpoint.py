@@ -77,16 +77,39 @@ def require_file(path: str | Path | None, key: str | None, make: str) -> str:
     return str(path)
 
 
-def read_checkpoint(path: str | Path) -> dict[str, Any]:
+def load_torch_file(path: str | Path, error: type[InputError], missing: str, what: str = "") -> Any:
+    """The object ``torch.save`` wrote at ``path`` (on the CPU); ``error`` "<path>: <missing>" when there is
+    no such file, "<path>: cannot read [<what>] (<exception>)" when it does not unpickle."""
     import torch
 
     path = Path(path)
     if not path.is_file():
-        raise CheckpointError(f"{path}: no such checkpoint")
+        raise error(f"{path}: {missing}")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=False)
+        return torch.load(path, map_location="cpu", weights_only=False)
     except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
-        raise CheckpointError(f"{path}: cannot read checkpoint ({type(e).__name__}: {e})") from None
+        raise error(f"{path}: cannot read{' ' + what if what else ''} ({type(e).__name__}: {e})") from None
+
+
+def atomic_torch_save(obj: Any, path: str | Path) -> None:
+    """``torch.save`` to a temporary file beside ``path``, then renamed over it: a reader never sees half a
+    file, and two processes writing the same path do not share a temporary."""
+    import os
+
+    import torch
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        torch.save(obj, tmp)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    ckpt = load_torch_file(path, CheckpointError, "no such checkpoint", "checkpoint")
     if not isinstance(ckpt, dict) or not isinstance(ckpt.get("state_dict"), dict):
         raise CheckpointError(f"{path}: not a training checkpoint (a {type(ckpt).__name__} without a 'state_dict'); "
                               "name the <stage>.ckpt that python train.py wrote")

@@ -12,14 +12,13 @@ and field of any problem.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from nsman.checkpoint import InputError
+from nsman.checkpoint import InputError, atomic_torch_save, load_torch_file
 from nsman.scene.graph import SceneGraph, SceneObject
 
 FORMAT_VERSION = 1
@@ -65,8 +64,6 @@ def feature_cache_path(dataset_dir: str | Path, encoder: str, segmentation: str,
 
 
 def save_feature_cache(cache: FeatureCache, path: str | Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     payload = {
         "version": FORMAT_VERSION,
         "meta": cache.meta,
@@ -80,22 +77,12 @@ def save_feature_cache(cache: FeatureCache, path: str | Path) -> None:
             for sid, s in cache.scenes.items()
         },
     }
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        torch.save(payload, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    atomic_torch_save(payload, path)
 
 
 def load_feature_cache(path: str | Path) -> FeatureCache:
     path = Path(path)
-    if not path.is_file():
-        raise FeatureCacheError(f"{path}: no such feature cache (run scripts/extract_features.py first)")
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
-        raise FeatureCacheError(f"{path}: cannot read ({type(e).__name__})") from None
+    raw = load_torch_file(path, FeatureCacheError, "no such feature cache (run scripts/extract_features.py first)")
     version = raw.get("version") if isinstance(raw, dict) else None
     if type(version) is not int or version != FORMAT_VERSION:  # (a tensor's != is a tensor)
         raise FeatureCacheError(f"{path}: version: expected {FORMAT_VERSION}, got "

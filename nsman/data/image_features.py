@@ -16,7 +16,6 @@ grid. :func:`ensure_image_features` extracts a missing cache, so a datamodule ca
 
 from __future__ import annotations
 
-import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from nsman.checkpoint import InputError
+from nsman.checkpoint import InputError, atomic_torch_save, load_torch_file
 from nsman.scene.dataset import read_image, scene_dirs
 
 FORMAT_VERSION = 1
@@ -120,25 +119,14 @@ class ImageFeatures:
 
 
 def save_image_features(feats: ImageFeatures, path: str | Path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        torch.save({"version": FORMAT_VERSION, "meta": feats.meta, "scene_ids": list(feats.scene_ids),
-                    "maps": feats.maps.to(torch.float16)}, tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    atomic_torch_save({"version": FORMAT_VERSION, "meta": feats.meta, "scene_ids": list(feats.scene_ids),
+                       "maps": feats.maps.to(torch.float16)}, path)
 
 
 def load_image_features(path: str | Path) -> ImageFeatures:
     path = Path(path)
-    if not path.is_file():
-        raise ImageFeatureError(f"{path}: no such image feature cache (python -m nsman.data.image_features data_dir=...)")
-    try:
-        raw = torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as e:  # noqa: BLE001 - any unpickling error means a corrupt file
-        raise ImageFeatureError(f"{path}: cannot read ({type(e).__name__})") from None
+    raw = load_torch_file(path, ImageFeatureError,
+                          "no such image feature cache (python -m nsman.data.image_features data_dir=...)")
     if not isinstance(raw, dict) or raw.get("version") != FORMAT_VERSION:
         raise ImageFeatureError(f"{path}: version: expected {FORMAT_VERSION}")
     maps, ids = raw.get("maps"), raw.get("scene_ids")
