@@ -50,9 +50,10 @@ def task_of(program: str) -> str:
 
 def evaluate(model=None, encoder=None, world=None, path: str | Path = FREEFORM) -> dict:
     """Gold programs are checked on the settled scenes; with a model, its three accuracies per task."""
+    from nsman.dsl.answers import target_of
     from nsman.dsl.executor import execute
     from nsman.dsl.program import canonical_program
-    from nsman.robot.trials import _norm, detection_to_gt
+    from nsman.robot.trials import detection_to_gt
     from nsman.robot.world import RobotConfig, RobotWorld
 
     d = load(path)
@@ -84,12 +85,12 @@ def evaluate(model=None, encoder=None, world=None, path: str | Path = FREEFORM) 
             row["parse"] += prog is not None and canonical_program(prog) == canonical_program(r["program"])
             if prog is not None:
                 p = execute(prog, gt.scene, trace=False)
-                ok_prog = p.ok and _norm(p.answer_json()) == _norm(gold) if isinstance(p.answer_json(), dict) else False
+                ok_prog = p.ok and target_of(p.answer_json()) == target_of(gold) if isinstance(p.answer_json(), dict) else False
                 row["program"] += bool(ok_prog)
                 act = res.action
                 if ok_prog and act is not None:
                     mapped = {**act.to_json(), "targets": [d2g.get(t, -1) for t in act.targets]}
-                    row["grounded"] += _norm(mapped) == _norm(gold)
+                    row["grounded"] += target_of(mapped) == target_of(gold)
     return {"rows": dict(rows), "invalid_gold": bad}
 
 

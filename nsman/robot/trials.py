@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from nsman.dsl.answers import target_of
 from nsman.dsl.program import canonical_program
 from nsman.questions import manipulation as ins
 from nsman.robot import checks
@@ -100,23 +101,16 @@ def attribute(gold: dict, program_action: dict | None, perceived_action: dict | 
     """(outcome, reason). ``program_action``: the predicted program's action on the GT scene graph
     (None: no program / it failed there); ``perceived_action``: its action on the perceived scene (ids
     of detections; None when execution failed, with ``execution_failure`` saying why)."""
-    if program_action is None or _norm(program_action) != _norm(gold):
+    if program_action is None or target_of(program_action) != target_of(gold):
         return "reasoning", f"program gives {program_action} on the ground-truth scene, gold {gold}"
     if perceived_action is None:
         return "perception", f"execution on the perceived scene failed: {execution_failure}"
     mapped = {**perceived_action, "targets": [det_to_gt.get(t, -1) for t in perceived_action["targets"]]}
-    if _norm(mapped) != _norm(gold):
+    if target_of(mapped) != target_of(gold):
         return "perception", f"targets detections {perceived_action['targets']} = ground truth {mapped['targets']}, gold {gold['targets']}"
     if not physical_ok:
         return "grasping", "the physical check failed"
     return "success", ""
-
-
-def _norm(a: dict) -> tuple:
-    t = list(a["targets"])
-    if a["action"] == "sort":
-        t = sorted(t)
-    return a["action"], tuple(t), a.get("relation")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -225,7 +219,7 @@ class TrialRunner:
         if program is not None:
             g = execute(program, gt.scene, SymbolicBackend.default(), trace=False)
             prog_action = g.answer_json() if g.ok else None
-        rec.program_ok = prog_action is not None and _norm(prog_action) == _norm(instr.action)
+        rec.program_ok = prog_action is not None and target_of(prog_action) == target_of(instr.action)
         perceived_action = None
         if action is not None and getattr(action, "action", None) == instr.action["action"]:
             perceived_action = action.to_json()
