@@ -1,4 +1,4 @@
-"""Evaluate: ``python eval.py task=<vqa|perception|grounders> [data=mini] [split=val] [ckpt_path=...]``.
+"""Evaluate: ``python eval.py task=<vqa|parser|perception|grounders|majority|freeform> [data=mini] [split=val] [ckpt_path=...]``.
 
 Thin Hydra entry point; the work is :func:`nsman.pipelines.evaluate.run`.
 """

@@ -1,4 +1,4 @@
-# python eval.py task=<vqa|perception|grounders> data=mini [split=val|gen_test] [ckpt_path=...]
+# python eval.py task=<vqa|parser|perception|grounders|majority|freeform> data=mini [split=val|gen_test] [ckpt_path=...]
 defaults:
   - _self_
   - data: mini
