@@ -1,4 +1,4 @@
-"""The main job, at mini scale: ``make demo`` = ``python scripts/demo.py [--force] [--jobs 2] [--no-gen-test]``.
+"""The main job, at mini scale: ``make demo`` = ``python scripts/demo.py [--force] [--jobs 2] [--no-gen-test] [--seed N]``.
 
 Generate the mini dataset (the generator resumes: existing scenes are kept), extract the scene
 encoder's features, train every curriculum stage (grounders, tagger from 500 tagged questions,
@@ -11,6 +11,12 @@ A step whose output already exists is skipped unless ``--force`` (every step) or
 (that step and every step after it). Independent steps run side by
 side (``--jobs``, default 2: the tagger trains while features are extracted and the grounders and
 the parser train). A failed step stops the demo with its log's tail and the command to rerun it.
+
+``--seed N`` trains every stage with ``seed=N`` into a checkpoint folder of its own,
+``checkpoints/<data>/seed<N>/`` (seed 0, the default, is ``checkpoints/<data>/`` itself), with its logs in
+``outputs/demo/seed<N>/``; the dataset is the same for every seed. Each evaluation also writes its numbers to
+``outputs/demo[/seed<N>]/eval_<split>.json``; ``python scripts/seed_summary.py`` prints the mean and spread
+over the seeds found there.
 """
 
 from __future__ import annotations
@@ -70,11 +76,24 @@ def dataset_incomplete(ds: Path) -> str | None:
     return None
 
 
-def steps(data: str, gen_test: bool) -> list[Step]:
-    ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
+def ckpt_dir(data: str, seed: int = 0) -> Path:
+    """Where a seed's checkpoints go: ``checkpoints/<data>/`` for seed 0, ``checkpoints/<data>/seed<N>/`` else."""
+    return ROOT / "checkpoints" / data / (f"seed{seed}" if seed else "")
+
+
+def out_dir(seed: int = 0) -> Path:
+    """A seed's logs and evaluation numbers: ``outputs/demo/`` for seed 0, ``outputs/demo/seed<N>/`` else."""
+    return ROOT / "outputs" / "demo" / (f"seed{seed}" if seed else "")
+
+
+def steps(data: str, gen_test: bool, seed: int = 0) -> list[Step]:
+    ds, ck = ROOT / "data" / data, ckpt_dir(data, seed)
     py = [sys.executable]
     feats = [ds / "features" / f"{ENCODER}-{SEGMENTATION}" / f"{s}.pt" for s in SPLITS]
-    quiet = ["callbacks.progress=null"]
+    # every training / evaluation step: the seed and its checkpoint folder (seed 0: the defaults)
+    seeded = [f"seed={seed}", f"paths.ckpt_dir={ck}"] if seed else []
+    quiet = ["callbacks.progress=null", *seeded]
+    res = out_dir(seed)
     out = [
         Step("generate", py + ["scripts/generate_data.py", f"data={data}"],
              [ds / "meta.json"] + [ds / "questions" / f"{s}.jsonl" for s in SPLITS],
@@ -89,10 +108,12 @@ def steps(data: str, gen_test: bool) -> list[Step]:
              [ck / "parser.ckpt"], ["generate"]),
         Step("reinforce", py + ["train.py", "stage=reinforce", f"data={data}"] + quiet, [ck / "reinforce.ckpt"],
              ["tagger", "grounders", "parser"]),
-        Step("eval val", py + ["eval.py", f"data={data}", "split=val"], [], ["reinforce"], show=True),
+        Step("eval val", py + ["eval.py", f"data={data}", "split=val", *seeded, f"task.out_json={res / 'eval_val.json'}"],
+             [], ["reinforce"], show=True),
     ]
     if gen_test:
-        out.append(Step("eval gen_test", py + ["eval.py", f"data={data}", "split=gen_test"], [], ["reinforce"], show=True))
+        out.append(Step("eval gen_test", py + ["eval.py", f"data={data}", "split=gen_test", *seeded,
+                                               f"task.out_json={res / 'eval_gen_test.json'}"], [], ["reinforce"], show=True))
     return out
 
 
@@ -177,7 +198,7 @@ def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path
     return done
 
 
-def show_trace(data: str) -> None:
+def show_trace(data: str, seed: int = 0) -> None:
     """One val question through the whole model: question, tags, program, every step, answer."""
     import torch
 
@@ -189,7 +210,7 @@ def show_trace(data: str) -> None:
     from nsman.models.parser import Parser
     from nsman.scene.dataset import load_questions, load_scenes
 
-    ds, ck = ROOT / "data" / data, ROOT / "checkpoints" / data
+    ds, ck = ROOT / "data" / data, ckpt_dir(data, seed)
     grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
     enc, seg = grounders.feature_source()
     cache = load_feature_cache(feature_cache_path(ds, enc, seg, "val"))
@@ -219,15 +240,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--jobs", type=int, default=2, help="steps run side by side (default 2)")
     ap.add_argument("--no-gen-test", action="store_true", help="skip the gen_test evaluation (Table 4)")
     ap.add_argument("--data", default=DATA)
+    ap.add_argument("--seed", type=int, default=0,
+                    help="train every stage with this seed into checkpoints/<data>/seed<N>/ (0: checkpoints/<data>/)")
     args = ap.parse_args(argv)
+    if args.seed < 0:
+        with exit_on_input_error():
+            raise ConfigError(f"demo: --seed {args.seed}: expected a non-negative integer")
     t0 = time.perf_counter()
-    todo = steps(args.data, not args.no_gen_test)
+    todo = steps(args.data, not args.no_gen_test, args.seed)
     with exit_on_input_error():  # --rerun <no such step>: one line, exit 2
         force = True if args.force else downstream(todo, args.rerun)
-    print(f"NS-MAN demo on data={args.data}: generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
-    times = run_steps(todo, max(1, args.jobs), force, ROOT / "outputs" / "demo")
+    print(f"NS-MAN demo on data={args.data}, seed {args.seed} (checkpoints {ckpt_dir(args.data, args.seed).relative_to(ROOT)}): "
+          "generate -> features -> grounders, tagger, parser -> reinforce -> evaluate\n")
+    times = run_steps(todo, max(1, args.jobs), force, out_dir(args.seed))
     print()
-    show_trace(args.data)
+    show_trace(args.data, args.seed)
     total = time.perf_counter() - t0
     print("\n## Wall time per step (s; 0 = skipped)\n")
     print("| " + " | ".join(times) + " | total |\n|" + "---:|" * (len(times) + 1))

@@ -17,3 +17,4 @@ answer_weight: 1.0         # + this x the answer-type head's loss toward the rew
 restrict_samples: false    # true: samples end only in the types the answer-type head allows (as decoding does)
 eval_split: val
 num_threads: 1
+grow_vocabulary: true      # the parser's input vocabulary grows by every training question's plain words (new rows start as <UNK>)

@@ -11,3 +11,10 @@ precision: bf16            # bf16: bf16 autocast for the transformer (training a
 lr_schedule: null          # linear: warm up over the first 10% of steps, then decay linearly to 0 | null: constant
 augment: 0.3               # probability per concept phrase of swapping in another training phrase of its tag
 seed: ${seed}
+augment_unseen: 0.4        # probability per category / colour / material / location phrase of swapping in a random English word (same tag)
+forbid_repeat: true        # decoding: no phrase directly after another phrase of the same type
+type_prior: true           # decoding: words outside the training questions get the meaning prior over the training concept words per type
+type_weight: 3.0           # weight of that prior's z-scores (log-probability units); 0: off
+type_spaces: [minilm, glove]   # embedding spaces the prior sums
+type_words: null           # set at setup: the vocabulary's training (not held-out) concept words per tag (stored in the checkpoint)
+seen_words: null           # set at setup: the words of the training split's questions (stored in the checkpoint)

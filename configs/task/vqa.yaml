@@ -16,5 +16,6 @@ task:
   gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
   n_questions: null         # evaluate the first N questions only (null: all)
   num_threads: 1
+  out_json: null            # also write the returned numbers to this JSON file (scripts/demo.py: outputs/demo[/seed<N>]/eval_<split>.json)
   model_ckpt: null          # with model=<baseline>: its checkpoint (null: <ckpt_dir>/<stage>.ckpt; nsman/eval/baselines.py)
   scene_ckpt: null          # with model=nsvqa_*: the nsvqa_scene checkpoint (null: <ckpt_dir>/nsvqa_scene.ckpt)

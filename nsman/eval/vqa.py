@@ -111,4 +111,26 @@ def run(cfg: DictConfig) -> dict[str, Any]:
                  ("GT perception + GT tags", gt_tags["table4"])]
         print()
         print(_table("Table 4 (accuracy %)", rows4, (*TABLE4_COLUMNS, "Overall")))
+    if cfg.task.get("out_json"):
+        write_json(cfg.task.out_json, {**out, "data": data, "seed": int(cfg.get("seed", 0)),
+                                       "checkpoints": {k: str(cfg.task[k]) for k in TRAIN_HINT}})
     return out
+
+
+def write_json(path: str | Path, numbers: dict) -> None:
+    """The numbers an evaluation returned, as JSON (NaN as null), written atomically."""
+    import json
+    import math
+
+    from nsman.scene.io import atomic_write_text
+
+    def clean(v):
+        if isinstance(v, float) and math.isnan(v):
+            return None
+        if isinstance(v, dict):
+            return {str(k): clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+
+    atomic_write_text(path, json.dumps(clean(numbers), indent=2) + "\n")

@@ -115,11 +115,15 @@ class LitParser(NSManModule):
         if self.run_config is not None:  # the checkpoint must rebuild this vocabulary
             self.run_config = {**self.run_config, "module": {**self.run_config["module"], "in_vocab": tokens}}
 
-    def grow_vocabulary(self, words: list[str]) -> list[str]:
+    def grow_vocabulary(self, words: list[str], init: str = "mean") -> list[str]:
         """Append the ``words`` the input vocabulary lacks (returned, in order): the input embedding
         tables (encoder, answer-type head) grow, the trained rows are kept and a new row starts at
-        the mean of the trained ones (plus a little noise). ``hparams.in_vocab`` follows."""
+        the mean of the trained ones plus a little noise (``init="mean"``) or as a copy of the ``<UNK>``
+        row (``init="unk"``: the parser reads the new word exactly as before, as the unknown word it was,
+        until training moves it). ``hparams.in_vocab`` follows."""
         assert self.in_vocab is not None, "the parser has no vocabulary yet"
+        if init not in ("mean", "unk"):
+            raise ValueError(f"grow_vocabulary: init={init!r}: choose mean or unk")
         old = list(self.in_vocab.tokens)
         known = set(old)
         new = [w for w in dict.fromkeys(words) if w not in known]
@@ -131,8 +135,11 @@ class LitParser(NSManModule):
                 grown = nn.Embedding(len(tokens), mod.embedding_dim, padding_idx=mod.padding_idx).to(mod.weight.device)
                 with torch.no_grad():
                     grown.weight[: len(old)] = mod.weight
-                    grown.weight[len(old):] = mod.weight[: len(old)].mean(0) + 0.01 * torch.randn(
-                        len(new), mod.embedding_dim, device=mod.weight.device)
+                    if init == "unk":
+                        grown.weight[len(old):] = mod.weight[UNK]
+                    else:
+                        grown.weight[len(old):] = mod.weight[: len(old)].mean(0) + 0.01 * torch.randn(
+                            len(new), mod.embedding_dim, device=mod.weight.device)
                 parent, _, attr = name.rpartition(".")
                 setattr(self.get_submodule(parent) if parent else self, attr, grown)
         self.in_vocab = Vocab(tokens)

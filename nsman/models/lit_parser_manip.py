@@ -120,11 +120,7 @@ class LitParserManip(DropInParser, NSManModule):
             ok = self.correct(dm.eval_records[split])
             self.acc_before[split] = sum(ok) / max(len(ok), 1)
         words = sorted({t for r in dm.train_records for t in example_of(r).query.tokens})
-        self.new_words = self.parser.grow_vocabulary(words)
-        if self._parser_module is not None:
-            self._parser_module = {**self._parser_module, "in_vocab": list(self.parser.in_vocab.tokens)}
-            if self.run_config is not None:
-                self.run_config = {**self.run_config, "module": {**self.run_config["module"], "parser_module": self._parser_module}}
+        self.new_words = self.grow_parser_vocabulary(words)
         print(f"parser_manip: from {self.source}; {len(dm.pairs)} pairs + {len(dm.replayed)} replayed questions; "
               f"vocabulary +{len(self.new_words)} words ({', '.join(self.new_words[:12])}"
               f"{' ...' if len(self.new_words) > 12 else ''}); before: "

@@ -25,6 +25,12 @@ parser checkpoint's run config: no labels beyond the curriculum's). It anchors t
 reward cannot tell programs apart: a yes/no answer is right by chance half the time, so a program
 that compares colours for "the same material?" earns reward too.
 
+With ``grow_vocabulary`` (default) the parser's input vocabulary, the plain words of its 300 supervised
+questions, grows at setup by every plain word of the training questions (as the tagger abstracts them),
+each new row a copy of the trained ``<UNK>`` row: decoding starts exactly where the parser stage left it,
+and REINFORCE's updates give each word its own embedding ("Count the mugs." is no longer ``<UNK> the CAT .``
+for good).
+
 Metric: ``val/acc`` (greedy decoding, answer accuracy with the full neural pipeline);
 ``val/acc_before`` is the same before the first update.
 
@@ -75,6 +81,7 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         supervised_batch: int = 16,
         answer_weight: float = 0.0,
         restrict_samples: bool = False,
+        grow_vocabulary: bool = True,
         train_split: str = "train",
         eval_split: str = "val",
         num_threads: int | None = 1,
@@ -114,6 +121,10 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         dm = self.trainer.datamodule
         records = list(dm.train_records) + [r for rs in dm.eval_records.values() for r in rs]
         self._tag(records)
+        if h.get("grow_vocabulary", False):  # the training questions' plain words get rows of their own, from <UNK>
+            words = sorted({t for r in dm.train_records if (q := self._queries.get(r["id"])) is not None
+                            for t, span in zip(q.tokens, q.spans) if span is None})
+            self.new_words = self.grow_parser_vocabulary(words, init="unk")
         if h.supervised_weight > 0:
             self._frozen["supervised"] = self.supervised_examples()
 

@@ -8,7 +8,16 @@ Speed (CPU, one thread): ``precision="bf16"`` runs the transformer under bf16 au
 warms up over the first 10% of steps and decays linearly to 0 (few epochs at a higher rate), and
 :meth:`LitTagger.predict_tags` sorts questions by length so a batch is padded to its own length only.
 ``augment`` swaps, with that probability per concept phrase, a training phrase for another phrase of
-the same tag seen in the training sample (word-level augmentation; no vocabulary file is read).
+the same tag seen in the training sample (word-level augmentation); ``augment_unseen`` replaces, with
+that probability, a category / colour / material / location phrase by one random English word (GloVe's
+frequent words, not a training concept word) with the phrase's tag, so the tagger learns to type a
+word it never saw from its context ("the ___ object" is a colour or a material).
+
+Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside every training question
+(``seen_words``, written into the checkpoint's config at setup) gets the meaning prior of
+:class:`nsman.models.components.concept_types.ConceptTypePrior` over the training concept words of each
+type (``type_words``: the vocabulary's non-held-out words, also stored), weighted by ``type_weight``,
+in the Viterbi decoding; ``forbid_repeat`` forbids two adjacent phrases of one type.
 """
 
 from __future__ import annotations
@@ -22,9 +31,10 @@ from torch import nn
 
 from nsman.models.base import NSManModule
 from nsman.models.components.tagger import TAGGERS, decode
-from nsman.models.components.tags import TAGS, EntityF1, spans_of, tag_ids
+from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of, tag_ids
 
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
+UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
 class LitTagger(NSManModule):
@@ -43,6 +53,13 @@ class LitTagger(NSManModule):
         warmup: float = 0.1,
         augment: float = 0.0,
         seed: int = 0,
+        forbid_repeat: bool = True,
+        type_prior: bool = True,
+        type_weight: float = 3.0,
+        type_spaces: tuple[str, ...] | list[str] = ("minilm", "glove"),
+        type_words: dict[str, list[str]] | None = None,
+        seen_words: list[str] | None = None,
+        augment_unseen: float = 0.0,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -62,6 +79,47 @@ class LitTagger(NSManModule):
             raise ValueError(f"model.lr_schedule={lr_schedule!r}: choose null or linear")
         self._phrases: dict[str, list[tuple[str, ...]]] | None = None  # training phrases per tag (augment)
         self._rng = random.Random(seed)
+        self._prior = None  # ConceptTypePrior, built on first use
+        self._seen = frozenset(seen_words or ())
+        self._random_words: list[str] | None = None  # augment_unseen's pool
+
+    def setup(self, stage: str | None = None) -> None:
+        """Record what the decoding's unseen-word prior needs: the training split's words and the training
+        concept words per type (into hparams and the checkpoint's config, so ``load_module`` rebuilds it)."""
+        if not self.hparams.get("type_prior") or self.hparams.get("seen_words") is not None:
+            return
+        from nsman.models.components.concept_types import training_type_words
+        from nsman.scene.dataset import load_questions
+
+        dm = self.trainer.datamodule
+        seen = sorted({w for r in load_questions(dm.dataset_dir, dm.train_split) for w in r["words"]})
+        words = self.hparams.get("type_words") or training_type_words()
+        self.hparams.seen_words, self.hparams.type_words = seen, words
+        self._seen = frozenset(seen)
+        if self.run_config is not None:
+            self.run_config = {**self.run_config,
+                               "module": {**self.run_config["module"], "seen_words": seen, "type_words": words}}
+
+    def type_bonus(self, words: list[list[str]]) -> torch.Tensor | None:
+        """``[B, W, 6]``: ``type_weight`` x the prior's z-scores for each word outside the training questions
+        (with a letter in it), 0 elsewhere; None when the prior is off or the checkpoint predates it."""
+        h = self.hparams
+        if not h.get("type_prior") or not h.get("type_words") or not self._seen or not h.get("type_weight"):
+            return None
+        if self._prior is None:
+            from nsman.models.components.concept_types import ConceptTypePrior
+
+            self._prior = ConceptTypePrior(dict(h.type_words), tuple(h.get("type_spaces") or ("minilm", "glove")))
+        n = max(len(w) for w in words)
+        out = torch.zeros(len(words), n, len(CONCEPT_TAGS))
+        cells = [(b, i, w) for b, ws in enumerate(words) for i, w in enumerate(ws)
+                 if w not in self._seen and any(c.isalpha() for c in w)]
+        if cells:
+            z = self._prior.z([w for _, _, w in cells])
+            weight = float(h.type_weight)
+            for (b, i, _), row in zip(cells, z):
+                out[b, i] = torch.where(torch.isinf(row), row, weight * row)
+        return out
 
     def _autocast(self):
         """bf16 autocast around the transformer when ``precision="bf16"`` (a no-op for the GRU)."""
@@ -85,7 +143,9 @@ class LitTagger(NSManModule):
             chunk = [list(words[i]) for i in idx]
             with self._autocast():
                 logits, valid = self.net(chunk)
-            for i, t in zip(idx, decode(logits.float(), valid, [len(w) for w in chunk])):
+            tags = decode(logits.float(), valid, [len(w) for w in chunk], self.type_bonus(chunk),
+                          forbid_repeat=bool(self.hparams.get("forbid_repeat", True)))
+            for i, t in zip(idx, tags):
                 out[i] = t
         return out
 
@@ -101,17 +161,33 @@ class LitTagger(NSManModule):
             self._phrases = {t: sorted(v) for t, v in seen.items()}
         return self._phrases
 
+    def _unseen_pool(self) -> list[str]:
+        """``augment_unseen``'s replacement words: frequent alphabetic GloVe words (ranks 1,000-20,000) that
+        are no training concept word."""
+        if self._random_words is None:
+            from nsman.models.components.concept_types import training_type_words
+            from nsman.models.components.text_models import load_glove
+
+            concept = {w for ws in training_type_words().values() for p in ws for w in p.split()}
+            self._random_words = [w for w in list(load_glove().index)[1000:20000] if w.isalpha() and w not in concept]
+        return self._random_words
+
     def _augment(self, record: dict) -> tuple[list[str], list[str]]:
-        """``record``'s words and tags with some concept phrases replaced by training phrases of the same tag."""
+        """``record``'s words and tags with some concept phrases replaced by training phrases of the same tag
+        (``augment``) or by a random word (``augment_unseen``)."""
         words, tags = list(record["words"]), list(record["tags"])
-        p = self.hparams.get("augment", 0.0)
-        if not p:
+        p, q = self.hparams.get("augment", 0.0), self.hparams.get("augment_unseen", 0.0)
+        if not p and not q:
             return words, tags
-        phrases = self._training_phrases()
+        phrases = self._training_phrases() if p else {}
         for s, e, t in reversed(spans_of(tags)):  # right to left: earlier spans keep their positions
             pool = phrases.get(t)
-            if pool and self._rng.random() < p:
+            new = None
+            if q and t in UNSEEN_AUGMENT and self._rng.random() < q:
+                new = [self._rng.choice(self._unseen_pool())]
+            elif pool and self._rng.random() < p:
                 new = list(self._rng.choice(pool))
+            if new is not None:
                 words[s:e] = new
                 tags[s:e] = [f"B-{t}"] + [f"I-{t}"] * (len(new) - 1)
         return words, tags

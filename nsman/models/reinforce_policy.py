@@ -55,6 +55,17 @@ class CarriesParserConfig:
             cfg = {**cfg, "module": {**cfg["module"], "parser_module": self._parser_module}}
         super().attach_run_config(cfg)
 
+    def grow_parser_vocabulary(self, words: list[str], init: str = "mean") -> list[str]:
+        """Grow ``self.parser``'s input vocabulary by ``words`` (:meth:`~nsman.models.lit_parser.LitParser.grow_vocabulary`)
+        and write the grown vocabulary into the parser config this stage's checkpoint carries; the new words."""
+        new = self.parser.grow_vocabulary(words, init=init)
+        if new and self._parser_module is not None:
+            self._parser_module = {**self._parser_module, "in_vocab": list(self.parser.in_vocab.tokens)}
+            run = getattr(self, "run_config", None)
+            if run is not None:
+                self.run_config = {**run, "module": {**run["module"], "parser_module": self._parser_module}}
+        return new
+
 
 class DropInParser(CarriesParserConfig):
     """NS-MAN's parsing interface of ``self.parser`` (a :class:`~nsman.models.lit_parser.LitParser`), so the

@@ -120,3 +120,87 @@ def test_bad_options_raise():
         LitTagger(arch="gru", precision="fp8")
     with pytest.raises(ValueError, match="lr_schedule"):
         LitTagger(arch="gru", lr_schedule="cosine")
+
+
+def _logits(rows):
+    idx = {t: i for i, t in enumerate(TAGS)}
+    out = torch.full((len(rows), len(TAGS)), -5.0)
+    for i, prefs in enumerate(rows):
+        for t, v in prefs.items():
+            out[i, idx[t]] = v
+    return out
+
+
+def test_decode_forbids_two_adjacent_phrases_of_one_type():
+    from nsman.models.components.tagger import decode
+
+    # "hot spicy pringles": each word prefers to open a category of its own
+    a = _logits([{"B-CAT": 3.0, "I-CAT": 1.0}, {"B-CAT": 3.0, "I-CAT": 2.0}, {"B-CAT": 3.0, "I-CAT": 2.5}])
+    valid = torch.ones(1, 3, dtype=torch.bool)
+    assert decode(a[None], valid, [3], forbid_repeat=False) == [["B-CAT", "B-CAT", "B-CAT"]]
+    assert decode(a[None], valid, [3]) == [["B-CAT", "I-CAT", "I-CAT"]]
+    # "cyan mug": a colour may precede a category; two categories may not sit side by side
+    b = _logits([{"B-CAT": 3.0, "B-COL": 2.0}, {"B-CAT": 4.0}])
+    assert decode(b[None], torch.ones(1, 2, dtype=torch.bool), [2]) == [["B-COL", "B-CAT"]]
+    for tags in decode(torch.randn(4, 7, len(TAGS)), torch.ones(4, 7, dtype=torch.bool), [7, 5, 1, 0]):
+        spans = spans_of(tags)
+        assert all(not (e1 == s2 and t1 == t2) for (_, e1, t1), (s2, _, t2) in zip(spans, spans[1:]))
+
+
+def test_type_bonus_moves_the_type_not_the_concept_mass():
+    from nsman.models.components.tagger import decode
+    from nsman.models.components.tags import CONCEPT_TAGS
+
+    # "the cyan object": the tagger says category; the meaning prior says colour
+    x = _logits([{"O": 4.0}, {"B-CAT": 3.0, "B-COL": 1.0, "O": 0.0}, {"O": 4.0}])
+    bonus = torch.zeros(1, 3, len(CONCEPT_TAGS))
+    valid = torch.ones(1, 3, dtype=torch.bool)
+    assert decode(x[None], valid, [3], bonus) == [["O", "B-CAT", "O"]]
+    bonus[0, 1, CONCEPT_TAGS.index("COL")] = 5.0
+    assert decode(x[None], valid, [3], bonus) == [["O", "B-COL", "O"]]
+    # a word the tagger calls O stays O, however strong the bonus of a type
+    bonus[0, 0, CONCEPT_TAGS.index("CAT")] = 50.0
+    assert decode(x[None], valid, [3], bonus)[0][0] == "O"
+
+
+def _hashing_prior(words):
+    from nsman.models.components.concept_memory import hashing_embedder
+    from nsman.models.components.concept_types import ConceptTypePrior
+
+    background = ["house", "river", "walk", "green", "number", "again", "water", "table", "paper", "music"]
+    return ConceptTypePrior(words, ("hashing",), background, embedders={"hashing": (hashing_embedder, lambda p: True)})
+
+
+def test_concept_type_prior_types_words_by_their_nearest_training_words():
+    prior = _hashing_prior({"COL": ["blue", "purple"], "MAT": ["metal", "ceramic"], "CAT": ["mug", "soda drink", "laptop"]})
+    assert prior.best("bluish") == "COL" and prior.best("metallic") == "MAT" and prior.best("laptops") == "CAT"
+    z = prior.z(["bluish", "metallic"])
+    assert z.shape == (2, 6) and torch.isinf(z[:, 3:]).all()  # REL, LOC, HREL have no training word here
+    with pytest.raises(ValueError, match="unknown concept tag"):
+        _hashing_prior({"SIZE": ["big"]})
+
+
+def test_type_bonus_only_for_words_outside_the_training_questions():
+    from nsman.models.components.tags import CONCEPT_TAGS
+
+    words = {"COL": ["blue", "purple"], "MAT": ["metal", "ceramic"], "CAT": ["mug", "laptop"]}
+    m = LitTagger(arch="gru", type_words=words, seen_words=["the", "is", "object", "blue", "?"], type_weight=2.0)
+    m._prior = _hashing_prior(words)
+    bonus = m.type_bonus([["the", "bluish", "object", "?"], ["is", "blue", "?", "?"]])
+    assert bonus.shape == (2, 4, len(CONCEPT_TAGS))
+    assert bonus[0, 1].abs().sum() > 0 and int(bonus[0, 1].argmax()) == CONCEPT_TAGS.index("COL")
+    assert bonus[0, [0, 2, 3]].abs().sum() == 0 and bonus[1].abs().sum() == 0  # seen words and punctuation: none
+    assert torch.equal(2.0 * m._prior.z(["bluish"])[0][:3], bonus[0, 1][:3])
+    assert LitTagger(arch="gru", type_prior=False).type_bonus([["the", "bluish"]]) is None
+    assert LitTagger(arch="gru").type_bonus([["the", "bluish"]]) is None  # a checkpoint from before the prior
+
+
+def test_augment_unseen_puts_a_random_word_in_open_class_phrases():
+    m = LitTagger(arch="gru", augment_unseen=1.0, seed=0)
+    m._random_words = ["zebra", "quartz", "violin"]
+    rec = {"words": WORDS[3], "tags": ["O", "O", "B-LOC", "B-MAT", "O", "B-HREL", "I-HREL", "O", "B-CAT", "O",
+                                       "O", "B-COL", "B-CAT", "O"]}
+    words, tags = m._augment(rec)
+    assert tags == ["O", "O", "B-LOC", "B-MAT", "O", "B-HREL", "I-HREL", "O", "B-CAT", "O", "O", "B-COL", "B-CAT", "O"]
+    assert [words[i] for i in (2, 3, 8, 11, 12)] == [w for w in words if w in m._random_words]
+    assert words[5:7] == ["closer", "to"]  # relations are closed-class: kept

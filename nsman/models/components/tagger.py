@@ -97,18 +97,44 @@ def iob_transitions() -> torch.Tensor:
     return ok
 
 
-def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int]) -> list[list[str]]:
+def repeat_transitions() -> torch.Tensor:
+    """[K, K] bool: ``B-X`` right after ``B-X`` or ``I-X`` (a second phrase of the same type, adjacent)."""
+    out = torch.zeros(len(TAGS), len(TAGS), dtype=torch.bool)
+    for j, t in enumerate(TAGS):
+        if t.startswith("B-"):
+            out[:, j] = torch.tensor([p in (t, f"I-{t[2:]}") for p in TAGS])
+    return out
+
+
+def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_bonus: torch.Tensor | None = None,
+           forbid_repeat: bool = True) -> list[list[str]]:
     """The most probable *well-formed* IOB tag sequence per query (Viterbi over the per-word
     log-softmax with the IOB transitions: no ``I-X`` opens a span or follows another concept); an
-    invalid (truncated) word is tagged ``O``."""
+    invalid (truncated) word is tagged ``O``.
+
+    ``forbid_repeat``: a phrase of type X never directly follows another phrase of type X (``B-X`` after
+    ``B-X`` / ``I-X``): two adjacent phrases of one type are one phrase ("hot & spicy pringles" is one
+    category, not "hot" + "spicy pringles"; "cyan" before "mug" is not a second category).
+    ``type_bonus`` ``[B, W, 6]`` (columns: ``CONCEPT_TAGS``) is added to the log-probabilities of the
+    ``B-``/``I-`` tags of each type, and the concept tags renormalised among themselves: the probability
+    that a word is a concept at all (1 - P(O)) stays the tagger's, the type is shared with the bonus
+    (:class:`nsman.models.components.concept_types.ConceptTypePrior`, for words outside the training
+    questions; zero rows change nothing)."""
     b, n, k = logits.shape
     if n == 0:
         return [[] for _ in lengths]
     emit = logits.float().log_softmax(-1)
+    if type_bonus is not None:
+        extra = type_bonus.float().to(emit.device).repeat_interleave(2, -1)  # [B, W, 12]: B-X, I-X per type
+        concept = emit[..., 1:]
+        emit = torch.cat([emit[..., :1], (concept + extra).log_softmax(-1) + concept.logsumexp(-1, keepdim=True)], -1)
     only_o = torch.full((k,), float("-inf"))
     only_o[0] = 0.0
     emit = torch.where(valid[..., None], emit, only_o)
-    trans = torch.where(iob_transitions(), 0.0, float("-inf"))  # [K_prev, K_cur]
+    ok = iob_transitions()
+    if forbid_repeat:
+        ok = ok & ~repeat_transitions()
+    trans = torch.where(ok, 0.0, float("-inf"))  # [K_prev, K_cur]
     start = torch.tensor([0.0 if not t.startswith("I-") else float("-inf") for t in TAGS])
     score = emit[:, 0] + start
     back = []
