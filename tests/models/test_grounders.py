@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from nsman.domain.colour_names import colour_rgb
 from nsman.models.components.concept_memory import ConceptMemory, hashing_embedder
 from nsman.models.components.grounders import (
     HYPER_INPUTS,
@@ -73,9 +74,15 @@ def test_concept_memory_embeds_values_words_and_new_concepts():
     assert len(keys) == mat.shape[0] and ("open", "can_sprite") in keys
     red = mem.embed_word(("color",), "red")
     assert torch.allclose(red, mem.tables["color"].embeddings[mem.tables["color"].index("red")])
-    # a word outside the vocabulary still embeds (by the text model), and resolves to its nearest concept
-    assert mem.embed_word(("color",), "reddish").shape == red.shape
-    assert not torch.allclose(mem.embed_word(("color",), "reddish"), red)
+    # a word outside the vocabulary (and the colour lexicon) still embeds, by the text model
+    assert colour_rgb("reddishy") is None
+    assert mem.embed_word(("color",), "reddishy").shape == red.shape
+    assert not torch.allclose(mem.embed_word(("color",), "reddishy"), red)
+    # a colour name outside the vocabulary grounds as the trained colour the lexicon puts nearest
+    blue = mem.tables["color"].embeddings[mem.tables["color"].index("blue")]
+    assert mem.resolve(("color",), "cyan") == ("color", "blue")  # held out: no stored word
+    assert torch.equal(mem.embed_word(("color",), "navy blue"), blue) and mem.nearest(("color",), "cyan")[1] == "blue"
+    assert mem.resolve(("material",), "cyan") is None  # the lexicon is for colour arguments only
     # a stored training word grounds as its concept, exactly; a held-out word by its own embedding
     left = mem.tables["relation"].embeddings[mem.tables["relation"].index("left")]
     assert mem.value_of(("relation",), "left of") == ("relation", "left")

@@ -6,7 +6,10 @@ text model (``minilm`` by default, ``distilbert-base-uncased`` by name when it i
 held out ("windows laptop") is embedded from those words and marked unseen, so it is never trained
 on but can still be grounded. A new concept is added by its words alone (:meth:`ConceptMemory.add`):
 the DSL and the code do not change. Any word, even one outside the vocabulary, is embedded by the
-text model (:meth:`ConceptMemory.embed_word`): that is how held-out synonyms ground.
+text model (:meth:`ConceptMemory.embed_word`): that is how held-out synonyms ground. Colour words are
+the exception: text models place them by context, not by look ("cyan" lies nearer green than blue), so
+a colour word the memory lacks resolves through a colour-name lexicon to the trained colour concept
+nearest in sRGB (:meth:`ConceptMemory.resolve`, :mod:`nsman.domain.colour_names`).
 
 The memory is an ``nn.Module`` whose whole content (values, words, embeddings, the word cache) is
 its ``extra_state``, so it travels inside the grounders' checkpoint.
@@ -24,6 +27,7 @@ from dataclasses import dataclass, field
 import torch
 from torch import nn
 
+from nsman.domain.colour_names import colour_concept
 from nsman.domain.vocabulary import KINDS, Vocabulary, normalise, vocabulary
 
 Embedder = Callable[[list[str]], torch.Tensor]
@@ -187,11 +191,25 @@ class ConceptMemory(nn.Module):
                         return k, v
         return None
 
+    def resolve(self, kinds: tuple[str, ...], word: str) -> tuple[str, str] | None:
+        """:meth:`value_of`, and for a colour word it lacks (held-out or any other), the trained colour
+        concept the colour-name lexicon puts nearest (:func:`nsman.domain.colour_names.colour_concept`:
+        "cyan" -> blue, "navy" -> black); None when neither knows the word."""
+        hit = self.value_of(kinds, word)
+        if hit is not None or "color" not in kinds:
+            return hit
+        t = self.tables.get("color")
+        if t is None:
+            return None
+        value = colour_concept(word, {v: ws for v, ws in zip(t.values, t.words) if ws})
+        return None if value is None else ("color", value)
+
     def embed_word(self, kinds: tuple[str, ...], word: str) -> torch.Tensor:
         """The embedding e_c a program argument grounds with: the concept embedding of a canonical value
-        or of a stored training word's concept ("right of" grounds as ``right``, exactly), otherwise the
-        text model's embedding of the word itself (held-out or unseen words)."""
-        hit = self.value_of(kinds, word)
+        or of a stored training word's concept ("right of" grounds as ``right``, exactly) or of the colour
+        concept a colour name resolves to (:meth:`resolve`), otherwise the text model's embedding of the
+        word itself (held-out or unseen words)."""
+        hit = self.resolve(kinds, word)
         if hit is not None:
             t = self.tables[hit[0]]
             return t.embeddings[t.index(hit[1])]
@@ -199,7 +217,7 @@ class ConceptMemory(nn.Module):
 
     def nearest(self, kinds: tuple[str, ...], word: str, embedding: torch.Tensor | None = None) -> tuple[str, str]:
         """The (kind, value) a word names: exact match first, else the most similar concept embedding."""
-        hit = self.value_of(kinds, word) if embedding is None else None
+        hit = self.resolve(kinds, word) if embedding is None else None
         if hit is not None:
             return hit
         keys, mat = self.matrix(kinds)

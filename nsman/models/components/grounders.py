@@ -124,7 +124,7 @@ class Grounders(nn.Module):
         """The filter's similarity floor: the concept's own (calibrated for seen concepts) when the
         word names one, else the attribute's (any other word, e.g. an unseen synonym)."""
         if concept is not None and self.concept_floor.get(attr):
-            hit = self.memory.value_of(ATTRIBUTE_KINDS[attr], concept)
+            hit = self.memory.resolve(ATTRIBUTE_KINDS[attr], concept)
             if hit is not None and f"{hit[0]}:{hit[1]}" in self.concept_floor[attr]:
                 return self.concept_floor[attr][f"{hit[0]}:{hit[1]}"]
         return float(self.filter_floor[ATTRIBUTES.index(attr)])
