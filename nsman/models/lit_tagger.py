@@ -11,7 +11,9 @@ warms up over the first 10% of steps and decays linearly to 0 (few epochs at a h
 the same tag seen in the training sample (word-level augmentation); ``augment_unseen`` replaces, with
 that probability, a category / colour / material / location phrase by one random English word (GloVe's
 frequent words, not a training concept word) with the phrase's tag, so the tagger learns to type a
-word it never saw from its context ("the ___ object" is a colour or a material).
+word it never saw from its context ("the ___ object" is a colour or a material); ``augment_unseen_o``
+replaces, with that probability, a word outside the phrases by a random word tagged ``O``, so that a
+word being unknown is no evidence of a concept by itself ("how many objects sit in front of ...").
 
 Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside every training question
 (``seen_words``, written into the checkpoint's config at setup) gets the meaning prior of
@@ -60,6 +62,7 @@ class LitTagger(NSManModule):
         type_words: dict[str, list[str]] | None = None,
         seen_words: list[str] | None = None,
         augment_unseen: float = 0.0,
+        augment_unseen_o: float = 0.0,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -177,8 +180,13 @@ class LitTagger(NSManModule):
         (``augment``) or by a random word (``augment_unseen``)."""
         words, tags = list(record["words"]), list(record["tags"])
         p, q = self.hparams.get("augment", 0.0), self.hparams.get("augment_unseen", 0.0)
-        if not p and not q:
+        o = self.hparams.get("augment_unseen_o", 0.0)
+        if not p and not q and not o:
             return words, tags
+        if o:  # random words outside the phrases too, tagged O: an unknown word alone is no sign of a concept
+            for i, (w, t) in enumerate(zip(words, tags)):
+                if t == "O" and w.isalpha() and self._rng.random() < o:
+                    words[i] = self._rng.choice(self._unseen_pool())
         phrases = self._training_phrases() if p else {}
         for s, e, t in reversed(spans_of(tags)):  # right to left: earlier spans keep their positions
             pool = phrases.get(t)

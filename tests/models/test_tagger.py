@@ -204,3 +204,18 @@ def test_augment_unseen_puts_a_random_word_in_open_class_phrases():
     assert tags == ["O", "O", "B-LOC", "B-MAT", "O", "B-HREL", "I-HREL", "O", "B-CAT", "O", "O", "B-COL", "B-CAT", "O"]
     assert [words[i] for i in (2, 3, 8, 11, 12)] == [w for w in words if w in m._random_words]
     assert words[5:7] == ["closer", "to"]  # relations are closed-class: kept
+
+
+def test_augment_unseen_o_puts_random_words_outside_the_phrases_tagged_o():
+    m = LitTagger(arch="gru", augment_unseen_o=1.0, seed=0)
+    m._random_words = ["zebra", "quartz", "violin"]
+    tags = ["O", "O", "B-LOC", "B-MAT", "O", "B-HREL", "I-HREL", "O", "B-CAT", "O", "O", "B-COL", "B-CAT", "O"]
+    words, out = m._augment({"words": WORDS[3], "tags": tags})
+    assert out == tags  # the tags do not change: a random word outside a phrase is O
+    for i, (w, t) in enumerate(zip(WORDS[3], tags)):
+        if t == "O" and w.isalpha():
+            assert words[i] in m._random_words
+        else:  # phrases and punctuation are kept
+            assert words[i] == w
+    m0 = LitTagger(arch="gru", seed=0)  # off by default in the module (the config turns it on)
+    assert m0._augment({"words": WORDS[3], "tags": tags}) == (WORDS[3], tags)
