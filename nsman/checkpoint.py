@@ -70,6 +70,18 @@ def exit_on_input_error() -> Iterator[None]:
         raise SystemExit(2) from None
 
 
+# The parser checkpoint a whole-system run reads when none is named: the first of these stages present
+# (parser_manip, the manipulation fine-tune, is a drop-in parser that also knows pick_and_place / sort).
+PARSER_STAGES = ("parser_manip", "reinforce", "parser")
+
+
+def default_parser_checkpoint(ckpt_dir: str | Path) -> Path:
+    """``<ckpt_dir>/<stage>.ckpt`` of the first of :data:`PARSER_STAGES` that exists (``parser.ckpt``'s path
+    when none does, so the missing-file message names the supervised stage)."""
+    d = Path(ckpt_dir)
+    return next((d / f"{s}.ckpt" for s in PARSER_STAGES if (d / f"{s}.ckpt").is_file()), d / "parser.ckpt")
+
+
 def require_file(path: str | Path | None, key: str | None, make: str) -> str:
     """``path`` when it is a file; else MissingInput "<key>: <path> does not exist; <make>"."""
     if not path or not Path(path).is_file():

@@ -114,6 +114,17 @@ def steps(data: str, gen_test: bool, seed: int = 0) -> list[Step]:
     if gen_test:
         out.append(Step("eval gen_test", py + ["eval.py", f"data={data}", "split=gen_test", *seeded,
                                                f"task.out_json={res / 'eval_gen_test.json'}"], [], ["reinforce"], show=True))
+    # the manipulation fine-tune (docs/robot.md) and the hand-written free-form dev set (docs/freeform.md),
+    # which covers pick_and_place and sort: its parser is parser_manip.ckpt, the robot's
+    manip = ds / "manip"
+    out += [
+        Step("manip pairs", py + ["scripts/manip_pairs.py", f"data={data}"],
+             [manip / "train.jsonl", manip / "held_out.jsonl"], ["generate"]),
+        Step("parser_manip", py + ["train.py", "stage=parser_manip", f"data={data}"] + quiet,
+             [ck / "parser_manip.ckpt"], ["manip pairs", "reinforce"]),
+        Step("eval freeform", py + ["eval.py", "task=freeform", f"data={data}", *seeded,
+                                    f"task.out_json={res / 'eval_freeform.json'}"], [], ["parser_manip"], show=True),
+    ]
     return out
 
 

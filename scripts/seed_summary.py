@@ -6,7 +6,9 @@ prints per seed and as mean / sample standard deviation / min / max:
 
 - val: Table 2 (full pipeline) by column, and Overall with GT perception;
 - gen_test: Table 2 Overall and Table 4 by held-out kind (full pipeline, GT perception, GT perception +
-  GT tags).
+  GT tags);
+- the free-form dev set (``eval_freeform.json``): Overall with GT perception and full pipeline;
+- the tagger's entity F1 per split (the ``final metrics`` line of the seed's ``tagger.log``).
 
 Writes ``outputs/tables/seeds_<data>.md`` and ``.json``. A seed whose files are missing is named with
 the command that makes them; the summary is over the seeds found (at least one).
@@ -43,13 +45,31 @@ def parse_args(argv: list[str]) -> dict[str, str]:
     return out
 
 
-def result_path(seed: int, split: str) -> Path:
-    return ROOT / "outputs" / "demo" / (f"seed{seed}" if seed else "") / f"eval_{split}.json"
+def result_path(seed: int, split: str, root: Path = ROOT) -> Path:
+    return root / "outputs" / "demo" / (f"seed{seed}" if seed else "") / f"eval_{split}.json"
 
 
-def metrics(val: dict | None, gen: dict | None) -> dict[str, float | None]:
+def tagger_f1(seed: int, root: Path = ROOT) -> dict[str, float]:
+    """The tagger stage's entity F1 (%) per split from its demo log's ``final metrics:`` line ({} if absent)."""
+    p = root / "outputs" / "demo" / (f"seed{seed}" if seed else "") / "tagger.log"
+    if not p.is_file():
+        return {}
+    line = next((ln for ln in reversed(p.read_text(errors="replace").splitlines()) if ln.startswith("final metrics:")), "")
+    out = {}
+    for item in line[len("final metrics:"):].split(","):
+        k, _, v = item.strip().partition("=")
+        if k.endswith("/f1"):
+            try:
+                out[f"tagger F1 {k[:-3]}"] = 100.0 * float(v)
+            except ValueError:
+                continue
+    return out
+
+
+def metrics(val: dict | None, gen: dict | None, free: dict | None = None,
+            tagger: dict[str, float] | None = None) -> dict[str, float | None]:
     """The numbers one seed contributes, by row label."""
-    out: dict[str, float | None] = {}
+    out: dict[str, float | None] = dict(tagger or {})
     if val is not None:
         for col, v in val["table2"].items():
             out[f"val {col}"] = v
@@ -61,6 +81,9 @@ def metrics(val: dict | None, gen: dict | None) -> dict[str, float | None]:
         for key, name in (("gt_perception", "GT perception"), ("gt_perception_gt_tags", "GT perception + GT tags")):
             if key in gen:
                 out[f"gen_test Overall, {name}"] = gen[key]["table4"].get("Overall")
+    if free is not None:
+        out["free-form Overall, GT perception"] = free["overall"].get("gt_perception")
+        out["free-form Overall, full pipeline"] = free["overall"].get("full_pipeline")
     return {k: (None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)) for k, v in out.items()}
 
 
@@ -91,17 +114,18 @@ def markdown(data: str, seeds: list[int], rows: dict[str, dict], missing: list[s
     return "\n".join(lines) + "\n"
 
 
-def run(argv: list[str]) -> dict:
+def run(argv: list[str], root: Path = ROOT) -> dict:
+    """``root``: the checkout whose ``outputs/`` is read and written (the tests point it at a temp dir)."""
     args = parse_args(argv)
     data, seeds = args["data"], args["seeds"]
     per_seed: dict[int, dict[str, float | None]] = {}
     missing: list[str] = []
     for s in seeds:
         loaded = {}
-        for split in ("val", "gen_test"):
-            p = result_path(s, split)
+        for split in ("val", "gen_test", "freeform"):
+            p = result_path(s, split, root)
             if not p.is_file():
-                missing.append(f"{p.relative_to(ROOT)} (python scripts/demo.py --seed {s})")
+                missing.append(f"{p.relative_to(root)} (python scripts/demo.py --seed {s})")
                 loaded[split] = None
                 continue
             try:
@@ -113,13 +137,13 @@ def run(argv: list[str]) -> dict:
                 raise ConfigError(f"{p}: numbers of data={d.get('data')}, not data={data}")
             loaded[split] = d
         if any(v is not None for v in loaded.values()):
-            per_seed[s] = metrics(loaded["val"], loaded["gen_test"])
+            per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root))
     if not per_seed:
         raise MissingInput(f"no seed's evaluation found; run python scripts/demo.py --seed N first ({'; '.join(missing)})")
     rows = summarise(per_seed)
     md = markdown(data, [s for s in seeds if s in per_seed], rows, missing)
     print(md)
-    out = ROOT / "outputs" / "tables"
+    out = root / "outputs" / "tables"
     out.mkdir(parents=True, exist_ok=True)
     (out / f"seeds_{data}.md").write_text(md)
     (out / f"seeds_{data}.json").write_text(json.dumps({"data": data, "seeds": list(per_seed), "rows": rows,

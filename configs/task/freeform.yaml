@@ -6,7 +6,7 @@ task:
   name: freeform
   _target_: nsman.eval.freeform.run
   tagger_ckpt: ${paths.ckpt_dir}/tagger.ckpt
-  parser_ckpt: ${paths.ckpt_dir}/reinforce.ckpt     # python train.py stage=reinforce; or ${paths.ckpt_dir}/parser.ckpt
+  parser_ckpt: null          # null: the first of parser_manip / reinforce / parser .ckpt in ${paths.ckpt_dir} (the robot's choice)
   grounders_ckpt: ${paths.ckpt_dir}/grounders.ckpt
   encoder: null             # null: the encoder / segmentation the grounders were trained on
   segmentation: null

@@ -177,6 +177,9 @@ def _clean(v: Any) -> Any:
 def run(cfg: DictConfig) -> dict[str, Any]:
     import torch
 
+    from omegaconf import open_dict
+
+    from nsman.checkpoint import default_parser_checkpoint
     from nsman.eval.vqa import build_model, need
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
@@ -184,6 +187,9 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     from nsman.scene.io import atomic_write_text
 
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
+    if not cfg.task.get("parser_ckpt"):  # null: the system's parser, the first of parser_manip / reinforce / parser
+        with open_dict(cfg):
+            cfg.task.parser_ckpt = str(default_parser_checkpoint(cfg.paths.ckpt_dir))
     t, split, data = cfg.task, cfg.split, cfg.data.name
     path = t.get("dev_set") or DEV_SET
     items = load_dev_set(path)  # a bad line: one message naming file, line and field

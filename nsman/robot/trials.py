@@ -42,7 +42,6 @@ from nsman.robot.skills import SkillOutcome, Skills, placement
 
 SPLITS = (("simple", "scattered"), ("simple", "crowded"), ("complex", "scattered"), ("complex", "crowded"))
 TASKS = ("grasp", "pick_and_place", "sort")
-PARSER_STAGES = ("parser_manip", "reinforce", "parser")  # the parser checkpoint a trial reads by default: the first present
 ENCODER_CFG = {  # as scripts/extract_features.py made the grounders' training features
     "segmentation": {"name": "depth"},
     "encoder": {"name": "efficientnet_lite0", "bf16": True},
@@ -375,15 +374,14 @@ def load_model(ckpt_dir: str | Path, n_best: int = 4, parser: str | Path | None 
     first of parser_manip / reinforce / parser that exists: the manipulation fine-tune is the robot's
     parser), with the SceneEncoder config the grounders' features were extracted with.
     Returns (model, encoder_cfg, the parser checkpoint used)."""
-    from nsman.checkpoint import MissingInput, load_module
+    from nsman.checkpoint import MissingInput, default_parser_checkpoint, load_module
     from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
 
     d = Path(ckpt_dir)
     need = {k: d / f"{k}.ckpt" for k in ("tagger", "grounders")}
-    parser_ckpt = Path(parser) if parser else next(
-        (d / f"{s}.ckpt" for s in PARSER_STAGES if (d / f"{s}.ckpt").is_file()), d / "parser.ckpt")
+    parser_ckpt = Path(parser) if parser else default_parser_checkpoint(d)
     for p in (*need.values(), parser_ckpt):
         if not p.is_file():
             raise MissingInput(f"{p}: missing; train the stages first (make demo writes checkpoints/mini/)")

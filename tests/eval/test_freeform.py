@@ -141,6 +141,7 @@ def test_eval_task_prints_the_table_and_writes_per_instruction_json(tiny, neural
     if out["no_scene"]:
         assert f"WARNING: {len(out['no_scene'])} instruction(s)" in text
     assert out["overall"]["gt_perception"] == 100.0
+    assert "parser parser.ckpt)" in text  # task.parser_ckpt=null: the first stage present (none here)
     path = Path(out["out_json"])
     assert path == root / "outputs" / "freeform" / "mini_val.json"
     saved = json.loads(path.read_text())

@@ -175,3 +175,27 @@ def test_answer_head_learns_the_types_of_gold_answers(monkeypatch):
         opt.step()
     assert m.parser.answer_sets([m._queries["q0"]])[0] <= {Type.INT, Type.OBJ}
     assert m.answer_loss([{**rec, "id": "q1"}]) is None
+
+
+def test_grown_vocabulary_starts_as_unk_and_rides_in_the_checkpoint_config(module):
+    """REINFORCE's ``grow_vocabulary``: new words get rows copied from <UNK> (the parser reads a question of
+    them exactly as before, as unknown words), and the stage's checkpoint config rebuilds the grown parser."""
+    m, _ = module
+    m.parser.attach_run_config({"module": {"_target_": "nsman.models.lit_parser.LitParser",
+                                           "in_vocab": list(m.in_vocab.tokens), "hidden": 32, "embed": 16}})
+    m = LitReinforce(parser_module=m.parser)
+    m.attach_run_config({"module": {"_target_": "nsman.models.lit_reinforce.LitReinforce"}})
+    m.parser.eval()
+    q = abstract(["how", "many", "gizmos", "exist", "?"], ["O"] * 5)
+    before = m.parser.parse_abstract([q])[0].tokens
+    src_before = m.parser._src([q])
+    new = m.grow_parser_vocabulary(["gizmos", "exist", "how"], init="unk")
+    assert new == ["gizmos", "exist"]
+    src_after = m.parser._src([q])
+    assert not torch.equal(src_before[0], src_after[0])  # the words now have ids of their own ...
+    assert m.parser.parse_abstract([q])[0].tokens == before  # ... whose rows are <UNK>'s: same decoding
+    inner = m.run_config["module"]["parser_module"]
+    assert inner["in_vocab"][-2:] == ["gizmos", "exist"]
+    rebuilt = LitReinforce(parser_module=inner)
+    rebuilt.load_state_dict(m.state_dict())
+    assert rebuilt.in_vocab.tokens == m.in_vocab.tokens

@@ -36,3 +36,26 @@ def test_demo_generate_step_with_a_scene_dir_missing_is_not_done(tmp_path):
 def test_demo_generate_step_checks_its_dataset():
     gen = next(s for s in demo.steps("mini", gen_test=False) if s.name == "generate")
     assert gen.incomplete is not None  # the step the demo skips is checked beyond its files existing
+
+
+def test_demo_seed_trains_into_its_own_folders():
+    assert demo.ckpt_dir("mini", 0) == ROOT / "checkpoints" / "mini"
+    assert demo.ckpt_dir("mini", 2) == ROOT / "checkpoints" / "mini" / "seed2"
+    assert demo.out_dir(2) == ROOT / "outputs" / "demo" / "seed2"
+    by_name = {s.name: s for s in demo.steps("mini", gen_test=True, seed=2)}
+    for name in ("tagger", "parser", "grounders", "reinforce", "eval val", "eval gen_test"):
+        cmd = " ".join(map(str, by_name[name].argv))
+        assert "seed=2" in cmd and f"paths.ckpt_dir={ROOT / 'checkpoints' / 'mini' / 'seed2'}" in cmd, name
+    assert "seed=" not in " ".join(map(str, by_name["generate"].argv))  # one dataset for every seed
+    assert str(ROOT / "outputs" / "demo" / "seed2" / "eval_val.json") in " ".join(map(str, by_name["eval val"].argv))
+    seed0 = " ".join(map(str, next(s for s in demo.steps("mini", gen_test=False) if s.name == "tagger").argv))
+    assert "seed=" not in seed0 and "paths.ckpt_dir" not in seed0
+
+
+def test_demo_rejects_a_negative_seed():
+    import pytest
+
+    from nsman.checkpoint import ConfigError
+
+    with pytest.raises((ConfigError, SystemExit)):
+        demo.main(["--seed", "-1"])
