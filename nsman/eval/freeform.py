@@ -176,7 +176,6 @@ def _clean(v: Any) -> Any:
 
 def run(cfg: DictConfig) -> dict[str, Any]:
     import torch
-
     from omegaconf import open_dict
 
     from nsman.checkpoint import default_parser_checkpoint
