@@ -63,6 +63,7 @@ class LitTagger(NSManModule):
         seen_words: list[str] | None = None,
         augment_unseen: float = 0.0,
         augment_unseen_o: float = 0.0,
+        augment_unseen_part: float = 0.0,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -181,7 +182,8 @@ class LitTagger(NSManModule):
         words, tags = list(record["words"]), list(record["tags"])
         p, q = self.hparams.get("augment", 0.0), self.hparams.get("augment_unseen", 0.0)
         o = self.hparams.get("augment_unseen_o", 0.0)
-        if not p and not q and not o:
+        part = self.hparams.get("augment_unseen_part", 0.0)
+        if not p and not q and not o and not part:
             return words, tags
         if o:  # random words outside the phrases too, tagged O: an unknown word alone is no sign of a concept
             for i, (w, t) in enumerate(zip(words, tags)):
@@ -195,6 +197,9 @@ class LitTagger(NSManModule):
                 new = [self._rng.choice(self._unseen_pool())]
             elif pool and self._rng.random() < p:
                 new = list(self._rng.choice(pool))
+            elif part and t in UNSEEN_AUGMENT and e - s > 1 and self._rng.random() < part:
+                keep = self._rng.randrange(e - s)  # one word of the phrase stays, the others become random words
+                new = [w if j == keep else self._rng.choice(self._unseen_pool()) for j, w in enumerate(words[s:e])]
             if new is not None:
                 words[s:e] = new
                 tags[s:e] = [f"B-{t}"] + [f"I-{t}"] * (len(new) - 1)

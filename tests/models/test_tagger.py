@@ -219,3 +219,14 @@ def test_augment_unseen_o_puts_random_words_outside_the_phrases_tagged_o():
             assert words[i] == w
     m0 = LitTagger(arch="gru", seed=0)  # off by default in the module (the config turns it on)
     assert m0._augment({"words": WORDS[3], "tags": tags}) == (WORDS[3], tags)
+
+
+def test_augment_unseen_part_keeps_one_word_of_a_multi_word_phrase():
+    m = LitTagger(arch="gru", augment_unseen_part=1.0, seed=0)
+    m._random_words = ["zebra", "quartz", "violin"]
+    words = ["how", "many", "soda", "drink", "are", "left", "of", "the", "red", "cup", "?"]
+    tags = ["O", "O", "B-CAT", "I-CAT", "O", "B-REL", "I-REL", "O", "B-COL", "B-CAT", "O"]
+    out, out_tags = m._augment({"words": words, "tags": tags})
+    assert out_tags == tags
+    assert sum(w in m._random_words for w in out[2:4]) == 1 and {"soda", "drink"} & set(out[2:4])
+    assert out[:2] + out[4:] == words[:2] + words[4:]  # one-word phrases, relations and O words are kept
