@@ -1,24 +1,57 @@
-"""Reproduce Table 2 or Table 4 with every baseline: ``python scripts/reproduce.py table=2|4 data=mini``.
+"""Reproduce a paper table or figure: ``python scripts/reproduce.py table=<2..9> | figure=5 [data=mini] [key=value ...]``.
 
-1. Trains every checkpoint the table needs that is missing from ``checkpoints/<data>/`` (or all of them
-   with ``retrain=true``), one stage after another, each with ``python train.py stage=<name> data=<data>``:
-   ``san``, ``rn``, ``film`` (Table 2), ``nsvqa_scene``, ``nsvqa_parser``, ``nsvqa_reinforce``; NS-MAN's
-   ``grounders`` / ``tagger`` / ``parser`` / ``reinforce`` through ``python train.py experiment=table2_nsman``
-   when one of its checkpoints is missing (the demo's checkpoints are used as they are otherwise).
-   The logs go to ``outputs/tables/logs/``, the wall time of each run to
-   ``outputs/tables/train_seconds_<data>.json``.
-2. Scores each model on the split (Table 2: ``val``; Table 4: ``gen_test``) with the evaluation code
-   of ``python eval.py task=vqa [model=<name>]`` / ``task=majority`` and prints the table, each row
-   naming its checkpoint and training time, above the paper's numbers (a reference block, not ours).
-3. Writes ``outputs/tables/table<N>_<data>.md`` and ``.json``.
+A table target prints the table above the paper's numbers (a reference block, never one of our rows) and
+writes ``<out_dir>/table<N>_<data>.md`` and ``.json`` (``out_dir`` default ``outputs/tables``). ``data`` is a
+``configs/data/`` preset (mini, small, scale2k, synhots): the dataset ``data/<data>/`` and the checkpoints
+``checkpoints/<data>/``. A bad option is one line naming it, exit 2; so is a missing input when nothing of
+the table can be computed (the lines above it say what is missing and which option supplies it).
 
-Options (``key=value``): ``table`` (2 or 4), ``data`` (mini), ``retrain`` (false; true: every stage; or a comma
-list of stages, e.g. ``retrain=nsvqa_reinforce``, ``nsman`` for NS-MAN's curriculum), ``n_questions``
-(evaluate the first N questions only), ``models`` (comma list to restrict the rows, e.g. ``san,rn``).
+``table=2`` / ``table=4`` (VQA on val / gen_test, every baseline):
+  1. Trains every checkpoint the table needs that is missing from ``checkpoints/<data>/`` (or all of them
+     with ``retrain=true``), one stage after another, each with ``python train.py stage=<name> data=<data>``:
+     ``san``, ``rn``, ``film`` (Table 2), ``nsvqa_scene``, ``nsvqa_parser``, ``nsvqa_reinforce``; NS-MAN's
+     ``grounders`` / ``tagger`` / ``parser`` / ``reinforce`` through ``python train.py experiment=table2_nsman``
+     when one of its checkpoints is missing (the demo's checkpoints are used as they are otherwise).
+     The logs go to ``<out_dir>/logs/``, the wall time of each run to ``<out_dir>/train_seconds_<data>.json``.
+  2. Scores each model on the split (Table 2: ``val``; Table 4: ``gen_test``) with the evaluation code
+     of ``python eval.py task=vqa [model=<name>]`` / ``task=majority``, each row naming its checkpoint and
+     training time.
+  Options: ``retrain`` (false; true: every stage; or a comma list of stages, e.g. ``retrain=nsvqa_reinforce``,
+  ``nsman`` for NS-MAN's curriculum), ``n_questions`` (the first N questions only), ``models`` (comma list
+  to restrict the rows: majority, san, rn, film, nsvqa, nsman).
+
+``table=5`` (grasp) / ``table=6`` (pick_and_place and sort): the simulated robot trials of
+  ``scripts/robot_trials.py`` (:func:`nsman.robot.trials.run_trials`) with the models of
+  ``checkpoints/<data>/`` (tagger, grounders, the first of parser_manip / reinforce / parser; they are
+  not trained here: ``make demo`` / ``python scripts/demo.py`` writes them). ``trials=N`` per task (default
+  20, split evenly over {simple, complex} x {scattered, crowded}; the paper ran 200 / 100 per task).
+  Resumable: the per-trial records live in ``<out_dir>/robot_<data>/`` and a rerun runs only the trials
+  missing (a larger ``trials`` adds trials; other settings than the recorded ones are refused unless
+  ``rerun=true``, which starts over). Options: ``trials``, ``seed`` (0), ``oracle`` (none | parse |
+  grounding: the gold program / the gold action, no model), ``grasp`` (clearance | single), ``rerun``.
+  The real-robot rows of Table 5 are not reproduced (no real robot here).
+
+``table=7`` (parsing accuracy with GT perception) / ``table=8`` (grounding accuracy, final mask IoU > 0.5):
+  the paper's SynHOTS-REF columns on ``data/<data>`` (``val`` and ``gen_test``, the REF column of Table 2:
+  ref + grasp questions). Table 7: NS-VQA's and NS-MAN's parsed programs executed on the ground-truth scene
+  graphs, correct when the answer is the gold object; Table 8: NS-MAN's full pipeline on the cached
+  detections, correct when it names the detection matched to the gold object (Hungarian mask IoU >= 0.5,
+  the feature cache's match). Missing checkpoints are trained as for Tables 2 / 4. Not computable here,
+  and said so in the output: the OCID-VLG columns (``ocid_vlg_root=<OCID_VLG/OCID_Grasp>``; no OCID-VLG
+  reader or model trained on it in nsman yet), gpt-4o, CLIP + SAM and SoM-GPT + SAM (external models).
+  Options: ``retrain``, ``n_questions``, ``models`` (Table 7: nsvqa, nsman), ``ocid_vlg_root``.
+
+``table=3`` (few-shot transfer to real HOTS) and ``table=9`` (J@1 of the referred object's grasps on
+  OCID-VLG): nothing can be computed here; the output lists what is missing (``hots_root=<HOTS_v1>`` /
+  ``ocid_vlg_root=...``, their on-disk layout, and the pieces nsman lacks) and the run exits 2.
+
+``figure=5``: ``nsman.pipelines.figure5.run(options)`` with every other ``key=value`` as ``options``
+  (e.g. ``figure=5 data=mini budget=quick``; that module documents its own options).
 """
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import os
@@ -27,8 +60,12 @@ import sys
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+REPO = Path(__file__).resolve().parents[1]  # the code: train.py, configs/
+ROOT = REPO  # data/, checkpoints/, outputs/ (tests point it at a tmp tree)
+CONFIGS = REPO / "configs"
+sys.path.insert(0, str(REPO))
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
 
 from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # noqa: E402
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS  # noqa: E402
@@ -48,37 +85,128 @@ PAPER_TABLE4 = {  # paper.tex, Table 4 (gen-test: unseen category / colour / mat
     "NS-MAN w/ GT perception": [73.2, 64.0, 83.0, 93.0, 87.6],
     "NS-MAN w/ GT perception + GT tags": [94.1, 82.9, 95.1, 95.1, 94.8],
 }
+PAPER_TABLE3 = {  # paper.tex, Table 3 (HOTS): #Data, HOTS-Perc. Cat / Col / Mat, HOTS-Reas. REF / VQA
+    "GT": ["-", 100.0, 100.0, 100.0, 96.8, 96.1],
+    "VG-no-pretrain": ["full", 92.9, 92.1, 90.4, 90.1, 88.2],
+    "VG-pretrain (0)": ["0", 34.7, 40.4, 13.9, 26.6, 29.1],
+    "VG-pretrain (1)": ["1", 43.2, 44.4, 60.8, 45.4, 47.7],
+    "VG-pretrain (5)": ["5", 62.5, 67.6, 73.1, 66.1, 61.9],
+    "VG-pretrain (20)": ["20", 90.5, 89.9, 94.4, 89.8, 86.6],
+    "VG-pretrain (full)": ["full", 93.4, 91.8, 95.7, 90.9, 88.1],
+}
+PAPER_TABLE5 = {  # paper.tex, Table 5: (env, query, scene): #Trials, #Fail., #Perc., #Reas., #Gr. (as printed)
+    ("Sim", "simple", "scattered"): [50, 4, 2, 0, 1], ("Sim", "simple", "crowded"): [50, 8, 4, 0, 4],
+    ("Sim", "complex", "scattered"): [50, 8, 4, 2, 2], ("Sim", "complex", "crowded"): [50, 19, 10, 3, 6],
+    ("Sim", "total", ""): [200, 39, 20, 5, 13],
+    ("Real", "simple", "scattered"): [3, 0, 0, 0, 0], ("Real", "simple", "crowded"): [3, 1, 1, 0, 0],
+    ("Real", "complex", "scattered"): [3, 0, 0, 0, 0], ("Real", "complex", "crowded"): [3, 2, 1, 1, 0],
+    ("Real", "total", ""): [12, 3, 2, 1, 0],
+}
+PAPER_TABLE6 = {  # paper.tex, Table 6: #Trials, pick and place Pars.Acc / Succ.Rate, sort Pars.Acc / Succ.Rate
+    ("simple", "scattered"): [25, 100.0, 92.0, 100.0, 96.0], ("simple", "crowded"): [25, 100.0, 80.0, 100.0, 76.0],
+    ("complex", "scattered"): [25, 96.0, 88.0, 88.0, 92.0], ("complex", "crowded"): [25, 96.0, 80.0, 96.0, 64.0],
+    ("total", ""): [100, 98.0, 85.0, 96.0, 82.0],
+}
+PAPER_TABLE7 = {  # paper.tex, Table 7: SynHOTS-REF val / test, OCID-VLG val / test
+    "gpt-4o": [100.0, 100.0, 100.0, 91.8], "NS-VQA": [99.0, 36.2, 99.2, 9.6], "NS-MAN (ours)": [99.8, 87.1, 99.2, 52.8],
+}
+PAPER_TABLE8 = {  # paper.tex, Table 8: (parser / grounder) SynHOTS-REF val / test, OCID-VLG val / test
+    "NS-MAN (ours)": [99.6, 79.4, 94.0, 44.3], "- / CLIP + SAM": [34.4, 37.7, 29.8, 22.3],
+    "- / SoM-GPT + SAM": [77.9, 72.3, 82.2, 80.9], "NS-MAN / CLIP + SAM": [75.3, 79.9, 60.6, 53.8],
+    "NS-MAN / SoM-GPT + SAM": [92.5, 90.9, 87.1, 85.8],
+}
+PAPER_TABLE9 = {"CROG": [77.2, 42.1], "OWG": [75.8, 72.6], "NS-MAN (ours)": [82.8, 42.3]}  # OCID-VLG val / test, J@1
 HOLISTIC = ("san", "rn", "film")
 NSVQA = ("nsvqa_scene", "nsvqa_parser", "nsvqa_reinforce")
 NSMAN = ("grounders", "tagger", "reinforce")  # what eval task=vqa reads (parser: reinforce's init)
 MODELS = ("majority", *HOLISTIC, "nsvqa", "nsman")  # the rows models= may name
+TABLES = ("2", "3", "4", "5", "6", "7", "8", "9")
+FIGURES = ("5",)
+COMMON = {"data": "mini", "out_dir": "outputs/tables"}
+VQA_OPTIONS = {"retrain": "false", "n_questions": "", "models": ""}
+ROBOT_OPTIONS = {"trials": "20", "seed": "0", "oracle": "none", "grasp": "clearance", "rerun": "false"}
+OPTIONS = {  # per table: its options and their defaults (besides COMMON)
+    "2": VQA_OPTIONS, "4": VQA_OPTIONS, "3": {"hots_root": ""}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
+    "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": ""},
+    "9": {"ocid_vlg_root": ""},
+}
+TABLE_MODELS = {"2": MODELS, "4": MODELS, "7": ("nsvqa", "nsman")}
+ROBOT_TASKS = {"5": ("grasp",), "6": ("pick_and_place", "sort")}
+USAGE = "usage: python scripts/reproduce.py table=2|3|4|5|6|7|8|9 | figure=5 [data=mini|small|scale2k|synhots] [key=value ...]"
 
 
-def parse_args(argv: list[str]) -> dict[str, str]:
-    out = {"table": "2", "data": "mini", "retrain": "false", "n_questions": "", "models": ""}
+def data_presets() -> tuple[str, ...]:
+    return tuple(sorted(p.stem for p in (CONFIGS / "data").glob("*.yaml")))
+
+
+def parse_args(argv: list[str]) -> dict:
+    """The options of one target as a dict (``table`` or ``figure`` set, the other absent); figure=5: its
+    options under ``options``, passed on unchecked."""
+    pairs: dict[str, str] = {}
     for a in argv:
         k, sep, v = a.partition("=")
-        if not sep or k not in out:
-            raise ConfigError(f"usage: python scripts/reproduce.py table=2|4 data=mini [retrain=false] [n_questions=N] "
-                              f"[models=san,rn,...]; got {a!r}")
+        if not sep or not k:
+            raise ConfigError(f"{USAGE}; got {a!r}")
+        pairs[k] = v
+    if "figure" in pairs:
+        if "table" in pairs:
+            raise ConfigError(f"table={pairs['table']!r} and figure={pairs['figure']!r}: give one target")
+        if pairs["figure"] not in FIGURES:
+            raise ConfigError(f"figure={pairs['figure']!r}: expected {' or '.join(FIGURES)}")
+        return {"figure": pairs.pop("figure"), "options": pairs}
+    table = pairs.get("table", "2")
+    if table not in TABLES:
+        raise ConfigError(f"table={table!r}: expected one of {', '.join(TABLES)}")
+    out = {"table": table, **COMMON, **OPTIONS[table]}
+    for k, v in pairs.items():
+        if k not in out:
+            default = "" if "table" in pairs else " (the default)"
+            raise ConfigError(f"{USAGE}; got {k}={v!r}: table={table}{default} takes "
+                              f"{', '.join(o for o in out if o != 'table')}")
         out[k] = v
-    if out["table"] not in ("2", "4"):
-        raise ConfigError(f"table={out['table']!r}: expected 2 or 4")
-    if out["n_questions"] and (not out["n_questions"].isdigit() or int(out["n_questions"]) < 1):
+    if out["data"] not in data_presets():
+        raise ConfigError(f"data={out['data']!r}: expected one of {', '.join(data_presets())} (configs/data/)")
+    if out.get("n_questions") and (not out["n_questions"].isdigit() or int(out["n_questions"]) < 1):
         raise ConfigError(f"n_questions={out['n_questions']!r}: expected a positive integer")
-    bad = sorted({m for m in out["models"].split(",") if m} - set(MODELS))
+    allowed = TABLE_MODELS.get(table, ())
+    bad = sorted({m for m in out.get("models", "").split(",") if m} - set(allowed))
     if bad:
-        raise ConfigError(f"models: unknown {', '.join(bad)} (known: {', '.join(MODELS)})")
+        raise ConfigError(f"models: unknown {', '.join(bad)} for table={table} (known: {', '.join(allowed)})")
+    if table in ROBOT_TASKS:
+        check_robot_args(out)
     return out
+
+
+def check_robot_args(a: dict) -> None:
+    from nsman.robot.skills import GRASP_SELECT
+
+    for k in ("trials", "seed"):
+        if not a[k].isdigit() or (k == "trials" and int(a[k]) < 1):
+            raise ConfigError(f"{k}={a[k]!r}: expected a {'positive' if k == 'trials' else 'non-negative'} integer")
+    for k, allowed in {"oracle": ("none", "parse", "grounding"), "grasp": GRASP_SELECT, "rerun": ("true", "false")}.items():
+        if a[k] not in allowed:
+            raise ConfigError(f"{k}={a[k]!r}: expected one of {', '.join(allowed)}")
+
+
+def out_dir_of(args: dict) -> Path:
+    p = Path(args["out_dir"])
+    return p if p.is_absolute() else ROOT / p
+
+
+def rel(p: Path) -> str:
+    try:
+        return str(Path(p).relative_to(ROOT))
+    except ValueError:
+        return str(p)
 
 
 # ---------------------------------------------------------------------------------- training
 def run_logged(cmd: list[str], log: Path) -> float:
     log.parent.mkdir(parents=True, exist_ok=True)
-    print(f"$ {' '.join(cmd)}   (log: {log.relative_to(ROOT)})", flush=True)
+    print(f"$ {' '.join(cmd)}   (log: {rel(log)})", flush=True)
     t0 = time.perf_counter()
     with open(log, "w") as f:
-        rc = subprocess.call(["nice", "-n", "10", sys.executable, *cmd], cwd=ROOT, stdout=f, stderr=subprocess.STDOUT,
+        rc = subprocess.call(["nice", "-n", "10", sys.executable, str(REPO / cmd[0]), *cmd[1:]], cwd=ROOT, stdout=f, stderr=subprocess.STDOUT,
                              env={**os.environ, "PYTHONHASHSEED": "0"})
     seconds = time.perf_counter() - t0
     if rc != 0:
@@ -88,10 +216,10 @@ def run_logged(cmd: list[str], log: Path) -> float:
     return seconds
 
 
-def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], times: dict) -> None:
-    """Train the missing checkpoints of ``stages`` (``retrain``: True for all, or a set of stage names)."""
+def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], times: dict, logs: Path) -> None:
+    """Train the missing checkpoints of ``stages`` (``retrain``: True for all, or a set of stage names),
+    logging each run to ``logs/``."""
     ckpt_dir = ROOT / "checkpoints" / data
-    logs = ROOT / "outputs" / "tables" / "logs"
     for stage in [s for s in stages if s not in NSMAN]:
         ckpt = ckpt_dir / f"{stage}.ckpt"
         if ckpt.is_file() and not (retrain is True or stage in retrain):
@@ -116,7 +244,7 @@ def eval_config(data: str, split: str, *overrides: str):
     from hydra.core.hydra_config import HydraConfig
     from omegaconf import open_dict
 
-    with initialize_config_dir(str(ROOT / "configs"), version_base="1.3"):
+    with initialize_config_dir(str(CONFIGS), version_base="1.3"):
         cfg = compose("eval", overrides=[f"data={data}", f"split={split}", *overrides], return_hydra_config=True)
     HydraConfig.instance().set_config(cfg)
     with open_dict(cfg):
@@ -212,6 +340,296 @@ def collect_rows(table: int, data: str, n_questions: str, models: set[str], time
     return rows
 
 
+# ---------------------------------------------------------------------------------- Tables 5 and 6: robot trials
+def robot_settings(args: dict, ckpt_dir: Path) -> dict:
+    """What the recorded trials depend on: seed, oracle, grasp selection and the checkpoints (path: mtime)."""
+    from nsman.checkpoint import default_parser_checkpoint
+
+    out = {"seed": int(args["seed"]), "oracle": args["oracle"], "grasp": args["grasp"], "checkpoints": {}}
+    if args["oracle"] != "grounding":  # the grounding oracle runs no model
+        for p in (ckpt_dir / "tagger.ckpt", ckpt_dir / "grounders.ckpt", default_parser_checkpoint(ckpt_dir)):
+            if not p.is_file():
+                raise MissingInput(f"{rel(p)}: missing; train the stages first: python scripts/demo.py "
+                                   f"data={ckpt_dir.name} (make demo for mini), or run with oracle=grounding (no model)")
+            out["checkpoints"][rel(p)] = p.stat().st_mtime
+    return out
+
+
+def run_robot_table(table: str, args: dict) -> None:
+    from nsman.robot.trials import records_name, run_trials, split_counts
+
+    data, n, tasks = args["data"], int(args["trials"]), ROBOT_TASKS[table]
+    out_dir = out_dir_of(args)
+    rec_dir = out_dir / f"robot_{data}"
+    ckpt_dir = ROOT / "checkpoints" / data
+    settings = robot_settings(args, ckpt_dir)
+    resume = args["rerun"] == "false"
+    for task in tasks:  # every task's records checked before any trial runs
+        sp, recs = rec_dir / f"{records_name(task)}.settings.json", rec_dir / f"{records_name(task)}.jsonl"
+        if resume and sp.is_file() and recs.is_file():
+            old = json.loads(sp.read_text())
+            diff = [f"{k}={old.get(k)!r} (now {settings[k]!r})" for k in settings if old.get(k) != settings[k]]
+            if diff:
+                raise ConfigError(f"{rel(recs)}: recorded with {'; '.join(diff)}; rerun=true starts over "
+                                  f"(or pass the recorded settings)")
+    from nsman.scene.io import atomic_write_text
+
+    results = {}
+    for task in tasks:
+        rec_dir.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(rec_dir / f"{records_name(task)}.settings.json", json.dumps(settings, indent=2) + "\n")
+        print(f"\ntable {table}: {n} {task} trials ({rel(ckpt_dir)}, oracle={args['oracle']}, seed={args['seed']}, "
+              f"grasp={args['grasp']}; records in {rel(rec_dir)})", flush=True)
+        results[task] = run_trials(task, n, ckpt_dir, rec_dir, oracle=None if args["oracle"] == "none" else args["oracle"],
+                                   seed=int(args["seed"]), grasp_select=args["grasp"], resume=resume,
+                                   log=lambda m: print(m, flush=True))
+    md = robot_markdown(table, data, n, results, args)
+    payload = {"table": int(table), "data": data, "trials_requested_per_task": n, "settings": settings,
+               "tasks": {t: {"splits": split_counts(r["records"]), "records": rel(Path(r["paths"]["records"])),
+                             "parser": r["parser"], "meta": r["meta"]} for t, r in results.items()},
+               "paper": [[*k, *v] for k, v in (PAPER_TABLE5 if table == "5" else PAPER_TABLE6).items()]}
+    write_table(out_dir, int(table), data, md, payload)
+
+
+def robot_markdown(table: str, data: str, n: int, results: dict, args: dict) -> str:
+    from nsman.robot.trials import failure_causes, pct, split_counts, table5
+
+    first = next(iter(results.values()))
+    model = ("no model (oracle=grounding: the gold action on the matched detections)" if args["oracle"] == "grounding"
+             else f"checkpoints/{data} (parser {rel(Path(first['parser']))})"
+             + (" with the gold program (oracle=parse)" if args["oracle"] == "parse" else ""))
+    lines = [f"## Table {table} on {data}: simulated robot trials ({n} requested per task)", "",
+             f"Model: {model}; seed {args['seed']}, grasp selection {args['grasp']}; MuJoCo Panda, scenes sampled "
+             "per trial (nsman.robot.env.robot_layout). Real-robot rows: not reproduced (no robot here)."
+             + (" With an oracle the program is the gold one, so Pars.Acc is 100 by construction." if args["oracle"] != "none"
+                else ""), ""]
+    for task, r in results.items():
+        ran = [x for x in r["records"] if x.outcome != "skipped"]
+        lines.append(f"- {task}: {len(ran)} trials run, {len(r['records']) - len(ran)} skipped (no valid instruction "
+                     f"in 20 scenes); {r['meta']['wall time']} this run; records {rel(Path(r['paths']['records']))}")
+    lines.append("")
+    if table == "5":
+        lines += [table5(results["grasp"]["records"]), "", "Paper (Table 5; reference only, not measured here):", "",
+                  "| env | query | scene | #Trials | #Fail. | #Perc.Fail. | #Reas.Fail. | #Gr.Fail. |",
+                  "|---|---|---|---:|---:|---:|---:|---:|"]
+        lines += [f"| {e} | {q} | {s} | " + " | ".join(str(v) for v in vals) + " |" for (e, q, s), vals in PAPER_TABLE5.items()]
+    else:
+        counts = {t: split_counts(r["records"]) for t, r in results.items()}
+        tasks = list(results)
+        lines += ["| query | scene | " + " | ".join(f"{t} #Trials | {t} Pars.Acc | {t} Succ.Rate" for t in tasks) + " |",
+                  "|---|---|" + "---:|---:|---:|" * len(tasks)]
+        for i, c0 in enumerate(counts[tasks[0]]):
+            q = "**total**" if c0["query"] == "total" else c0["query"]
+            cells = [f"{c['trials']} | {pct(c['parsed'], c['trials'])} | {pct(c['success'], c['trials'])}"
+                     for c in (counts[t][i] for t in tasks)]
+            lines.append(f"| {q} | {c0['scene']} | " + " | ".join(cells) + " |")
+        lines += ["", "Pars.Acc: the predicted program equals the gold one (up to argument wording); Succ.Rate: the "
+                  "physical check passed.", "", "Paper (Table 6, sim; reference only, not measured here):", "",
+                  "| query | scene | #Trials | pick and place Pars.Acc | Succ.Rate | sort Pars.Acc | Succ.Rate |",
+                  "|---|---|---:|---:|---:|---:|---:|"]
+        lines += [f"| {q} | {s} | " + " | ".join(str(v) for v in vals) + " |" for (q, s), vals in PAPER_TABLE6.items()]
+    for task, r in results.items():
+        causes = failure_causes(r["records"])
+        if causes:
+            lines += ["", f"Main {task} failure causes:", ""] + [f"- {k}: {v}" for k, v in causes]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------------- Tables 7 and 8: SynHOTS-REF
+OCID_LAYOUT = ("<root> = OCID_VLG/OCID_Grasp holding refer/novel-classes/{train,val,test}_expressions.json "
+               "({\"data\": [{question, image_filename \"<seq>,<img>\", target, answer (pixel value in "
+               "seg_mask_instances_combi), box, grasps}]}), <seq>/{rgb,depth,seg_mask_instances_combi}/<img>.png and "
+               "OCID_sub_class_dict.py (docs: REALDATA.md section 2)")
+NOT_COMPUTED = "n/c"
+
+
+def ocid_vlg_notes(root: str) -> list[str]:
+    """What the OCID-VLG cells need; a given ``ocid_vlg_root`` whose layout is wrong is a MissingInput."""
+    if not root:
+        return [f"OCID-VLG val / test (the novel-classes split): set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp, "
+                f"{OCID_LAYOUT}; then a reader of it into data/<name>/ and NS-MAN / NS-VQA trained on it (the "
+                "paper trains both from scratch on OCID-VLG), neither of which nsman has yet"]
+    base = Path(root) / "refer" / "novel-classes"
+    counts = {}
+    for split in ("train", "val", "test"):
+        p = base / f"{split}_expressions.json"
+        if not p.is_file():
+            raise MissingInput(f"ocid_vlg_root={root}: no {p}; expected {OCID_LAYOUT}")
+        try:
+            counts[split] = len(json.loads(p.read_text())["data"])
+        except (ValueError, KeyError, TypeError) as e:
+            raise ConfigError(f"ocid_vlg_root={root}: {p} is not {{\"data\": [...]}} JSON ({e})") from None
+    return [f"OCID-VLG val / test: ocid_vlg_root={root} has refer/novel-classes ({counts['train']} train, "
+            f"{counts['val']} val, {counts['test']} test expressions), but nsman has no reader of it into data/<name>/ "
+            "and no model trained on it (the paper trains NS-MAN / NS-VQA from scratch on OCID-VLG): not computed"]
+
+
+def ref_notes(table: int) -> list[str]:
+    if table == 7:
+        return ["gpt-4o (8-shot parser): needs the OpenAI API (network access and a key; neither is here) and a "
+                "prompting parser adapter, which nsman does not have"]
+    return ["CLIP + SAM (alone or as NS-MAN's grounder): needs the CLIP and SAM weights (not downloadable here) and a "
+            "grounder adapter (SAM mask candidates, CLIP crop-query similarity), which nsman does not have",
+            "SoM-GPT + SAM (alone or as NS-MAN's grounder): needs the gpt-4o API (network and a key) and SAM"]
+
+
+def print_notes(title: str, notes: list[str]) -> None:
+    print(f"\n{title}")
+    for n in notes:
+        print(f"- {n}")
+    sys.stdout.flush()
+
+
+def ref_rows(table: int, args: dict, times: dict) -> tuple[list[dict], dict[str, int]]:
+    from nsman.eval.baselines import run_model
+    from nsman.eval.vqa import run as run_nsman
+    from nsman.scene.dataset import load_questions
+
+    data, nq = args["data"], args["n_questions"]
+    extra = [f"task.n_questions={nq}"] if nq else []
+    models = {m for m in args.get("models", "").split(",") if m}
+    ckpt_dir = ROOT / "checkpoints" / data
+    rows: dict[str, dict] = {}
+    n_ref: dict[str, int] = {}
+    for split in ("val", "gen_test"):
+        records = load_questions(ROOT / "data" / data, split)[: int(nq) if nq else None]
+        n_ref[split] = column_counts(records).get("REF", 0)
+        if table == 7 and (not models or "nsvqa" in models):
+            out = run_model(eval_config(data, split, "task=vqa", "model=nsvqa_reinforce", *extra))["rows"]
+            gt = next(r for r in out if r["name"].endswith("w/ GT perception"))
+            row = rows.setdefault("nsvqa", {"name": "NS-VQA (parser, GT perception)", "checkpoint": gt["checkpoint"],
+                                            "train_seconds": fit_time([ckpt_dir / f"{s}.ckpt" for s in NSVQA], times,
+                                                                      list(NSVQA)), "values": {}})
+            row["values"][split] = clean(gt["table2"]["REF"])
+        if not models or "nsman" in models:
+            cfg = eval_config(data, split, "task=vqa", *extra)
+            out = run_nsman(cfg)
+            name = "NS-MAN (parser, GT perception)" if table == 7 else "NS-MAN (full pipeline)"
+            row = rows.setdefault("nsman", {"name": name, "checkpoint": f"{cfg.task.tagger_ckpt} + {cfg.task.parser_ckpt}"
+                                            + ("" if table == 7 else f" + {cfg.task.grounders_ckpt}"),
+                                            "train_seconds": times.get("nsman", {}).get("wall_seconds"), "values": {}})
+            row["values"][split] = clean((out["gt_perception"] if table == 7 else out)["table2"]["REF"])
+    for r in rows.values():
+        r["checkpoint"] = r["checkpoint"].replace(str(ROOT) + "/", "")
+    return list(rows.values()), n_ref
+
+
+def clean(v):
+    return None if v is None or (isinstance(v, float) and math.isnan(v)) else v
+
+
+def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int], notes: list[str]) -> str:
+    what = ("parsing accuracy (%) with ground-truth perception: the parsed program executed on the ground-truth "
+            "scene graph gives the gold object" if table == 7 else
+            "grounding accuracy (%): the full pipeline on the cached detections names the detection matched to the "
+            "gold object (Hungarian mask IoU >= 0.5)")
+    lines = [f"## Table {table} on {data}: {what}", "",
+             f"SynHOTS-REF here is data/{data}'s REF questions (Table 2's REF column: ref + grasp questions), "
+             "val (seen vocabulary) and gen_test (held-out words), the paper's val / test; OCID-VLG is not used.", "",
+             f"| Method | SynHOTS-REF val ({data}, {n_ref['val']} q.) | SynHOTS-REF test ({data} gen_test, "
+             f"{n_ref['gen_test']} q.) | OCID-VLG val | OCID-VLG test | train time | checkpoint |",
+             "|---|---:|---:|---:|---:|---:|---|"]
+    for r in rows:
+        lines.append(f"| {r['name']} | {fmt(r['values'].get('val'))} | {fmt(r['values'].get('gen_test'))} | "
+                     f"{NOT_COMPUTED} | {NOT_COMPUTED} | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
+    others = (("gpt-4o (8-shot)",) if table == 7 else
+              ("- / CLIP + SAM", "- / SoM-GPT + SAM", "NS-MAN / CLIP + SAM", "NS-MAN / SoM-GPT + SAM"))
+    for name in others:
+        lines.append(f"| {name} | " + " | ".join([NOT_COMPUTED] * 4) + " | - | - |")
+    lines += ["", f"{NOT_COMPUTED}: not computed here, for want of:", ""] + [f"- {n}" for n in notes]
+    paper = PAPER_TABLE7 if table == 7 else PAPER_TABLE8
+    lines += ["", f"Paper (Table {table}; reference only, not measured here):", "",
+              "| Method | SynHOTS-REF val | SynHOTS-REF test | OCID-VLG val | OCID-VLG test |", "|---|---:|---:|---:|---:|"]
+    lines += [f"| {k} | " + " | ".join(str(v) for v in vals) + " |" for k, vals in paper.items()]
+    return "\n".join(lines) + "\n"
+
+
+def run_ref_table(table: int, args: dict) -> None:
+    data, out_dir = args["data"], out_dir_of(args)
+    notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table)
+    print_notes(f"Table {table}: not computable here (their cells read {NOT_COMPUTED}):", notes)
+    for split in ("val", "gen_test"):
+        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
+        if not q.is_file():
+            raise MissingInput(f"table {table}: nothing computed: no {rel(q)} for the SynHOTS-REF columns (generate "
+                               f"it: python scripts/generate_data.py data={data}); the other cells need the inputs above")
+    models = {m for m in args.get("models", "").split(",") if m}
+    stages = (list(NSVQA) if table == 7 and (not models or "nsvqa" in models) else [])
+    stages += list(NSMAN) if not models or "nsman" in models else []
+    times = train_missing(stages, args)
+    rows, n_ref = ref_rows(table, args, times)
+    md = ref_markdown(table, data, rows, n_ref, notes)
+    write_table(out_dir, table, data, md, {"table": table, "data": data, "splits": ["val", "gen_test"],
+                                           "ref_questions": n_ref, "rows": rows, "not_computed": notes,
+                                           "paper": PAPER_TABLE7 if table == 7 else PAPER_TABLE8})
+
+
+# ---------------------------------------------------------------------------------- Tables 3 and 9: nothing here
+HOTS_LAYOUT = ("HOTS_v1/scene/RGB/<s>.png, scene/InstanceSegmentation/SegmentationObject/<s>.npy, "
+               "scene/SemanticSegmentation/SegmentationClass/<s>.npy, scene/ObjectDetection/{Annotations/<s>.xml, "
+               "class_names.txt} and object/<cls>/<n>.png crops (docs: REALDATA.md section 1)")
+
+
+def hots_notes(root: str) -> list[str]:
+    if not root:
+        head = f"real HOTS scenes and object crops: set hots_root=/path/to/HOTS_v1, laid out as {HOTS_LAYOUT}"
+    else:
+        scene = Path(root) / "scene"
+        for sub in ("RGB", "InstanceSegmentation/SegmentationObject", "SemanticSegmentation/SegmentationClass"):
+            if not (scene / sub).is_dir():
+                raise MissingInput(f"hots_root={root}: no {scene / sub}/; expected {HOTS_LAYOUT}")
+        n = len(list((scene / "RGB").glob("*.png")))
+        head = f"real HOTS: hots_root={root} has {n} scenes in scene/RGB/, but nsman has no HOTS reader yet"
+    return [head,
+            "HOTS-Reas. (REF / VQA, and the GT row): HOTS scene graphs and questions (the paper's 5,676 scene-question "
+            "pairs over 108 scenes, 22 fine-tune / 86 test) are published in no repository (REALDATA.md section 1); our "
+            "question engine would need 3D boxes for the relation heuristics, and HOTS has no depth",
+            "HOTS-Perc. and the #Data rows (0 / 1 / 5 / 20 / full examples per instance): fine-tuning the visual "
+            "grounders on HOTS crops needs a HOTS datamodule and fine-tune stage, which nsman does not have (nor the "
+            "HOTS-sim domain of issue 18 yet)"]
+
+
+def grasp_notes(root: str) -> list[str]:
+    return [*ocid_vlg_notes(root),
+            "J@1 (the top-1 grasp rectangle has IoU > 0.25 with a ground-truth rectangle of the referred object, angle "
+            "within 30 degrees): not in nsman.eval; our grasps are top-down grasps in the robot frame, not OCID's 4-DoF "
+            "image rectangles",
+            "CROG (its trained weights) and OWG (gpt-4o + SAM + GR-ConvNet): external models, not available offline",
+            "no SynHOTS stand-in: the paper's Table 9 is OCID-VLG only, and SynHOTS's grasp labels come from the same "
+            "analytic planner that proposes NS-MAN's grasps, so a J@1 on them would not measure what the paper's does"]
+
+
+def run_missing_table(table: int, args: dict) -> None:
+    if table == 3:
+        notes, paper = hots_notes(args["hots_root"]), PAPER_TABLE3
+        cols = "#Data | Cat | Col | Mat | REF | VQA"
+        need = "real HOTS (hots_root=/path/to/HOTS_v1), HOTS questions and a HOTS fine-tune stage"
+    else:
+        notes, paper = grasp_notes(args["ocid_vlg_root"]), PAPER_TABLE9
+        cols = "OCID-VLG val | OCID-VLG test"
+        need = "OCID-VLG (ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp), a model trained on it and the J@1 metric"
+    print_notes(f"Table {table}: no row can be computed here; missing:", notes)
+    print(f"\nPaper (Table {table}; reference only, not measured here):\n\n| Method | {cols} |\n|---|"
+          + "---:|" * (cols.count("|") + 1))
+    for k, vals in paper.items():
+        print(f"| {k} | " + " | ".join(str(v) for v in vals) + " |")
+    sys.stdout.flush()
+    raise MissingInput(f"table {table}: nothing can be computed here: it needs {need} (the lines above say what each is)")
+
+
+# ---------------------------------------------------------------------------------- figures
+def run_figure(figure: str, options: dict[str, str]) -> None:
+    """``nsman.pipelines.figure<N>.run(options)`` (imported here: its dependencies load only for it)."""
+    name = f"nsman.pipelines.figure{figure}"
+    try:
+        module = importlib.import_module(name)
+    except ModuleNotFoundError as e:
+        if e.name != name:
+            raise
+        raise MissingInput(f"figure={figure}: {name.replace('.', '/')}.py is not there yet; nothing to run") from None
+    module.run(options)
+
+
 # ---------------------------------------------------------------------------------- output
 def fmt(v) -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.1f}"
@@ -251,24 +669,34 @@ def markdown(table: int, data: str, rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def main(argv: list[str] | None = None) -> None:
-    with exit_on_input_error():  # a bad argument, a missing dataset or feature cache: one line, exit 2
-        run(sys.argv[1:] if argv is None else argv)
+def write_table(out_dir: Path, table: int, data: str, md: str, payload: dict) -> None:
+    from nsman.scene.io import atomic_write_text
+
+    print("\n" + md)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out_dir / f"table{table}_{data}.md", md)
+    atomic_write_text(out_dir / f"table{table}_{data}.json", json.dumps(payload, indent=2, default=str) + "\n")
+    print(f"wrote {rel(out_dir / f'table{table}_{data}.md')} and .json")
 
 
-def run(argv: list[str]) -> None:
-    import torch
-
-    torch.set_num_threads(1)
-    args = parse_args(argv)
-    table, data = int(args["table"]), args["data"]
-    models = {m for m in args["models"].split(",") if m}
+def train_missing(stages: list[str], args: dict) -> dict:
+    """Train what ``stages`` lack (``retrain``), record the wall times in ``<out_dir>/train_seconds_<data>.json``."""
+    data, out_dir = args["data"], out_dir_of(args)
     flag = args["retrain"].lower()
     retrain: bool | set[str] = True if flag in ("1", "true", "yes") else {s for s in flag.split(",") if s not in ("", "0", "false", "no")}
-    out_dir = ROOT / "outputs" / "tables"
     out_dir.mkdir(parents=True, exist_ok=True)
     times_path = out_dir / f"train_seconds_{data}.json"
     times = json.loads(times_path.read_text()) if times_path.is_file() else {}
+    new: dict = {}
+    ensure_checkpoints(stages, data, retrain, new, out_dir / "logs")
+    times.update(new)
+    times_path.write_text(json.dumps(times, indent=2) + "\n")
+    return times
+
+
+def run_vqa_table(table: int, args: dict) -> None:
+    data = args["data"]
+    models = {m for m in args["models"].split(",") if m}
     stages = list(NSVQA) if not models or "nsvqa" in models else []
     stages += [s for s in (HOLISTIC if table == 2 else ()) if not models or s in models]
     if not models or "nsman" in models:
@@ -280,18 +708,38 @@ def run(argv: list[str]) -> None:
     if not detections.is_file():
         raise MissingInput(f"no {detections} (NS-VQA's and NS-MAN's detections); extract it first: python "
                            f"scripts/extract_features.py data={data} encoder=efficientnet_lite0 segmentation=depth")
-    new: dict = {}
-    ensure_checkpoints(stages, data, retrain, new)
-    times.update(new)
-    times_path.write_text(json.dumps(times, indent=2) + "\n")
+    times = train_missing(stages, args)
     rows = collect_rows(table, data, args["n_questions"], models, times)
-    md = markdown(table, data, rows)
-    print("\n" + md)
-    (out_dir / f"table{table}_{data}.md").write_text(md)
-    (out_dir / f"table{table}_{data}.json").write_text(json.dumps(
-        {"table": table, "data": data, "split": "val" if table == 2 else "gen_test", "rows": rows,
-         "paper": PAPER_TABLE2 if table == 2 else PAPER_TABLE4, "train_seconds": times}, indent=2, default=str) + "\n")
-    print(f"wrote {out_dir / f'table{table}_{data}.md'} and .json")
+    write_table(out_dir_of(args), table, data, markdown(table, data, rows),
+                {"table": table, "data": data, "split": "val" if table == 2 else "gen_test", "rows": rows,
+                 "paper": PAPER_TABLE2 if table == 2 else PAPER_TABLE4, "train_seconds": times})
+
+
+def main(argv: list[str] | None = None) -> None:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv and argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return
+    with exit_on_input_error():  # a bad argument, a missing dataset, checkpoint or external input: one line, exit 2
+        run(argv)
+
+
+def run(argv: list[str]) -> None:
+    args = parse_args(argv)
+    if "figure" in args:
+        return run_figure(args["figure"], args["options"])
+    import torch
+
+    torch.set_num_threads(1)
+    table = args["table"]
+    if table in ("2", "4"):
+        run_vqa_table(int(table), args)
+    elif table in ROBOT_TASKS:
+        run_robot_table(table, args)
+    elif table in ("7", "8"):
+        run_ref_table(int(table), args)
+    else:
+        run_missing_table(int(table), args)
 
 
 if __name__ == "__main__":

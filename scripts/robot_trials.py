@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,64 +80,19 @@ def main(argv: list[str] | None = None) -> int:
 def run(argv: list[str]) -> int:
     import torch
 
-    from nsman.robot.trials import SPLITS, TrialRunner, load_model, table5, table6, write_outputs
-    from nsman.robot.video import VideoRecorder
+    from nsman.robot.trials import run_trials, table5, table6
 
     a = parse_args(argv)
-    task, n = a["task"], int(a["trials"])
+    task = a["task"]
     torch.set_num_threads(int(a["threads"]))
-    oracle = None if a["oracle"] == "none" else a["oracle"]
-    model, enc_cfg, parser_ckpt = (None, None, None)
-    if oracle != "grounding":
-        model, enc_cfg, parser_ckpt = load_model(a["ckpt_dir"], parser=a["parser"])
-    video = VideoRecorder() if a["video"] is not None else None
-    runner = TrialRunner(model, task, seed=int(a["seed"]), oracle=oracle, video=video, encoder_cfg=enc_cfg,
-                         grasp_select=a["grasp"])
-    per = [n // 4 + (1 if k < n % 4 else 0) for k in range(4)]
-    # round-robin over the splits, so a run cut short is still balanced; the table is rewritten after
-    # every trial, and resume=true keeps the trials already in <out_dir>'s records
-    order = [(SPLITS[j], k) for k in range(max(per)) for j in range(4) if k < per[j]]
-    records = []
-    done_keys = set()
-    if a["resume"] == "true":
-        from dataclasses import fields
-
-        from nsman.robot.trials import TrialRecord
-
-        name = "table5_grasp" if task == "grasp" else f"table6_{task}"
-        path = Path(a["out_dir"]) / f"{name}.jsonl"
-        if path.is_file():
-            import json
-
-            keys = {f.name for f in fields(TrialRecord)}
-            records = [TrialRecord(**{k: v for k, v in json.loads(line).items() if k in keys})
-                       for line in path.read_text().splitlines() if line.strip()]
-            done_keys = {(r.query, r.scene, r.trial) for r in records}
-            print(f"resume: {len(records)} trials from {path}")
-    t0 = time.time()
-    meta_base = {"task": task, "oracle": a["oracle"], "seed": a["seed"], "checkpoints": a["ckpt_dir"], "parser": parser_ckpt,
-                 "grasp": a["grasp"]}
-    for (q, s), k in order:
-        if (q, s, k) in done_keys:
-            continue
-        r = runner.run(q, s, k)
-        records.append(r)
-        write_outputs(records, task, a["out_dir"], {**meta_base, "trials run": len(records), "state": "running"})
-        print(f"[{len(records)}/{n}] {q}/{s} #{k}: {r.outcome:<10} {r.seconds:5.1f} s  {r.text}"
-              + (f"\n      program: {r.program}\n      gold:    {r.gold_program}\n      why: {r.reason}" if r.outcome != "success" else ""),
-              flush=True)
-        if video is not None and runner.video is not None:
-            path = Path(a["video"] or f"docs/media/robot_{task}.gif")
-            video.save(path)
-            print(f"video: {path} ({len(video.frames)} frames)")
-            runner.video = None
+    out = run_trials(task, int(a["trials"]), a["ckpt_dir"], a["out_dir"], parser=a["parser"],
+                     oracle=None if a["oracle"] == "none" else a["oracle"], seed=int(a["seed"]), grasp_select=a["grasp"],
+                     resume=a["resume"] == "true", video=a["video"], log=lambda m: print(m, flush=True))
+    records = out["records"]
     done = [r for r in records if r.outcome != "skipped"]
-    meta = {**meta_base, "trials run": len(done), "skipped (no valid instruction)": len(records) - len(done),
-            "wall time": f"{time.time() - t0:.0f} s", "machine": "CPU, MuJoCo software EGL"}
-    paths = write_outputs(records, task, a["out_dir"], meta)
     print()
     print(table5(records) if task == "grasp" else table6(records, task))
-    print(f"\nwritten: {paths['table']} ({len(done)} trials, {sum(r.seconds for r in done) / max(1, len(done)):.1f} s per trial)")
+    print(f"\nwritten: {out['paths']['table']} ({len(done)} trials, {sum(r.seconds for r in done) / max(1, len(done)):.1f} s per trial)")
     return 0
 
 

@@ -310,30 +310,36 @@ def pct(n: int, d: int) -> str:
     return f"{100.0 * n / d:.1f}" if d else "-"
 
 
+def split_counts(records: list[TrialRecord]) -> list[dict[str, Any]]:
+    """Per split of :data:`SPLITS` and in total (query ``"total"``): the trials (skipped ones left out)
+    and their outcomes: ``trials``, ``failures``, ``perception``, ``reasoning``, ``grasping``,
+    ``parsed`` (exact program), ``success``. Tables 5 and 6 are both counted here."""
+    done = [r for r in records if r.outcome != "skipped"]
+    out = []
+    for q, s in (*SPLITS, ("total", "")):
+        rs = done if q == "total" else [r for r in done if r.query == q and r.scene == s]
+        c = {k: sum(r.outcome == k for r in rs) for k in ("perception", "reasoning", "grasping", "success")}
+        out.append({"query": q, "scene": s, "trials": len(rs), "failures": len(rs) - c["success"], **c,
+                    "parsed": sum(r.parse_ok for r in rs)})
+    return out
+
+
 def table5(records: list[TrialRecord]) -> str:
     rows = ["| query | scene | #Trials | #Fail. | #Perc.Fail. | #Reas.Fail. | #Gr.Fail. |", "|---|---|---|---|---|---|---|"]
-
-    def row(q, s, rs):
-        n = len(rs)
-        f = [r for r in rs if r.outcome != "success"]
-        c = {k: sum(r.outcome == k for r in rs) for k in ("perception", "reasoning", "grasping")}
-        return (f"| {q} | {s} | {n} | {len(f)} ({pct(len(f), n)}%) | {c['perception']} ({pct(c['perception'], n)}%) | "
-                f"{c['reasoning']} ({pct(c['reasoning'], n)}%) | {c['grasping']} ({pct(c['grasping'], n)}%) |")
-
-    done = [r for r in records if r.outcome != "skipped"]
-    for q, s in SPLITS:
-        rows.append(row(q, s, [r for r in done if r.query == q and r.scene == s]))
-    rows.append(row("**total**", "", done))
+    for c in split_counts(records):
+        n = c["trials"]
+        q = "**total**" if c["query"] == "total" else c["query"]
+        rows.append(f"| {q} | {c['scene']} | {n} | " + " | ".join(
+            f"{c[k]} ({pct(c[k], n)}%)" for k in ("failures", "perception", "reasoning", "grasping")) + " |")
     return "\n".join(rows)
 
 
 def table6(records: list[TrialRecord], task: str) -> str:
     rows = [f"| query | scene | #Trials | {task} Pars.Acc | {task} Succ.Rate |", "|---|---|---|---|---|"]
-    done = [r for r in records if r.outcome != "skipped"]
-    for q, s in (*SPLITS, ("**total**", "")):
-        rs = done if q == "**total**" else [r for r in done if r.query == q and r.scene == s]
-        rows.append(f"| {q} | {s} | {len(rs)} | {pct(sum(r.parse_ok for r in rs), len(rs))} | "
-                    f"{pct(sum(r.outcome == 'success' for r in rs), len(rs))} |")
+    for c in split_counts(records):
+        q = "**total**" if c["query"] == "total" else c["query"]
+        rows.append(f"| {q} | {c['scene']} | {c['trials']} | {pct(c['parsed'], c['trials'])} | "
+                    f"{pct(c['success'], c['trials'])} |")
     return "\n".join(rows)
 
 
@@ -348,11 +354,14 @@ def failure_causes(records: list[TrialRecord], top: int = 8) -> list[tuple[str, 
     return c.most_common(top)
 
 
-def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, meta: dict[str, Any]) -> dict[str, str]:
+def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, meta: dict[str, Any],
+                  kept: list[TrialRecord] = ()) -> dict[str, str]:
+    """``<out_dir>/table5_grasp.md`` / ``table6_<task>.md`` (the table of ``records``) and ``.jsonl``
+    (``records`` and then ``kept``: recorded trials of a longer run that this table leaves out)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     table = table5(records) if task == "grasp" else table6(records, task)
-    name = "table5_grasp" if task == "grasp" else f"table6_{task}"
+    name = records_name(task)
     n = len([r for r in records if r.outcome != "skipped"])
     secs = [r.seconds for r in records if r.outcome != "skipped"]
     head = (f"# {'Table 5' if task == 'grasp' else 'Table 6'}: {task} trials ({n} trials, "
@@ -361,8 +370,82 @@ def write_outputs(records: list[TrialRecord], task: str, out_dir: str | Path, me
     md = out / f"{name}.md"
     md.write_text(head + table + causes + "\n")
     js = out / f"{name}.jsonl"
-    js.write_text("".join(json.dumps(asdict(r)) + "\n" for r in records))
+    js.write_text("".join(json.dumps(asdict(r)) + "\n" for r in (*records, *kept)))
     return {"table": str(md), "records": str(js)}
+
+
+def records_name(task: str) -> str:
+    """The file stem of a task's outputs: ``table5_grasp`` or ``table6_<task>``."""
+    return "table5_grasp" if task == "grasp" else f"table6_{task}"
+
+
+def read_records(path: str | Path) -> list[TrialRecord]:
+    """The trials recorded in a ``.jsonl`` that :func:`write_outputs` wrote (fields it no longer has are dropped)."""
+    from dataclasses import fields
+
+    keys = {f.name for f in fields(TrialRecord)}
+    return [TrialRecord(**{k: v for k, v in json.loads(line).items() if k in keys})
+            for line in Path(path).read_text().splitlines() if line.strip()]
+
+
+def trial_order(n: int) -> list[tuple[tuple[str, str], int]]:
+    """The ``n`` trials as ((query, scene), k), round-robin over the four splits (so a run cut short
+    stays balanced); the first ``n`` of a longer run are the same trials."""
+    per = [n // 4 + (1 if j < n % 4 else 0) for j in range(4)]
+    return [(SPLITS[j], k) for k in range(max(per, default=0)) for j in range(4) if k < per[j]]
+
+
+def run_trials(task: str, n: int, ckpt_dir: str | Path, out_dir: str | Path, *, parser: str | None = None,
+               oracle: str | None = None, seed: int = 0, grasp_select: str = "clearance", resume: bool = False,
+               video: str | None = None, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run ``n`` trials of ``task`` (:func:`trial_order`) and write ``<out_dir>/<records_name>.md`` /
+    ``.jsonl`` after every trial (``scripts/robot_trials.py``, ``scripts/reproduce.py table=5|6``).
+    ``resume``: keep the trials already recorded there and run only the missing ones (recorded trials
+    beyond ``n`` stay in the ``.jsonl`` but not in the table). ``video``: also record the first trial
+    run as a GIF at that path (``""``: ``docs/media/robot_<task>.gif``).
+    Returns {records (the table's, in trial order), paths, meta, parser (the checkpoint used)}."""
+    model, enc_cfg, parser_ckpt = (None, None, None)
+    if oracle != "grounding":
+        model, enc_cfg, parser_ckpt = load_model(ckpt_dir, parser=parser)
+    from nsman.robot.video import VideoRecorder
+
+    recorder = VideoRecorder() if video is not None else None
+    runner = TrialRunner(model, task, seed=seed, oracle=oracle, video=recorder, encoder_cfg=enc_cfg,
+                         grasp_select=grasp_select)
+    order = trial_order(n)
+    keys = [(q, s, k) for (q, s), k in order]
+    recorded: dict[tuple, TrialRecord] = {}
+    path = Path(out_dir) / f"{records_name(task)}.jsonl"
+    if resume and path.is_file():
+        recorded = {(r.query, r.scene, r.trial): r for r in read_records(path)}
+        log(f"resume: {len(recorded)} trials from {path}")
+    kept = [r for key, r in recorded.items() if key not in set(keys)]
+    meta_base = {"task": task, "oracle": oracle or "none", "seed": str(seed), "checkpoints": str(ckpt_dir),
+                 "parser": parser_ckpt, "grasp": grasp_select}
+    t0 = time.time()
+    done: dict[tuple, TrialRecord] = {}
+    for key in keys:
+        if key in recorded:
+            done[key] = recorded[key]
+            continue
+        r = runner.run(*key)
+        done[key] = r
+        table = [done[k] for k in keys if k in done]
+        write_outputs(table, task, out_dir, {**meta_base, "trials run": len(table), "state": "running"}, kept)
+        log(f"[{len(done)}/{n}] {key[0]}/{key[1]} #{key[2]}: {r.outcome:<10} {r.seconds:5.1f} s  {r.text}"
+            + (f"\n      program: {r.program}\n      gold:    {r.gold_program}\n      why: {r.reason}"
+               if r.outcome != "success" else ""))
+        if recorder is not None and runner.video is not None:
+            gif = Path(video or f"docs/media/robot_{task}.gif")
+            recorder.save(gif)
+            log(f"video: {gif} ({len(recorder.frames)} frames)")
+            runner.video = None
+    records = [done[k] for k in keys]
+    ran = [r for r in records if r.outcome != "skipped"]
+    meta = {**meta_base, "trials run": len(ran), "skipped (no valid instruction)": len(records) - len(ran),
+            "wall time": f"{time.time() - t0:.0f} s", "machine": "CPU, MuJoCo software EGL"}
+    paths = write_outputs(records, task, out_dir, meta, kept)
+    return {"records": records, "paths": paths, "meta": meta, "parser": parser_ckpt}
 
 
 # ----------------------------------------------------------------------------------------------

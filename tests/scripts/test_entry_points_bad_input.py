@@ -46,7 +46,7 @@ CASES = {
                                            "{t}/ck/tagger.ckpt: missing; train the stages first"),
     "manip_pairs scenes=abc": (["scripts/manip_pairs.py", "scenes=abc", "out_dir={t}/manip"],
                                "scenes='abc': expected a positive integer"),
-    "reproduce table=3": (["scripts/reproduce.py", "table=3"], "table='3': expected 2 or 4"),
+    "reproduce table=1": (["scripts/reproduce.py", "table=1"], "table='1': expected one of 2, 3, 4, 5, 6, 7, 8, 9"),
     "nsvqa_programs missing checkpoint": (["scripts/nsvqa_programs.py", "ckpt={t}/none.ckpt"],
                                           "ckpt: {t}/none.ckpt does not exist; train it first"),
     "baseline_image_ablation no checkpoint": (["scripts/baseline_image_ablation.py", "data=issue17_no_such_data"],

@@ -37,3 +37,168 @@ def test_unknown_option_is_refused():
     with pytest.raises(ConfigError, match="usage"):
         reproduce.parse_args(["tabel=2"])
     assert reproduce.parse_args(["table=4", "retrain=nsvqa_reinforce"])["retrain"] == "nsvqa_reinforce"
+
+
+# ---------------------------------------------------------------------- every table / figure a target (issue 15)
+@pytest.mark.parametrize("argv, message", [
+    (["table=1"], "table='1': expected one of 2, 3, 4, 5, 6, 7, 8, 9"),
+    (["figure=4"], "figure='4': expected 5"),
+    (["table=2", "figure=5"], "give one target"),
+    (["data=bogus"], "data='bogus': expected one of mini, "),
+    (["table=5", "trials=0"], "trials='0': expected a positive integer"),
+    (["table=6", "seed=-1"], "seed='-1': expected a non-negative integer"),
+    (["table=6", "oracle=gt"], "oracle='gt': expected one of none, parse, grounding"),
+    (["table=5", "grasp=best"], "grasp='best': expected one of clearance, single"),
+    (["table=5", "rerun=yes"], "rerun='yes': expected one of true, false"),
+    (["table=2", "trials=3"], "table=2 takes data, out_dir, retrain, n_questions, models"),
+    (["table=5", "models=nsman"], "table=5 takes data, out_dir, trials, seed, oracle, grasp, rerun"),
+    (["table=3", "ocid_vlg_root=/x"], "table=3 takes data, out_dir, hots_root"),
+    (["table=7", "models=san"], "models: unknown san for table=7 (known: nsvqa, nsman)"),
+    (["table=8", "n_questions=0"], "n_questions='0': expected a positive integer"),
+])
+def test_bad_option_of_a_target_is_one_line(argv, message):
+    with pytest.raises(ConfigError) as e:
+        reproduce.parse_args(argv)
+    assert message in str(e.value) and "\n" not in str(e.value)
+
+
+def test_targets_take_their_options_and_defaults():
+    a = reproduce.parse_args(["table=6", "trials=8", "oracle=grounding"])
+    assert (a["table"], a["trials"], a["oracle"], a["seed"], a["data"]) == ("6", "8", "grounding", "0", "mini")
+    assert reproduce.parse_args(["table=5"])["trials"] == "20"
+    assert reproduce.parse_args(["table=9", "ocid_vlg_root=/d"])["ocid_vlg_root"] == "/d"
+    f = reproduce.parse_args(["figure=5", "data=mini", "budget=quick"])
+    assert f == {"figure": "5", "options": {"data": "mini", "budget": "quick"}}  # passed on as they are
+
+
+def test_figure5_dispatches_to_its_pipeline_module(monkeypatch):
+    import sys
+    import types
+
+    seen = []
+    monkeypatch.setitem(sys.modules, "nsman.pipelines.figure5", types.SimpleNamespace(run=seen.append))
+    reproduce.main(["figure=5", "data=mini", "budget=quick"])
+    assert seen == [{"data": "mini", "budget": "quick"}]
+
+
+def test_figure5_without_its_module_is_one_line_exit_2(monkeypatch, capsys):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "nsman.pipelines.figure5", None)  # import fails as for a missing file
+    with pytest.raises(SystemExit) as e:
+        reproduce.main(["figure=5"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err.strip() == "error: figure=5: nsman/pipelines/figure5.py is not there yet; nothing to run"
+
+
+def _run_exit_2(argv, capsys) -> tuple[str, str]:
+    with pytest.raises(SystemExit) as e:
+        reproduce.main(argv)
+    assert e.value.code == 2
+    out, err = capsys.readouterr()
+    assert len(err.strip().splitlines()) == 1, err
+    return out, err
+
+
+def test_table3_names_what_is_missing(tmp_path, capsys):
+    out, err = _run_exit_2(["table=3"], capsys)
+    assert "table 3: nothing can be computed here" in err and "hots_root=/path/to/HOTS_v1" in err
+    assert "set hots_root=/path/to/HOTS_v1" in out and "SegmentationObject" in out and "HOTS-Reas." in out
+    assert "| VG-pretrain (20) | 20 | 90.5 |" in out  # the paper block, reference only
+    _, err = _run_exit_2(["table=3", f"hots_root={tmp_path}"], capsys)  # a root without HOTS's layout
+    assert f"hots_root={tmp_path}: no {tmp_path}/scene/RGB/" in err
+    scene = tmp_path / "scene"
+    for sub in ("RGB", "InstanceSegmentation/SegmentationObject", "SemanticSegmentation/SegmentationClass"):
+        (scene / sub).mkdir(parents=True)
+    (scene / "RGB" / "kitchen_5_top_raw_0.png").write_bytes(b"")
+    out, err = _run_exit_2(["table=3", f"hots_root={tmp_path}"], capsys)  # HOTS there: the questions still missing
+    assert f"hots_root={tmp_path} has 1 scenes" in out and "nothing can be computed" in err
+
+
+def _ocid_root(tmp_path):
+    import json
+
+    base = tmp_path / "refer" / "novel-classes"
+    base.mkdir(parents=True)
+    for split, n in (("train", 3), ("val", 2), ("test", 1)):
+        (base / f"{split}_expressions.json").write_text(json.dumps({"data": [{"question": "the red mug"}] * n}))
+    return tmp_path
+
+
+def test_table9_names_what_is_missing(tmp_path, capsys):
+    out, err = _run_exit_2(["table=9"], capsys)
+    assert "table 9: nothing can be computed here" in err and "ocid_vlg_root=" in err
+    assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out and "J@1" in out and "| OWG | 75.8 | 72.6 |" in out
+    _, err = _run_exit_2(["table=9", f"ocid_vlg_root={tmp_path}"], capsys)
+    assert f"no {tmp_path}/refer/novel-classes/train_expressions.json" in err
+    out, _ = _run_exit_2(["table=9", f"ocid_vlg_root={_ocid_root(tmp_path)}"], capsys)
+    assert "(3 train, 2 val, 1 test expressions)" in out and "no reader of it" in out
+
+
+@pytest.mark.parametrize("table", ["7", "8"])
+def test_tables_7_8_without_a_dataset_name_every_missing_input(table, tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)  # no data/, no checkpoints/
+    out, err = _run_exit_2([f"table={table}"], capsys)
+    assert f"table {table}: nothing computed: no data/mini/questions/val.jsonl" in err
+    assert "python scripts/generate_data.py data=mini" in err
+    assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out
+    assert ("gpt-4o" if table == "7" else "CLIP + SAM") in out
+    assert not (tmp_path / "outputs").exists()  # nothing computed, nothing written
+
+
+# ---------------------------------------------------------------------- Tables 5 / 6: the robot trials, tiny
+def test_table6_runs_both_tasks_and_resumes(tmp_path, monkeypatch, capsys):
+    """oracle=grounding (no model: the gold action on the robot's own detections), 2 trials per task."""
+    import json
+
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    out = tmp_path / "tables"
+    reproduce.main(["table=6", "trials=2", "oracle=grounding", f"out_dir={out}"])
+    text = capsys.readouterr().out
+    assert text.count("table 6: 2 ") == 2 and "[2/2]" in text
+    md = (out / "table6_mini.md").read_text()
+    assert "pick_and_place #Trials" in md and "sort Succ.Rate" in md and "2 requested per task" in md
+    assert "| total |  | 100 | 98.0 | 85.0 | 96.0 | 82.0 |" in md  # the paper block
+    js = json.loads((out / "table6_mini.json").read_text())
+    assert set(js["tasks"]) == {"pick_and_place", "sort"} and js["trials_requested_per_task"] == 2
+    for task in js["tasks"].values():
+        total = task["splits"][-1]
+        assert total["query"] == "total" and total["trials"] + task["meta"]["skipped (no valid instruction)"] == 2
+        assert total["parsed"] == total["trials"]  # the oracle's program is the gold one
+    # resumable: the same command runs no trial again
+    reproduce.main(["table=6", "trials=2", "oracle=grounding", f"out_dir={out}"])
+    text = capsys.readouterr().out
+    assert "resume: 2 trials" in text and "[1/2]" not in text
+    # other settings than the recorded ones are refused, rerun=true starts over
+    _, err = _run_exit_2(["table=6", "trials=2", "oracle=grounding", "seed=3", f"out_dir={out}"], capsys)
+    assert "recorded with seed=0 (now 3); rerun=true starts over" in err
+
+
+def test_table5_without_checkpoints_is_one_line(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    _, err = _run_exit_2(["table=5", "trials=1", f"out_dir={tmp_path}/t"], capsys)
+    assert "checkpoints/mini/tagger.ckpt: missing; train the stages first: python scripts/demo.py data=mini" in err
+
+
+# ---------------------------------------------------------------------- Tables 7 / 8 on the tiny curriculum
+from tests.eval.test_vqa import curriculum  # noqa: E402, F401  (the module-scoped fixture: trains the tiny stages)
+
+
+@pytest.mark.slow
+def test_tables_7_8_compute_the_synhots_ref_rows(curriculum, monkeypatch, capsys):  # noqa: F811
+    import json
+
+    root, data, _ = curriculum
+    (root / "data" / "mini").symlink_to(data, target_is_directory=True)  # data=mini reads data/mini
+    monkeypatch.setattr(reproduce, "ROOT", root)
+    for table in (7, 8):
+        reproduce.main([f"table={table}", "models=nsman"] if table == 7 else ["table=8"])
+        text = capsys.readouterr().out
+        js = json.loads((root / "outputs" / "tables" / f"table{table}_mini.json").read_text())
+        (row,) = js["rows"]
+        assert row["name"] == ("NS-MAN (parser, GT perception)" if table == 7 else "NS-MAN (full pipeline)")
+        assert set(row["values"]) == {"val", "gen_test"} and js["ref_questions"]["val"] > 0
+        assert all(v is None or 0.0 <= v <= 100.0 for v in row["values"].values())
+        md = (root / "outputs" / "tables" / f"table{table}_mini.md").read_text()
+        assert "SynHOTS-REF val (mini" in md and "OCID-VLG is not used" in md and "| n/c | n/c |" in md
+        assert "ocid_vlg_root=" in text
