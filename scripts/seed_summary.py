@@ -8,7 +8,8 @@ prints per seed and as mean / sample standard deviation / min / max:
 - gen_test: Table 2 Overall and Table 4 by held-out kind (full pipeline, GT perception, GT perception +
   GT tags);
 - the free-form dev set (``eval_freeform.json``): Overall with GT perception and full pipeline;
-- the tagger's entity F1 per split (the ``final metrics`` line of the seed's ``tagger.log``).
+- the tagger's entity F1 per split, as the evaluation decoded (``tagger_f1`` of ``eval_<split>.json``; for
+  an older file without it, the ``final metrics`` line of the seed's ``tagger.log``).
 
 Writes ``outputs/tables/seeds_<data>.md`` and ``.json``. A seed whose files are missing is named with
 the command that makes them; the summary is over the seeds found (at least one).
@@ -70,6 +71,9 @@ def metrics(val: dict | None, gen: dict | None, free: dict | None = None,
             tagger: dict[str, float] | None = None) -> dict[str, float | None]:
     """The numbers one seed contributes, by row label."""
     out: dict[str, float | None] = dict(tagger or {})
+    for split, numbers in (("val", val), ("gen_test", gen)):
+        if numbers is not None and numbers.get("tagger_f1") is not None:
+            out[f"tagger F1 {split}"] = numbers["tagger_f1"]
     if val is not None:
         for col, v in val["table2"].items():
             out[f"val {col}"] = v

@@ -18,5 +18,6 @@ forbid_repeat: true        # decoding: no phrase directly after another phrase o
 type_prior: true           # decoding: words outside the training questions get the meaning prior over the training concept words per type
 type_weight: 3.0           # weight of that prior's z-scores (log-probability units); 0: off
 type_spaces: [minilm, glove]   # embedding spaces the prior sums
+type_colour_lexicon: 3.0   # z units added to the colour type of a word the colour-name lexicon (XKCD / CSS4) knows; 0: off
 type_words: null           # set at setup: the vocabulary's training (not held-out) concept words per tag (stored in the checkpoint)
 seen_words: null           # set at setup: the words of the training split's questions (stored in the checkpoint)

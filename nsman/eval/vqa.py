@@ -14,6 +14,8 @@ Grasp answers are object ids, and a detection's id is the ground-truth id it was
   "GT perception + GT tags" (the record's tags instead of the tagger's), scored by
   :func:`nsman.eval.parser.score` (the parser evaluation's own code).
 
+Also the tagger's entity F1 on the split's questions (``tagger_f1``, %: the decoding the pipeline ran).
+
 Returns the numbers as a dict.
 """
 
@@ -31,6 +33,7 @@ from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, run_parsed, score
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
+from nsman.models.components.tags import EntityF1
 from nsman.models.lit_grounders import LitGrounders
 from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
@@ -81,6 +84,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     t0 = time.perf_counter()
     parsed = model.parse_batch(words)
     t_parse = time.perf_counter() - t0
+    tag_f1 = EntityF1()
+    tag_f1.update([list(p.tags) for p in parsed], [r["tags"] for r in records])
     t0 = time.perf_counter()
     correct, failed = run_parsed(model, records, parsed)  # execution-guided, the split's cached detections
     t_exec = time.perf_counter() - t0
@@ -91,6 +96,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     gt = score(records, parsed, gt_scenes, gt_model)
     out: dict[str, Any] = {"split": split, "n": len(records), "table2": main["table2"], "failed": failed,
                            "gt_perception": {"table2": gt["table2"], "table4": gt["table4"]},
+                           "tagger_f1": round(100.0 * float(tag_f1.compute()), 2),
                            "parse_seconds": t_parse, "execute_seconds": t_exec}
     rows2 = [("NS-MAN (full neural)", main["table2"]), ("GT perception", gt["table2"])]
     gt_tags = None
@@ -104,7 +110,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
           f"parser {Path(cfg.task.parser_ckpt).name})\n")
     print(_table("Table 2 (accuracy %)", rows2, (*TABLE2_COLUMNS, "Overall")))
     print(f"\nfull pipeline: no answer (parse or execution failure) for {failed} of {len(records)}; "
-          f"parse {t_parse:.1f} s, execute {t_exec:.1f} s")
+          f"tagger entity F1 {out['tagger_f1']:.2f}%; parse {t_parse:.1f} s, execute {t_exec:.1f} s")
     if split == "gen_test":
         out["table4"] = main["table4"]
         rows4 = [("NS-MAN (full neural)", main["table4"]), ("GT perception", gt["table4"]),

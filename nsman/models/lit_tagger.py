@@ -19,7 +19,9 @@ Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside eve
 (``seen_words``, written into the checkpoint's config at setup) gets the meaning prior of
 :class:`nsman.models.components.concept_types.ConceptTypePrior` over the training concept words of each
 type (``type_words``: the vocabulary's non-held-out words, also stored), weighted by ``type_weight``,
-in the Viterbi decoding; ``forbid_repeat`` forbids two adjacent phrases of one type.
+in the Viterbi decoding, plus ``type_colour_lexicon`` z units of colour for a word the colour-name
+lexicon knows (a decoding setting: a checkpoint trained before it gets it too); ``forbid_repeat``
+forbids two adjacent phrases of one type.
 """
 
 from __future__ import annotations
@@ -59,6 +61,7 @@ class LitTagger(NSManModule):
         type_prior: bool = True,
         type_weight: float = 3.0,
         type_spaces: tuple[str, ...] | list[str] = ("minilm", "glove"),
+        type_colour_lexicon: float = 3.0,
         type_words: dict[str, list[str]] | None = None,
         seen_words: list[str] | None = None,
         augment_unseen: float = 0.0,
@@ -113,7 +116,8 @@ class LitTagger(NSManModule):
         if self._prior is None:
             from nsman.models.components.concept_types import ConceptTypePrior
 
-            self._prior = ConceptTypePrior(dict(h.type_words), tuple(h.get("type_spaces") or ("minilm", "glove")))
+            self._prior = ConceptTypePrior(dict(h.type_words), tuple(h.get("type_spaces") or ("minilm", "glove")),
+                                           colour_lexicon=float(h.get("type_colour_lexicon", 3.0)))
         n = max(len(w) for w in words)
         out = torch.zeros(len(words), n, len(CONCEPT_TAGS))
         cells = [(b, i, w) for b, ws in enumerate(words) for i, w in enumerate(ws)

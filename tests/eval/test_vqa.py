@@ -106,6 +106,7 @@ def test_eval_vqa_full_pipeline_and_ablations(curriculum, capsys):
     text = capsys.readouterr().out
     assert "| NS-MAN (full neural) |" in text and "| GT perception |" in text and "Compare Attribute" in text
     assert 0.0 <= val["table2"]["Overall"] <= 100.0 and val["n"] > 0
+    assert 0.0 < val["tagger_f1"] <= 100.0 and "tagger entity F1" in text
     gen = run(_compose("eval", root, data, "task=vqa", "split=gen_test"))
     text = capsys.readouterr().out
     assert "Table 4" in text and "| GT perception + GT tags |" in text

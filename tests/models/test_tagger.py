@@ -180,6 +180,23 @@ def test_concept_type_prior_types_words_by_their_nearest_training_words():
         _hashing_prior({"SIZE": ["big"]})
 
 
+def test_colour_lexicon_adds_colour_evidence_for_colour_names_only():
+    from nsman.models.components.concept_memory import hashing_embedder
+    from nsman.models.components.concept_types import ConceptTypePrior
+    from nsman.models.components.tags import CONCEPT_TAGS
+
+    words = {"COL": ["blue", "purple"], "MAT": ["metal", "ceramic"], "CAT": ["mug", "laptop"]}
+    background = ["house", "river", "walk", "green", "number", "again", "water", "table", "paper", "music"]
+    emb = {"hashing": (hashing_embedder, lambda p: True)}
+    plain = ConceptTypePrior(words, ("hashing",), background, embedders=emb)
+    lex = ConceptTypePrior(words, ("hashing",), background, embedders=emb, colour_lexicon=3.0)
+    col = CONCEPT_TAGS.index("COL")
+    diff = lex.z(["cyan", "magenta", "zebra", "quartz"]) - plain.z(["cyan", "magenta", "zebra", "quartz"])
+    assert torch.allclose(diff[:2, col], torch.tensor([3.0, 3.0]))  # XKCD colour names
+    diff[:2, col] = 0.0
+    assert torch.nan_to_num(diff, posinf=0.0, neginf=0.0).abs().sum() == 0  # nothing else moves
+
+
 def test_type_bonus_only_for_words_outside_the_training_questions():
     from nsman.models.components.tags import CONCEPT_TAGS
 

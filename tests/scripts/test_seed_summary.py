@@ -36,12 +36,14 @@ def test_mean_and_spread_over_the_seeds_found(tmp_path):
     _write(tmp_path, 0, "val", _val(94.0, 99.0))
     _write(tmp_path, 0, "gen_test", _gen(70.0, 40.0))
     _write(tmp_path, 1, "val", _val(92.0, 99.0))
-    _write(tmp_path, 1, "gen_test", _gen(60.0, 50.0))
+    _write(tmp_path, 1, "gen_test", {**_gen(60.0, 50.0), "tagger_f1": 91.5})
     _write(tmp_path, 0, "freeform", {"overall": {"gt_perception": 40.0, "full_pipeline": 50.0}})
     (tmp_path / "outputs" / "demo" / "tagger.log").write_text(
         "noise\nfinal metrics: gen_test/f1=0.9455, train/loss=0.07, val/f1=0.9962\n")
     rows = seed_summary.run(["data=mini", "seeds=0,1,2"], root=tmp_path)
-    assert rows["tagger F1 gen_test"]["mean"] == pytest.approx(94.55) and rows["tagger F1 gen_test"]["n"] == 1
+    # seed 0: from its tagger.log (its eval file predates tagger_f1); seed 1: the evaluation's own F1
+    assert rows["tagger F1 gen_test"]["per_seed"] == {0: pytest.approx(94.55), 1: 91.5}
+    assert rows["tagger F1 val"]["per_seed"] == {0: pytest.approx(99.62), 1: None}
     assert rows["free-form Overall, full pipeline"]["per_seed"] == {0: 50.0, 1: None}
     assert rows["val Overall"]["mean"] == pytest.approx(93.0)
     assert rows["val Overall"]["std"] == pytest.approx(2 ** 0.5)  # sample std of 94, 92

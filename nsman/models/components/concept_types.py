@@ -14,6 +14,16 @@ of common English words (GloVe's 2,000 most frequent alphabetic words past the f
 type with many training words (52 categories) does not win just by having more chances than one
 with few (2 hyper-relations). The z-scores of the spaces are summed (``minilm`` sentence-level
 embeddings and ``glove`` word vectors by default; a word GloVe lacks scores 0 there).
+
+``colour_lexicon`` (z units, 0: off) is added to the colour type's score of a word the colour-name
+lexicon knows (:func:`nsman.domain.colour_names.colour_rgb`: the XKCD survey's 949 names, then CSS4).
+Text embeddings place a colour word by its contexts, and some barely lean to colour: "cyan" scores
+0.69 for a colour against 0.44 for a material and 0.37 for a category, so a tagger whose context reads
+"the cyan object" as a material keeps it. The lexicon says cyan is a colour name. It also knows
+"banana", "steel", "coffee" (XKCD names a colour after many things); a word with a strong pull to
+another type keeps it (banana 12.8 category against 3.9 + 3 colour, steel 14.9 material), a weak one
+may turn colour ("stone": material 4.6 against 2.8 + 3), which the grounders then resolve to the
+nearest trained colour.
 :func:`nsman.models.components.tagger.decode` adds ``weight * z`` to the tagger's log-probabilities
 of the ``B-``/``I-`` tags of each type for the words outside the training questions, redistributing
 the concept mass only (the probability of ``O`` is the tagger's).
@@ -66,12 +76,14 @@ class ConceptTypePrior:
     """z-scores ``[n, 6]`` (columns: CONCEPT_TAGS) of words against the training concept words per type."""
 
     def __init__(self, type_words: dict[str, list[str]], spaces: tuple[str, ...] | list[str] = ("minilm", "glove"),
-                 background: list[str] | None = None, embedders: dict[str, tuple[Embedder, Callable[[str], bool]]] | None = None):
+                 background: list[str] | None = None, embedders: dict[str, tuple[Embedder, Callable[[str], bool]]] | None = None,
+                 colour_lexicon: float = 0.0):
         bad = sorted(set(type_words) - set(CONCEPT_TAGS))
         if bad:
             raise ValueError(f"type_words: unknown concept tag(s) {', '.join(bad)} (tags: {', '.join(CONCEPT_TAGS)})")
         self.type_words = {t: list(type_words.get(t, ())) for t in CONCEPT_TAGS}
         self.spaces = tuple(spaces)
+        self.colour_lexicon = float(colour_lexicon)
         self._embedders = embedders or {}
         self._background = background
         self._tables: list | None = None
@@ -117,6 +129,13 @@ class ConceptTypePrior:
                 e = torch.nn.functional.normalize(emb([todo[j] for j in ok]).float(), dim=-1)
                 zz = (self._max_per_type(e @ memory.T, owner) - mu) / sd
                 total[ok] += torch.nan_to_num(zz, nan=0.0)
+            if self.colour_lexicon:
+                from nsman.domain.colour_names import colour_rgb
+
+                col = CONCEPT_TAGS.index("COL")
+                for j, w in enumerate(todo):
+                    if colour_rgb(w) is not None:
+                        total[j, col] += self.colour_lexicon
             empty = torch.tensor([not self.type_words[t] for t in CONCEPT_TAGS])
             total[:, empty] = float("-inf")
             for w, row in zip(todo, total):
