@@ -15,13 +15,15 @@ the parser train). A failed step stops the demo with its log's tail and the comm
 ``--seed N`` trains every stage with ``seed=N`` into a checkpoint folder of its own,
 ``checkpoints/<data>/seed<N>/`` (seed 0, the default, is ``checkpoints/<data>/`` itself), with its logs in
 ``outputs/demo/seed<N>/``; the dataset is the same for every seed. Each evaluation also writes its numbers to
-``outputs/demo[/seed<N>]/eval_<split>.json``; ``python scripts/seed_summary.py`` prints the mean and spread
-over the seeds found there.
+``outputs/demo[/seed<N>]/eval_<split>.json`` and the steps' wall times to ``times.json`` there;
+``python scripts/seed_summary.py`` prints the mean and spread over the seeds found there, and
+``python scripts/scale_estimate.py`` projects the wall times to a bigger ``data=``.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -209,6 +211,14 @@ def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path
     return done
 
 
+def write_times(path: Path, times: dict[str, float], total: float, data: str, seed: int, jobs: int) -> None:
+    """The wall time of every step (0 = skipped) and the whole demo, for ``scripts/scale_estimate.py``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"data": data, "seed": seed, "jobs": jobs,
+                                "steps": {k: round(v, 1) for k, v in times.items()}, "total": round(total, 1)},
+                               indent=2) + "\n")
+
+
 def show_trace(data: str, seed: int = 0) -> None:
     """One val question through the whole model: question, tags, program, every step, answer."""
     import torch
@@ -267,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
     print()
     show_trace(args.data, args.seed)
     total = time.perf_counter() - t0
+    write_times(out_dir(args.seed) / "times.json", times, total, args.data, args.seed, max(1, args.jobs))
     print("\n## Wall time per step (s; 0 = skipped)\n")
     print("| " + " | ".join(times) + " | total |\n|" + "---:|" * (len(times) + 1))
     print("| " + " | ".join(f"{v:.0f}" for v in times.values()) + f" | {total:.0f} |")
