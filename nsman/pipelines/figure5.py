@@ -299,7 +299,7 @@ def missing_text_model(curve: list[str]) -> str | None:
             return f"model.text_model={name}: the directory {path} lacks {', '.join(need + ([] if weights else ['model.safetensors or pytorch_model.bin']))}"
         return None
     try:
-        from huggingface_hub import constants, try_to_load_from_cache
+        from huggingface_hub import try_to_load_from_cache
     except ImportError:
         return f"model.text_model={name}: huggingface_hub is not installed"
     found = {f: try_to_load_from_cache(name, f) for f in ("config.json", "model.safetensors", "pytorch_model.bin")}
@@ -307,8 +307,8 @@ def missing_text_model(curve: list[str]) -> str | None:
     if ok:
         return None
     return (f"model.text_model={name}: its weights are not in the local Hugging Face cache "
-            f"({constants.HF_HUB_CACHE}/models--{name.replace('/', '--')}: config.json + model.safetensors or "
-            "pytorch_model.bin, and the tokenizer files); nothing is downloaded here")
+            f"($HF_HUB_CACHE, default ~/.cache/huggingface/hub: models--{name.replace('/', '--')} with config.json, "
+            "model.safetensors or pytorch_model.bin and the tokenizer files); nothing is downloaded here")
 
 
 def _parser_run(ctx: Context, spec: dict, b: dict, n: int, s: int) -> Run:
