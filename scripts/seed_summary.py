@@ -98,7 +98,7 @@ def summarise(per_seed: dict[int, dict[str, float | None]]) -> dict[str, dict]:
         vals = [m[label] for m in per_seed.values() if m.get(label) is not None]
         if not vals:
             continue
-        rows[label] = {"mean": statistics.fmean(vals), "std": statistics.stdev(vals) if len(vals) > 1 else 0.0,
+        rows[label] = {"mean": statistics.fmean(vals), "std": statistics.stdev(vals) if len(vals) > 1 else None,
                        "min": min(vals), "max": max(vals), "n": len(vals),
                        "per_seed": {s: m.get(label) for s, m in per_seed.items()}}
     return rows
@@ -111,8 +111,8 @@ def markdown(data: str, seeds: list[int], rows: dict[str, dict], missing: list[s
     for label, r in rows.items():
         cells = ["-" if r["per_seed"].get(s) is None else f"{r['per_seed'][s]:.1f}" for s in seeds]
         lines.append(f"| {label} | " + " | ".join(cells)
-                     + f" | {r['mean']:.1f} | {r['std']:.1f} | {r['min']:.1f} | {r['max']:.1f} |")
-    lines += ["", "std: sample standard deviation over the seeds found; each seed retrains every stage "
+                     + f" | {r['mean']:.1f} | {'-' if r['std'] is None else format(r['std'], '.1f')} | {r['min']:.1f} | {r['max']:.1f} |")
+    lines += ["", "std: sample standard deviation over the seeds found (-: one seed); each seed retrains every stage "
               "(`python scripts/demo.py --seed N`) on the same dataset."]
     lines += [f"- missing: {m}" for m in missing]
     return "\n".join(lines) + "\n"

@@ -48,9 +48,11 @@ def test_mean_and_spread_over_the_seeds_found(tmp_path):
     assert rows["val Overall"]["mean"] == pytest.approx(93.0)
     assert rows["val Overall"]["std"] == pytest.approx(2 ** 0.5)  # sample std of 94, 92
     assert rows["gen_test Color"]["min"] == 40.0 and rows["gen_test Color"]["max"] == 50.0
+    assert rows["free-form Overall, full pipeline"]["std"] is None  # one seed: no sample std, printed as -
     assert rows["gen_test Overall, GT perception + GT tags"]["mean"] == 98.0
     md = (tmp_path / "outputs" / "tables" / "seeds_mini.md").read_text()
     assert "python scripts/demo.py --seed 2" in md  # the missing seed, with the command that makes it
+    assert "| free-form Overall, full pipeline | 50.0 | - | 50.0 | - | 50.0 | 50.0 |" in md
     out = json.loads((tmp_path / "outputs" / "tables" / "seeds_mini.json").read_text())
     assert out["seeds"] == [0, 1]
 
