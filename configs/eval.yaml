@@ -5,6 +5,7 @@ defaults:
   - paths: default
   - hydra: default
   - task: vqa
+  - parser: null           # null: the trained tagger + seq2seq (task.tagger_ckpt / task.parser_ckpt); llm: configs/parser/llm.yaml
   - model: null            # a baseline (san | rn | film | nsvqa): task=vqa scores it (nsman/eval/baselines.py)
   - optional experiment: null
 

@@ -444,30 +444,30 @@ NOT_COMPUTED = "n/c"
 
 
 def ocid_vlg_notes(root: str) -> list[str]:
-    """What the OCID-VLG cells need; a given ``ocid_vlg_root`` whose layout is wrong is a MissingInput."""
+    """What the OCID-VLG cells need; a given ``ocid_vlg_root`` whose layout is wrong is a MissingInput, its records
+    read (and checked field by field) with :mod:`nsman.data.ocid_vlg`."""
     if not root:
         return [f"OCID-VLG val / test (the novel-classes split): set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp, "
-                f"{OCID_LAYOUT}; then a reader of it into data/<name>/ and NS-MAN / NS-VQA trained on it (the "
-                "paper trains both from scratch on OCID-VLG), neither of which nsman has yet"]
-    base = Path(root) / "refer" / "novel-classes"
+                f"{OCID_LAYOUT}; nsman.data.ocid_vlg reads it, but NS-MAN / NS-VQA trained on it (the paper trains "
+                "both from scratch on OCID-VLG) nsman does not have yet"]
+    from nsman.data.ocid_vlg import expressions_path, read_expressions
+
     counts = {}
     for split in ("train", "val", "test"):
-        p = base / f"{split}_expressions.json"
+        p = expressions_path(root, "novel-classes", split)
         if not p.is_file():
             raise MissingInput(f"ocid_vlg_root={root}: no {p}; expected {OCID_LAYOUT}")
-        try:
-            counts[split] = len(json.loads(p.read_text())["data"])
-        except (ValueError, KeyError, TypeError) as e:
-            raise ConfigError(f"ocid_vlg_root={root}: {p} is not {{\"data\": [...]}} JSON ({e})") from None
+        counts[split] = len(read_expressions(root, "novel-classes", split))  # a bad record: file, index and field
     return [f"OCID-VLG val / test: ocid_vlg_root={root} has refer/novel-classes ({counts['train']} train, "
-            f"{counts['val']} val, {counts['test']} test expressions), but nsman has no reader of it into data/<name>/ "
-            "and no model trained on it (the paper trains NS-MAN / NS-VQA from scratch on OCID-VLG): not computed"]
+            f"{counts['val']} val, {counts['test']} test expressions, read by nsman.data.ocid_vlg), but no model "
+            "trained on it (the paper trains NS-MAN / NS-VQA from scratch on OCID-VLG): not computed"]
 
 
 def ref_notes(table: int) -> list[str]:
     if table == 7:
-        return ["gpt-4o (8-shot parser): needs the OpenAI API (network access and a key; neither is here) and a "
-                "prompting parser adapter, which nsman does not have"]
+        return ["gpt-4o (8-shot parser): needs an OpenAI-compatible endpoint (network access and a key; neither is "
+                "here); the parser is there: python eval.py task=parser parser=llm parser.base_url=... "
+                "parser.model=gpt-4o parser.k=8 (nsman/models/llm_parser.py)"]
     return ["CLIP + SAM (alone or as NS-MAN's grounder): needs the CLIP and SAM weights (not downloadable here) and a "
             "grounder adapter (SAM mask candidates, CLIP crop-query similarity), which nsman does not have",
             "SoM-GPT + SAM (alone or as NS-MAN's grounder): needs the gpt-4o API (network and a key) and SAM"]
@@ -578,15 +578,19 @@ def hots_notes(root: str) -> list[str]:
         for sub in ("RGB", "InstanceSegmentation/SegmentationObject", "SemanticSegmentation/SegmentationClass"):
             if not (scene / sub).is_dir():
                 raise MissingInput(f"hots_root={root}: no {scene / sub}/; expected {HOTS_LAYOUT}")
-        n = len(list((scene / "RGB").glob("*.png")))
-        head = f"real HOTS: hots_root={root} has {n} scenes in scene/RGB/, but nsman has no HOTS reader yet"
+        from nsman.data.format_problems import errors
+        from nsman.data.hots import hots_scene_ids, validate_hots
+
+        n, bad = len(hots_scene_ids(root)), errors(validate_hots(root))
+        head = (f"real HOTS: hots_root={root} has {n} scenes in scene/RGB/, read by nsman.data.hots"
+                + (f" ({len(bad)} format errors, the first: {bad[0]})" if bad else " (no format errors)"))
     return [head,
             "HOTS-Reas. (REF / VQA, and the GT row): HOTS scene graphs and questions (the paper's 5,676 scene-question "
             "pairs over 108 scenes, 22 fine-tune / 86 test) are published in no repository (REALDATA.md section 1); our "
             "question engine would need 3D boxes for the relation heuristics, and HOTS has no depth",
             "HOTS-Perc. and the #Data rows (0 / 1 / 5 / 20 / full examples per instance): fine-tuning the visual "
-            "grounders on HOTS crops needs a HOTS datamodule and fine-tune stage, which nsman does not have (nor the "
-            "HOTS-sim domain of issue 18 yet)"]
+            "grounders on HOTS crops needs a HOTS datamodule and fine-tune stage over nsman.data.hots, which nsman "
+            "does not have yet (nor the HOTS-sim domain of issue 18)"]
 
 
 def grasp_notes(root: str) -> list[str]:

@@ -36,7 +36,7 @@ from omegaconf import DictConfig
 
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import execute
-from nsman.eval.parser import run_parsed
+from nsman.eval.parser import make_parser, parser_name, run_parsed
 from nsman.questions.freeform import DEV_SET, TASKS, FreeformItem, load_dev_set
 from nsman.scene.graph import SceneGraph
 
@@ -197,7 +197,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         gt_model = full.with_backend(SymbolicBackend.default())
         what = f"GT perception and full pipeline ({feats} detections)"
     else:
-        parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
+        parser = make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
+                                                                  need(t.parser_ckpt, "parser_ckpt", data)))
         full, gt_model = None, NSMAN(parser, SymbolicBackend.default(), n_best=int(t.get("n_best", 1)))
         what = "GT perception only (task.full_pipeline=false)"
     scenes = load_scenes(cfg.paths.dataset_dir, split)
@@ -206,7 +207,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     rows, summary = evaluate(items, scenes, gt_model, full, n_scenes, gt_guided)
     title = (f"## Free-form dev set on {data}/{split} ({len(items)} instructions, up to {n_scenes} scenes each; "
              f"{what}; GT perception {'execution-guided' if gt_guided else 'most probable program'}; "
-             f"parser {Path(str(t.parser_ckpt)).name})")
+             f"parser {parser_name(cfg)})")
     print("\n" + format_report(rows, summary, title))
     out = {"split": split, "n": len(items), "n_scored": summary["overall"]["n"], "no_scene": summary["no_scene"],
            "tasks": summary["tasks"], "overall": summary["overall"], "typo": summary["typo"]}

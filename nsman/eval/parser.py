@@ -14,6 +14,7 @@ rows "GT perception" and "GT perception + GT tags" (tags from the record instead
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig
@@ -88,19 +89,37 @@ def make_backend(cfg: DictConfig):
     return instantiate(spec)
 
 
+def make_parser(cfg: DictConfig, trained):
+    """The language parser: the ``parser`` config group when chosen (``parser=llm``: a ``_target_`` config,
+    :class:`nsman.models.llm_parser.LLMParser`), else ``trained()`` (the trained tagger + seq2seq from
+    ``task.tagger_ckpt`` / ``task.parser_ckpt``, whose files are checked only then)."""
+    spec = cfg.get("parser")
+    if not spec:
+        return trained()
+    from hydra.utils import instantiate
+
+    return instantiate(spec)
+
+
+def parser_name(cfg: DictConfig) -> str:
+    """What parsed, for a table title: the LLM's model name, or the parser checkpoint's file name."""
+    spec = cfg.get("parser")
+    return f"LLM {spec.model}" if spec else Path(str(cfg.task.parser_ckpt)).name
+
+
 def run(cfg: DictConfig) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(int(cfg.task.get("num_threads", 1)))
     split = cfg.split
     data = cfg.data.name
-    parser_ckpt = _need(cfg.task.parser_ckpt, "parser_ckpt", data)
-    tagger_ckpt = _need(cfg.task.tagger_ckpt, "tagger_ckpt", data)
+    parser = make_parser(cfg, lambda: Parser.from_checkpoints(_need(cfg.task.tagger_ckpt, "tagger_ckpt", data),
+                                                              _need(cfg.task.parser_ckpt, "parser_ckpt", data)))
     records = load_questions(cfg.paths.dataset_dir, split)
     if cfg.task.get("n_questions"):
         records = records[: int(cfg.task.n_questions)]
     scenes = load_scenes(cfg.paths.dataset_dir, split, {r["scene_id"] for r in records})
-    model = NSMAN(Parser.from_checkpoints(tagger_ckpt, parser_ckpt), make_backend(cfg))
+    model = NSMAN(parser, make_backend(cfg))
     words = [r["words"] for r in records]
 
     t0 = time.perf_counter()
@@ -115,7 +134,8 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         gt = score(records, model.parse_batch(words, tags=[r["tags"] for r in records]), scenes, model)
         rows2.append(("Parser, GT perception + GT tags", gt["table2"]))
         out["gt_tags"] = {"table2": gt["table2"], "table4": gt["table4"], "exact_program": gt["exact_program"]}
-    print(f"\n## Language parser on {data}/{split} ({main['n']} questions; programs executed on ground-truth scenes)\n")
+    print(f"\n## Language parser on {data}/{split} ({main['n']} questions; parser {parser_name(cfg)}; "
+          "programs executed on ground-truth scenes)\n")
     print(_table("Table 2 (accuracy %)", rows2, (*TABLE2_COLUMNS, "Overall")))
     print(f"\nexact program (primitives + argument spans): {main['exact_program']:.1f}%"
           + (f"; with GT tags {gt['exact_program']:.1f}%" if gt else "")

@@ -31,7 +31,7 @@ from omegaconf import DictConfig
 from nsman.checkpoint import load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
-from nsman.eval.parser import _table, run_parsed, score
+from nsman.eval.parser import _table, make_parser, parser_name, run_parsed, score
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS, tally
 from nsman.models.components.tags import EntityF1
 from nsman.models.lit_grounders import LitGrounders
@@ -62,7 +62,8 @@ def build_model(cfg: DictConfig, split: str):
     require_file(path, None, f"extract it first: python scripts/extract_features.py "
                  f"data={data} encoder={encoder} segmentation={segmentation}")
     cache = load_feature_cache(path)
-    parser = Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data), need(t.parser_ckpt, "parser_ckpt", data))
+    parser = make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
+                                                              need(t.parser_ckpt, "parser_ckpt", data)))
     backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)),
                             relax_unique=bool(t.get("relax_unique", True)))
     return NSMAN(parser, backend, cache.scenes, n_best=int(t.get("n_best", 1))), f"{encoder}-{segmentation}"
@@ -107,7 +108,7 @@ def run(cfg: DictConfig) -> dict[str, Any]:
         out["gt_perception_gt_tags"] = {"table2": gt_tags["table2"], "table4": gt_tags["table4"]}
 
     print(f"\n## NS-MAN on {data}/{split} ({len(records)} questions; {feats_name} detections, "
-          f"parser {Path(cfg.task.parser_ckpt).name})\n")
+          f"parser {parser_name(cfg)})\n")
     print(_table("Table 2 (accuracy %)", rows2, (*TABLE2_COLUMNS, "Overall")))
     print(f"\nfull pipeline: no answer (parse or execution failure) for {failed} of {len(records)}; "
           f"tagger entity F1 {out['tagger_f1']:.2f}%; parse {t_parse:.1f} s, execute {t_exec:.1f} s")

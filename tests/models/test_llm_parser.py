@@ -40,6 +40,7 @@ class Endpoint:
 
     def __init__(self):
         self.script: list = []
+        self.responder = None  # or body -> (status, text): answers every request
         self.requests: list[dict] = []
         endpoint = self
 
@@ -48,7 +49,10 @@ class Endpoint:
                 n = int(self.headers.get("Content-Length", 0))
                 body = json.loads(self.rfile.read(n))
                 endpoint.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
-                step = endpoint.script.pop(0) if endpoint.script else (500, "script exhausted")
+                if endpoint.responder is not None:
+                    step = endpoint.responder(body)
+                else:
+                    step = endpoint.script.pop(0) if endpoint.script else (500, "script exhausted")
                 if step[0] == "sleep":
                     time.sleep(step[1])
                     step = chat(GOOD)
@@ -246,3 +250,35 @@ def test_plural_category_and_bind_words(endpoint):
     r = make_parser(endpoint, bind_words=True).parse("how many things are to the left of the mango juice?")
     assert str(r.program) == "scene filter_category[mango juice] unique relate[to the left of] count"
     assert r.arg_spans == {1: (9, 11), 3: (4, 8)}
+
+
+def test_eval_parser_llm_config_runs_the_table_through_the_endpoint(endpoint, tiny_dataset, tmp_path, capsys):
+    """``python eval.py task=parser parser=llm ...``: the config group builds an LLMParser (no parser
+    checkpoint needed) and the table is scored through it; an endpoint answering the gold programs gives 100%."""
+    from nsman.eval.parser import make_parser
+    from nsman.pipelines.evaluate import run as run_eval
+    from nsman.scene.dataset import load_questions
+    from tests.compose import compose_config
+
+    gold = {}
+    for r in load_questions(tiny_dataset, "val"):
+        gold["".join(r["words"]).lower()] = r["program"]
+
+    def answer(body):
+        text = body["messages"][-1]["content"].split("Query:", 1)[1].rsplit("Program:", 1)[0]
+        return chat(gold.get("".join(text.split()).lower(), "scene count count"))
+
+    endpoint.responder = answer
+    cfg = compose_config("eval", tmp_path, "task=parser", "split=val", "parser=llm", "parser.model=test-model",
+                         f"parser.base_url={endpoint.base_url}", f"parser.examples={tiny_dataset}/questions/train.jsonl",
+                         "parser.k=3", "parser.concurrency=1", "task.parser_ckpt=/nonexistent/parser.ckpt",
+                         "task.tagger_ckpt=/nonexistent/tagger.ckpt", dataset=tiny_dataset)
+    assert isinstance(make_parser(cfg, trained=lambda: pytest.fail("the trained parser was built")), LLMParser)
+    out = run_eval(cfg)
+    assert "parser LLM test-model" in capsys.readouterr().out
+    n = len(gold)
+    assert out["n"] == n and out["failed"] == 0 and out["table2"]["Overall"] == 100.0
+    assert len(endpoint.requests) == n and all(r["body"]["model"] == "test-model" for r in endpoint.requests)
+    # a wrong answer from the endpoint costs accuracy: the score really comes from the replies
+    endpoint.responder, endpoint.requests = (lambda body: chat("scene filter_category[apple] count")), []
+    assert run_eval(cfg)["table2"]["Overall"] < 100.0

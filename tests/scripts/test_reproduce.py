@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import math
 
 import pytest
@@ -113,15 +114,21 @@ def test_table3_names_what_is_missing(tmp_path, capsys):
     (scene / "RGB" / "kitchen_5_top_raw_0.png").write_bytes(b"")
     out, err = _run_exit_2(["table=3", f"hots_root={tmp_path}"], capsys)  # HOTS there: the questions still missing
     assert f"hots_root={tmp_path} has 1 scenes" in out and "nothing can be computed" in err
+    assert "format errors, the first: " in out and "class_names.txt: file: missing" in out  # checked by nsman.data.hots
+    fixture = ROOT / "tests" / "fixtures" / "hots" / "HOTS_v1"  # the released layout (tests/data/test_hots.py)
+    out, _ = _run_exit_2(["table=3", f"hots_root={fixture}"], capsys)
+    assert f"hots_root={fixture} has 3 scenes in scene/RGB/, read by nsman.data.hots (no format errors)" in out
+
+
+OCID_RECORD = json.loads((ROOT / "tests" / "fixtures" / "ocid_vlg" / "refer" / "multiple" / "train_expressions.json")
+                         .read_text())["data"][0]  # a record in the released format
 
 
 def _ocid_root(tmp_path):
-    import json
-
     base = tmp_path / "refer" / "novel-classes"
     base.mkdir(parents=True)
     for split, n in (("train", 3), ("val", 2), ("test", 1)):
-        (base / f"{split}_expressions.json").write_text(json.dumps({"data": [{"question": "the red mug"}] * n}))
+        (base / f"{split}_expressions.json").write_text(json.dumps({"data": [{**OCID_RECORD, "question_index": i} for i in range(n)]}))
     return tmp_path
 
 
@@ -132,7 +139,7 @@ def test_table9_names_what_is_missing(tmp_path, capsys):
     _, err = _run_exit_2(["table=9", f"ocid_vlg_root={tmp_path}"], capsys)
     assert f"no {tmp_path}/refer/novel-classes/train_expressions.json" in err
     out, _ = _run_exit_2(["table=9", f"ocid_vlg_root={_ocid_root(tmp_path)}"], capsys)
-    assert "(3 train, 2 val, 1 test expressions)" in out and "no reader of it" in out
+    assert "(3 train, 2 val, 1 test expressions, read by nsman.data.ocid_vlg)" in out and "no model" in out
 
 
 @pytest.mark.parametrize("table", ["7", "8"])
