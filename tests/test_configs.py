@@ -22,7 +22,7 @@ CONFIGS = ROOT / "configs"
 # The primary configs each group is composed with (a new group directory must be added here).
 PRIMARIES = {
     "stage": ["train"], "model": ["train"], "datamodule": ["train"], "trainer": ["train"], "logger": ["train"],
-    "callbacks": ["train"], "debug": ["train"], "experiment": ["train", "eval"], "task": ["eval"], "parser": ["eval"],
+    "callbacks": ["train"], "debug": ["train"], "experiment": ["train", "eval"], "task": ["eval"], "parser": ["eval"], "grounder": ["eval"],
     "data": ["train", "eval", "generate", "extract_features"], "paths": ["train", "eval", "extract_features"],
     "hydra": ["train", "eval", "extract_features"],
 }

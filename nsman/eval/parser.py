@@ -119,14 +119,16 @@ def run(cfg: DictConfig) -> dict[str, Any]:
     if cfg.task.get("n_questions"):
         records = records[: int(cfg.task.n_questions)]
     scenes = load_scenes(cfg.paths.dataset_dir, split, {r["scene_id"] for r in records})
-    model = NSMAN(parser, make_backend(cfg))
+    backend = make_backend(cfg)
+    model = NSMAN(parser, backend)
+    perception = "GT perception" if getattr(backend, "name", "symbolic") == "symbolic" else f"{backend.name} grounder"
     words = [r["words"] for r in records]
 
     t0 = time.perf_counter()
     parsed = model.parse_batch(words)
     t_parse = time.perf_counter() - t0
     main = score(records, parsed, scenes, model)
-    rows2 = [("Parser, GT perception", main["table2"])]
+    rows2 = [(f"Parser, {perception}", main["table2"])]
     out: dict[str, Any] = {"split": split, "n": main["n"], "table2": main["table2"], "exact_program": main["exact_program"],
                            "failed": main["failed"], "parse_seconds": t_parse}
     gt = None

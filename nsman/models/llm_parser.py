@@ -45,12 +45,7 @@ Not supported: ``n_best`` > 1 (one program per query; ``alternatives`` stays emp
 
 from __future__ import annotations
 
-import http.client
-import json
-import os
 import re
-import urllib.error
-import urllib.request
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -62,12 +57,12 @@ from nsman.domain.words import content_words, split_words
 from nsman.dsl.primitives import PRIMITIVES, Type
 from nsman.dsl.program import Program, ProgramParseError, parse_program, program_of
 from nsman.dsl.typecheck import ProgramTypeError, check
+from nsman.models.chat_endpoint import EndpointError, chat_completion, snip
 from nsman.models.components.tags import TagError, abstract
 from nsman.models.parser import ParseResult, singular
 from nsman.questions.text import pluralise
 
 PREFIX = "cannot parse the query"
-_SNIP = 120  # characters of a bad reply quoted in an error message
 
 
 @dataclass
@@ -76,10 +71,6 @@ class LLMParseResult(ParseResult):
 
     replies: list[str] = field(default_factory=list)
     requests: int = 0
-
-
-class EndpointError(Exception):
-    """The endpoint gave no usable reply (HTTP status, timeout, unreachable, not JSON); the message says which."""
 
 
 # ---------------------------------------------------------------------------------------------- prompt
@@ -167,11 +158,6 @@ def extract_program(content: str) -> str:
         if re.match(r"scene\b", line):
             return line
     return lines[0] if lines else ""
-
-
-def _snip(text: str) -> str:
-    text = " ".join(str(text).split())
-    return repr(text if len(text) <= _SNIP else text[:_SNIP] + "...")
 
 
 # ---------------------------------------------------------------------------------------------- spans
@@ -402,11 +388,11 @@ class LLMParser:
         """(program, "", "") of a valid reply, else (None, what is wrong for the user, the checker's message)."""
         text = extract_program(content)
         if not text:
-            return None, f"reply holds no program: {_snip(content)}", "the reply holds no program"
+            return None, f"reply holds no program: {snip(content)}", "the reply holds no program"
         try:
             program = parse_program(text)
         except ProgramParseError as e:
-            return None, f"reply is no program ({e}): {_snip(text)}", str(e)
+            return None, f"reply is no program ({e}): {snip(text)}", str(e)
         try:
             check(program)
         except ProgramTypeError as e:
@@ -431,60 +417,12 @@ class LLMParser:
             r.query = None
 
     # ---------------------------------------------------------------- HTTP
-    def headers(self) -> dict[str, str]:
-        h = {"Content-Type": "application/json", "Accept": "application/json"}
-        key = os.environ.get(self.api_key_env) if self.api_key_env else None
-        if key:
-            h["Authorization"] = f"Bearer {key}"
-        return h
-
     def complete(self, messages: list[dict[str, str]]) -> str:
         """The assistant message of one chat-completions request; EndpointError naming any failure."""
         body: dict = {"model": self.model, "messages": messages, "temperature": self.temperature}
         if self.max_tokens:
             body["max_tokens"] = int(self.max_tokens)
-        req = urllib.request.Request(self.url, data=json.dumps(body).encode("utf-8"), headers=self.headers(),
-                                     method="POST")
-        where = f"LLM endpoint {self.url}"
-        try:
-            with urllib.request.urlopen(req, timeout=self.timeout) as resp:
-                raw = resp.read()
-        except urllib.error.HTTPError as e:
-            hint = ""
-            if e.code in (401, 403) and self.api_key_env and not os.environ.get(self.api_key_env):
-                hint = f" (no API key: ${self.api_key_env} is not set)"
-            raise EndpointError(f"{where} answered HTTP {e.code}: {_http_detail(e)}{hint}") from None
-        except urllib.error.URLError as e:
-            if isinstance(e.reason, TimeoutError):
-                raise EndpointError(f"{where} did not answer within {self.timeout:g} s") from None
-            raise EndpointError(f"cannot reach {where}: {e.reason}") from None
-        except TimeoutError:
-            raise EndpointError(f"{where} did not answer within {self.timeout:g} s") from None
-        except (OSError, http.client.HTTPException) as e:
-            raise EndpointError(f"{where} failed: {type(e).__name__}: {e}") from None
-        try:
-            reply = json.loads(raw.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            raise EndpointError(f"{where} sent a reply that is not JSON: {_snip(raw.decode('utf-8', 'replace'))}") from None
-        try:
-            content = reply["choices"][0]["message"]["content"]
-        except (KeyError, IndexError, TypeError):
-            raise EndpointError(f"{where} sent no choices[0].message.content: {_snip(json.dumps(reply))}") from None
-        if not isinstance(content, str):
-            raise EndpointError(f"{where} sent a message content that is not text: {_snip(json.dumps(content))}")
-        return content
-
-
-def _http_detail(e: urllib.error.HTTPError) -> str:
-    try:
-        body = e.read().decode("utf-8", "replace")
-    except Exception:  # noqa: BLE001 - the status alone still says what happened
-        return str(e.reason)
-    try:
-        msg = json.loads(body)["error"]["message"]
-        return _snip(msg)
-    except (ValueError, KeyError, TypeError):
-        return _snip(body) if body.strip() else str(e.reason)
+        return chat_completion(self.url, body, timeout=self.timeout, api_key_env=self.api_key_env, what="LLM endpoint")
 
 
 __all__ = ["EndpointError", "LLMParseResult", "LLMParser", "arg_spans", "extract_program", "load_examples",
