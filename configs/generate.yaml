@@ -1,4 +1,4 @@
-# python scripts/generate_data.py data=mini|small|scale2k|synhots [workers=2] [overwrite=true] [out_dir=...] [shard=i/n]
+# python scripts/generate_data.py data=mini|small|scale2k|synhots|hots_sim [workers=2] [overwrite=true] [out_dir=...] [shard=i/n]
 defaults:
   - data: mini
   - _self_

@@ -1,7 +1,9 @@
 """Object catalogues of SynHOTS (58 instances) and HOTS (46 instances), loaded from package data.
 
 The catalogue is data (``data/synhots_catalogue.tsv``, ``data/hots_catalogue.tsv``); this module only
-parses and validates it. Every error names the file, the line and the field.
+parses and validates it. Every error names the file, the line and the field. :func:`hots_sim` is the HOTS
+catalogue with a procedural shape and a size per instance (``data/hots_sim_shapes.tsv``), what the renderer
+needs for the HOTS-like stand-in domain (``configs/data/hots_sim.yaml``).
 """
 
 from __future__ import annotations
@@ -171,7 +173,46 @@ def hots() -> Catalogue:
     return parse_catalogue(DATA / "hots_catalogue.tsv", "hots", require_dims=False, closed_attributes=False)
 
 
+def with_shapes(base: Catalogue, path, name: str) -> Catalogue:
+    """``base`` with each instance's ``shape`` and ``dims`` read from a TSV (instance, shape, lx, ly, lz in cm);
+    every instance of ``base`` needs exactly one row and no row may name another instance."""
+    from dataclasses import replace
+
+    label = str(path) if isinstance(path, (str, Path)) else path.name
+    rows: dict[str, tuple[str, tuple[float, float, float]]] = {}
+    for n, row in _read_rows(path, label):
+        for f in ("instance", "shape", "lx", "ly", "lz"):
+            if not row.get(f, "").strip():
+                raise CatalogueError(f"{label}:{n}: field {f!r} is missing or empty")
+        inst = row["instance"]
+        if inst not in base:
+            raise CatalogueError(f"{label}:{n}: field 'instance': {inst!r} is not an instance of catalogue {base.name!r}")
+        if inst in rows:
+            raise CatalogueError(f"{label}:{n}: field 'instance': duplicate name {inst!r}")
+        try:
+            dims = tuple(float(row[k]) / 100.0 for k in ("lx", "ly", "lz"))  # cm -> m
+        except ValueError:
+            raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be numbers (cm)") from None
+        if min(dims) <= 0:
+            raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be positive")
+        rows[inst] = (row["shape"].strip(), dims)  # type: ignore[assignment]
+    missing = [i.name for i in base if i.name not in rows]
+    if missing:
+        raise CatalogueError(f"{label}: no row for {', '.join(missing)} (every {base.name} instance needs a shape)")
+    return Catalogue(name=name, instances=tuple(replace(i, shape=rows[i.name][0], dims=rows[i.name][1]) for i in base))
+
+
+@cache
+def hots_sim() -> Catalogue:
+    """The 46 HOTS instances (names and attributes of :func:`hots`, in its order) with procedural shapes and
+    sizes, for rendering the HOTS-like stand-in domain."""
+    return with_shapes(hots(), DATA / "hots_sim_shapes.tsv", "hots_sim")
+
+
+CATALOGUES = {"synhots": synhots, "hots": hots_sim}  # data.catalogue of a generator preset -> the catalogue rendered
+
+
 __all__ = [
-    "COLORS", "MATERIALS", "SUPERCATEGORIES", "Catalogue", "CatalogueError", "Instance",
-    "hots", "parse_catalogue", "synhots",
+    "CATALOGUES", "COLORS", "MATERIALS", "SUPERCATEGORIES", "Catalogue", "CatalogueError", "Instance",
+    "hots", "hots_sim", "parse_catalogue", "synhots", "with_shapes",
 ]

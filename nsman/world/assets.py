@@ -43,6 +43,21 @@ COLOR_RGB: dict[str, tuple[float, float, float]] = {
     "white": (0.94, 0.94, 0.92),
 }
 
+# colours only the HOTS catalogue has (kept apart so SynHOTS's meta.json, which lists COLOR_RGB, is unchanged)
+EXTRA_COLOR_RGB: dict[str, tuple[float, float, float]] = {
+    "transparent": (0.86, 0.9, 0.93),  # clear glass: a pale tint under the glass material's alpha
+}
+
+
+def color_rgb(name: str) -> tuple[float, float, float]:
+    """The rendered RGB of a catalogue colour (SynHOTS's ten, or a HOTS-only one)."""
+    if name in COLOR_RGB:
+        return COLOR_RGB[name]
+    if name in EXTRA_COLOR_RGB:
+        return EXTRA_COLOR_RGB[name]
+    raise KeyError(f"colour {name!r} has no rendered RGB (known: {', '.join([*COLOR_RGB, *EXTRA_COLOR_RGB])})")
+
+
 # MuJoCo material parameters per catalogue material (alpha is the rgba transparency)
 MATERIAL_PARAMS: dict[str, dict[str, float]] = {
     "glass": dict(specular=0.9, shininess=0.95, reflectance=0.15, alpha=0.42),
@@ -475,7 +490,7 @@ def build_shape(inst: Instance, seed: int) -> ShapeBuild:
 
 
 def _main_look(inst: Instance) -> Look:
-    return Look(COLOR_RGB[inst.color], inst.material)
+    return Look(color_rgb(inst.color), inst.material)
 
 
 @shape("box")
@@ -510,7 +525,7 @@ def _apple(inst: Instance, seed: int) -> ShapeBuild:
     z = 0.5 * (1 - np.cos(phi))
     z[-1] -= 0.06
     z[0] += 0.04
-    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=(0.95, 0.75, 0.2), spots=0.01))
+    look = Look((1, 1, 1), inst.material, tex_skin(color_rgb(inst.color), seed, blush=(0.95, 0.75, 0.2), spots=0.01))
     return _fruit(inst, list(zip(r, z)), look)
 
 
@@ -522,7 +537,7 @@ def _pear(inst: Instance, seed: int) -> ShapeBuild:
     dome = [(0.16 * math.cos(a), 1.3 + 0.12 * math.sin(a)) for a in np.linspace(0.3, np.pi / 2, 4)]
     prof = bulb + neck + dome
     prof[-1] = (0.0, prof[-1][1])
-    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=(0.72, 0.8, 0.2), spots=0.04))
+    look = Look((1, 1, 1), inst.material, tex_skin(color_rgb(inst.color), seed, blush=(0.72, 0.8, 0.2), spots=0.04))
     return _fruit(inst, prof, look)
 
 
@@ -536,7 +551,7 @@ def _round_fruit(inst: Instance, seed: int) -> ShapeBuild:
     z = 0.5 * (1 - np.cos(phi))
     blush = (0.9, 0.25, 0.25) if inst.name == "peach" else None
     spots = 0.12 if inst.name == "orange" else 0.02
-    look = Look((1, 1, 1), inst.material, tex_skin(COLOR_RGB[inst.color], seed, blush=blush, spots=spots))
+    look = Look((1, 1, 1), inst.material, tex_skin(color_rgb(inst.color), seed, blush=blush, spots=spots))
     return _fruit(inst, list(zip(r, z)), look, lying=inst.shape == "lemon")
 
 
@@ -546,7 +561,7 @@ def _banana(inst: Instance, seed: int) -> ShapeBuild:
     cl = np.stack([s - 0.5, 0.18 * (1 - (2 * s - 1) ** 2), 0.06 * (2 * s - 1) ** 2], 1)
     radii = 0.11 * np.sin(np.pi * np.clip(s * 0.94 + 0.03, 0, 1)) ** 0.5
     radii[-2:] = 0.025
-    tex = tex_bands(COLOR_RGB[inst.color], [(0.0, 0.05, (0.25, 0.2, 0.08)), (0.9, 1.01, (0.25, 0.2, 0.08))])
+    tex = tex_bands(color_rgb(inst.color), [(0.0, 0.05, (0.25, 0.2, 0.08)), (0.9, 1.01, (0.25, 0.2, 0.08))])
     v, f, uv = sweep(cl, radii, 5)
     parts = [_part("body", (v, f, uv), Look((1, 1, 1), inst.material, tex))]
     hulls = [v[(uv[:, 1] >= a - 1e-6) & (uv[:, 1] <= b + 1e-6)] for a, b in ((0, 0.34), (0.33, 0.67), (0.66, 1))]
@@ -598,7 +613,7 @@ def _cup(inst: Instance, seed: int) -> ShapeBuild:
     prof = shell_profile(outer, thick, lz * 0.08)
     if inst.shape == "cup_tall":
         vb = _profile_v(prof, lz * 0.35), _profile_v(prof, lz * 0.7)
-        look = Look((1, 1, 1), inst.material, tex_bands(COLOR_RGB[inst.color], [(vb[0], vb[1], (0.55, 0.4, 0.25))]))
+        look = Look((1, 1, 1), inst.material, tex_bands(color_rgb(inst.color), [(vb[0], vb[1], (0.55, 0.4, 0.25))]))
     else:
         look = _main_look(inst)
     hulls = [_base_disc([(R * taper, 0), (R * taper, lz * 0.08)])] + lathe_sectors(outer[1:], 10, 2)
@@ -644,7 +659,7 @@ def _can(inst: Instance, seed: int) -> ShapeBuild:
     lo, hi = _vidx(prof, 4), _vidx(prof, 5)
     accent = _CAN_ACCENT.get(inst.name, (1, 1, 1))
     wave = (0.85, 0.05, 0.05) if inst.name == "can_coke_zero" else (1, 1, 1)
-    look = Look((1, 1, 1), inst.material, tex_can(COLOR_RGB[inst.color], accent, (lo, hi), wave_rgb=wave))
+    look = Look((1, 1, 1), inst.material, tex_can(color_rgb(inst.color), accent, (lo, hi), wave_rgb=wave))
     return _lathe_body(prof, look), None, False
 
 
@@ -652,7 +667,7 @@ def _can(inst: Instance, seed: int) -> ShapeBuild:
 def _tube(inst: Instance, seed: int) -> ShapeBuild:
     lx, _, lz = inst.dims
     R = lx / 2
-    rgb = COLOR_RGB[inst.color]
+    rgb = color_rgb(inst.color)
     prof = [(0, 0), (R * 0.97, 0), (R * 0.97, lz * 0.95), (R, lz * 0.955), (R, lz), (0, lz)]
     lo, hi = _vidx(prof, 1), _vidx(prof, 2)
     look = Look((1, 1, 1), inst.material, tex_tube(rgb, (lo, hi), lid=np.clip(np.asarray(rgb) * 0.6, 0, 1)))
@@ -672,7 +687,7 @@ def _stick(inst: Instance, prof, tex: np.ndarray) -> Part:
 def _marker(inst: Instance, seed: int) -> ShapeBuild:
     L, D = inst.dims[:2]
     r = D / 2
-    rgb = COLOR_RGB[inst.color]
+    rgb = color_rgb(inst.color)
     prof = [(0, 0), (r * 0.5, 0), (r * 0.7, L * 0.04), (r * 0.9, L * 0.05), (r * 0.9, L * 0.62), (r, L * 0.63), (r, L), (0, L)]
     v0 = _profile_v(prof, L * 0.3)
     v1 = _profile_v(prof, L * 0.55)
@@ -688,7 +703,7 @@ def _pen(inst: Instance, seed: int) -> ShapeBuild:
     r = D / 2
     prof = [(0, 0), (r * 0.2, 0), (r * 0.85, L * 0.1), (r * 0.85, L * 0.12), (r * 0.8, L * 0.13), (r * 0.8, L * 0.96), (r * 0.6, L), (0, L)]
     vt = _profile_v(prof, L * 0.12)
-    tex = tex_bands(COLOR_RGB[inst.color], [(0, vt, COLOR_RGB["silver"])])
+    tex = tex_bands(color_rgb(inst.color), [(0, vt, COLOR_RGB["silver"])])
     clip = box((L * 0.3, r * 0.4, r * 0.5), (-L * 0.3, 0, r * 0.95))
     return [_stick(inst, prof, tex), _part("clip", clip, Look(COLOR_RGB["silver"], "metal"))], None, False
 
@@ -706,7 +721,7 @@ def _knife(inst: Instance, seed: int) -> ShapeBuild:
     tip[0][:, 0] += lx * 0.5 - ly * 0.45
     tip[0][:, 1] += ly * 0.05
     tip[0][:, 2] -= t * 0.5
-    parts = [_part("handle", handle, Look(COLOR_RGB[inst.color], "plastic")), _part("blade", blade, Look(steel, "metal")),
+    parts = [_part("handle", handle, Look(color_rgb(inst.color), "plastic")), _part("blade", blade, Look(steel, "metal")),
              _part("tip", tip, Look(steel, "metal"))]
     return parts, None, False
 
@@ -761,7 +776,7 @@ _BOOK_MOTIF = {"book_scifi": "stars", "book_animals": "bird", "book_coding": "co
 @shape("book")
 def _book(inst: Instance, seed: int) -> ShapeBuild:
     lx, ly, lz = inst.dims
-    rgb, mat = COLOR_RGB[inst.color], inst.material
+    rgb, mat = color_rgb(inst.color), inst.material
     c = 0.003
     cover = Look((1, 1, 1), mat, tex_cover(rgb, _BOOK_MOTIF.get(inst.name, "stars"), seed))
     pages = Look((0.96, 0.94, 0.86), "paper", tex_flat((0.96, 0.94, 0.86), grain=0.05, seed=seed + 1))
@@ -787,7 +802,7 @@ def _carton(inst: Instance, seed: int) -> ShapeBuild:
     body = box((lx, ly, lz * 0.93), (0, 0, -lz * 0.035))
     straw = lathe([(0, 0), (0.003, 0), (0.003, lz * 0.07), (0, lz * 0.07)], 8)
     straw[0][:] += [lx * 0.25, 0, lz * 0.43]
-    parts = [_part("body", body, Look((1, 1, 1), inst.material, tex_carton(COLOR_RGB[inst.color], accent, seed))),
+    parts = [_part("body", body, Look((1, 1, 1), inst.material, tex_carton(color_rgb(inst.color), accent, seed))),
              _part("straw", straw, Look((0.95, 0.95, 0.95), "plastic"))]
     return parts, [body[0]], False
 
@@ -796,7 +811,7 @@ def _carton(inst: Instance, seed: int) -> ShapeBuild:
 def _carton_gable(inst: Instance, seed: int) -> ShapeBuild:
     """Milk carton: box body, gable roof, fin and a screw cap."""
     lx, ly, lz = inst.dims
-    rgb, mat = COLOR_RGB[inst.color], inst.material
+    rgb, mat = color_rgb(inst.color), inst.material
     hb = lz * 0.78
     body = box((lx, ly, hb), (0, 0, hb / 2))
     # gable roof: a prism along y plus a fin
@@ -832,7 +847,7 @@ def _laptop(inst: Instance, seed: int) -> ShapeBuild:
     base = box((lx, ly, lz * 0.52), (0, 0, -lz * 0.24))
     lid = box((lx * 0.995, ly * 0.99, lz * 0.44), (0, 0, lz * 0.28), uv_sides=False)
     hinge = box((lx * 0.9, 0.004, lz * 0.5), (0, ly / 2 - 0.002, 0))
-    parts = [_part("base", base, _main_look(inst)), _part("lid", lid, Look((1, 1, 1), inst.material, tex_lid(COLOR_RGB[inst.color], logo))),
+    parts = [_part("base", base, _main_look(inst)), _part("lid", lid, Look((1, 1, 1), inst.material, tex_lid(color_rgb(inst.color), logo))),
              _part("hinge", hinge, Look((0.1, 0.1, 0.1), "plastic"))]
     return parts, [base[0], lid[0]], False
 
@@ -857,14 +872,45 @@ def _mouse(inst: Instance, seed: int) -> ShapeBuild:
 @shape("sponge")
 def _sponge(inst: Instance, seed: int) -> ShapeBuild:
     body = box(inst.dims)
-    return [_part("body", body, Look((1, 1, 1), inst.material, tex_pores(COLOR_RGB[inst.color], seed)))], None, False
+    return [_part("body", body, Look((1, 1, 1), inst.material, tex_pores(color_rgb(inst.color), seed)))], None, False
+
+
+# HOTS-only shapes (nsman/domain/data/hots_sim_shapes.tsv): a desk monitor and a stapler, boxes at catalogue scale
+
+
+@shape("monitor")
+def _monitor(inst: Instance, seed: int) -> ShapeBuild:
+    """Flat-panel monitor on a stand: base plate, neck, panel with a dark screen facing -y."""
+    lx, ly, lz = inst.dims
+    body = _main_look(inst)
+    base = box((lx * 0.45, ly, lz * 0.03), (0, 0, lz * 0.015))
+    neck = box((lx * 0.07, ly * 0.2, lz * 0.45), (0, ly * 0.15, lz * 0.25))
+    panel = box((lx, ly * 0.17, lz * 0.7), (0, -ly * 0.035, lz * 0.65))
+    screen = box((lx * 0.94, 0.002, lz * 0.62), (0, -ly * 0.12 - 0.001, lz * 0.655))
+    parts = [_part("base", base, body), _part("neck", neck, body), _part("panel", panel, body),
+             _part("screen", screen, Look((0.07, 0.08, 0.11), "glass", alpha=1.0))]
+    return parts, None, False
+
+
+@shape("stapler")
+def _stapler(inst: Instance, seed: int) -> ShapeBuild:
+    """Desk stapler lying along x: base, a top arm above a gap at the front, a hinge block at the back."""
+    lx, ly, lz = inst.dims
+    body = _main_look(inst)
+    base = box((lx, ly, lz * 0.28), (0, 0, lz * 0.14))
+    hinge = box((lx * 0.14, ly * 0.8, lz * 0.55), (-lx * 0.43, 0, lz * 0.475))
+    arm = box((lx * 0.96, ly * 0.85, lz * 0.55), (lx * 0.02, 0, lz * 0.725))
+    strip = box((lx * 0.7, ly * 0.3, lz * 0.02), (lx * 0.1, 0, lz * 0.29))
+    parts = [_part("base", base, body), _part("hinge", hinge, Look(color_rgb("silver"), "metal")),
+             _part("arm", arm, body), _part("strip", strip, Look(color_rgb("silver"), "metal"))]
+    return parts, [base[0], hinge[0], arm[0]], False
 
 
 DENSITY = {  # rough kg / m^3 of the bounding box (hollow objects are light)
     "bowl": 250, "plate": 400, "cup": 150, "cup_hex": 150, "cup_tall": 60, "mug": 300, "can": 350,
     "tube": 120, "book": 600, "carton": 500, "carton_gable": 400, "keyboard": 350, "laptop": 800,
     "mouse": 300, "sponge": 50, "banana": 700, "fork": 1500, "knife": 1500, "spoon": 1500,
-    "marker": 500, "pen": 600, "scissors": 800,
+    "marker": 500, "pen": 600, "scissors": 800, "monitor": 120, "stapler": 700,
 }
 
 

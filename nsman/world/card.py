@@ -166,6 +166,8 @@ def write_card(cfg, root: Path, info: dict[str, Any]) -> dict[str, Any]:
         gallery, _ = category_gallery(root, split)
         _atomic_png(root / "categories.png", gallery)
     stats["contact_sheet_categories"] = len(sheet_cats)
+    cat = cfg.catalogue_obj() if hasattr(cfg, "catalogue_obj") else None
+    n_inst, n_cat = (len(cat), len(cat.categories)) if cat is not None else (58, 25)
     lines = [
         f"# Dataset `{cfg.name}`",
         "",
@@ -181,7 +183,7 @@ def write_card(cfg, root: Path, info: dict[str, Any]) -> dict[str, Any]:
         "",
         f"- objects: {stats['objects']} (per scene min {stats['objects_per_scene']['min']}, "
         f"mean {stats['objects_per_scene']['mean']:.2f}, max {stats['objects_per_scene']['max']}); "
-        f"instances used: {stats['instances_used']} of 58; categories: {len(stats['categories'])} of 25",
+        f"instances used: {stats['instances_used']} of {n_inst}; categories: {len(stats['categories'])} of {n_cat}",
         f"- objects visible in their scene's mask (first 200 train scenes): {stats['visible_object_fraction']:.3f}",
         f"- grasp annotations: mean quality {stats['grasp']['mean_quality']:.3f}; "
         f"fraction with a feasible top-down grasp (quality > 0): {stats['grasp']['graspable_fraction']:.3f}",
@@ -204,7 +206,7 @@ def write_card(cfg, root: Path, info: dict[str, Any]) -> dict[str, Any]:
         "",
         "## Samples",
         "",
-        f"`contact_sheet.png`: scenes chosen to cover the categories ({len(sheet_cats)} of 25 shown), each RGB beside its "
+        f"`contact_sheet.png`: scenes chosen to cover the categories ({len(sheet_cats)} of {n_cat} shown), each RGB beside its "
         "instance mask labelled with the category names. `categories.png`: the largest crop of every instance seen.",
         "",
         "![contact sheet](contact_sheet.png)",

@@ -7,6 +7,11 @@
 - ``questions/<split>.jsonl`` through the question engine when it exposes ``generate_questions``;
 - ``README.md`` (dataset card with statistics) and ``contact_sheet.png`` / ``categories.png``.
 
+The objects come from ``data.catalogue`` (``synhots``, default; ``hots``: the 46 HOTS instances as
+procedural models, :func:`nsman.domain.catalogue.hots_sim`) and the appearance from ``data.look``
+(``synhots``, default; ``hots``: :data:`nsman.world.looks.HOTS`); both defaults leave a dataset's files
+byte for byte what they were before these options existed (its meta.json included).
+
 Every scene depends only on ``(seed, split, index)``, so any number of workers and any resume give
 identical files. A scene is written into a hidden temporary folder and renamed into place, so a
 killed run never leaves a half-written scene; a rerun removes stale temporaries, re-checks the
@@ -37,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from nsman.checkpoint import ConfigError, InputError, exit_on_input_error
-from nsman.domain.catalogue import synhots
+from nsman.domain.catalogue import CATALOGUES, Catalogue
 from nsman.scene.dataset import (
     camera_from_meta,
     load_meta,
@@ -56,6 +61,8 @@ log = logging.getLogger(__name__)
 GENERATOR_VERSION = "nsman.world/1"
 SPLITS = ("train", "val", "gen_test")
 SPLIT_CODE = {"train": 1, "val": 2, "gen_test": 3}
+LOOK_STREAM = 7  # the fifth SeedSequence entry of a scene's look stream (the layout's has four)
+DEFAULT_CATALOGUE = DEFAULT_LOOK = "synhots"
 
 
 @dataclass(frozen=True)
@@ -77,6 +84,8 @@ class GenConfig:
     progress: bool = True
     questions: bool = True
     shard: tuple[int, int] = (0, 1)  # (i, n): only the scenes whose index is i mod n
+    catalogue: str = DEFAULT_CATALOGUE  # a key of nsman.domain.catalogue.CATALOGUES
+    look: str = DEFAULT_LOOK  # a key of nsman.world.looks.LOOKS
 
     @staticmethod
     def from_cfg(cfg: Any) -> GenConfig:
@@ -114,6 +123,13 @@ class GenConfig:
             raise ConfigError(f"data.n_objects: expected [min, max] with 1 <= min <= max, got {[lo, hi]}")
         image = need(d, "image", "data")
         r = cfg.get("render", {}) or {}
+        catalogue = str(d.get("catalogue", DEFAULT_CATALOGUE))
+        if catalogue not in CATALOGUES:
+            raise ConfigError(f"data.catalogue: {catalogue!r} is not one of {', '.join(CATALOGUES)}")
+        look = str(d.get("look", DEFAULT_LOOK))
+        from nsman.world.looks import get_look
+
+        get_look(look)  # a ConfigError naming data.look
         return GenConfig(
             name=str(need(d, "name", "data")),
             out_dir=str(need(cfg, "out_dir", "")),
@@ -132,6 +148,8 @@ class GenConfig:
             progress=need(cfg, "progress", "", bool, True),
             questions=need(cfg, "questions", "", bool, True),
             shard=parse_shard(cfg.get("shard")),
+            catalogue=catalogue,
+            look=look,
         )
 
     def identity(self) -> dict[str, Any]:
@@ -139,7 +157,18 @@ class GenConfig:
         d = asdict(self)
         for k in ("out_dir", "workers", "progress", "questions", "splits", "shard"):
             d.pop(k)
+        for k, default in (("catalogue", DEFAULT_CATALOGUE), ("look", DEFAULT_LOOK)):
+            if d[k] == default:  # absent, as before the option existed: old datasets resume unchanged
+                d.pop(k)
         return d
+
+    def catalogue_obj(self) -> Catalogue:
+        return CATALOGUES[self.catalogue]()
+
+    def look_obj(self):
+        from nsman.world.looks import get_look
+
+        return get_look(self.look)
 
 
 def parse_shard(value: Any) -> tuple[int, int]:
@@ -175,7 +204,9 @@ def _renderer(cfg: GenConfig):
         from nsman.world.render import RenderConfig, SceneRenderer
 
         _RENDERER = SceneRenderer(RenderConfig(width=cfg.width, height=cfg.height, shadows=cfg.shadows,
-                                               antialias=cfg.antialias, settle_time=cfg.settle_time))
+                                               antialias=cfg.antialias, settle_time=cfg.settle_time,
+                                               look=cfg.look_obj()),
+                                  catalogue=cfg.catalogue_obj())
     return _RENDERER
 
 
@@ -208,7 +239,13 @@ def make_scene(cfg: GenConfig, split: str, index: int):
         dis = int(rng.integers(cfg.distractors[0], cfg.distractors[1] + 1))
         layout = sample_layout(rng, LayoutConfig(n_objects=n, mode=mode, distractors=min(dis, n - 1)),
                                r.catalogue, r.workspace, scene_id(split, index))
-        out = r.render(layout)
+        look = r.cfg.look
+        if look.varies or look.noisy:  # its own stream: the layout is the same whatever the look
+            lrng = np.random.default_rng(np.random.SeedSequence([cfg.seed, SPLIT_CODE[split], index, attempt,
+                                                                 LOOK_STREAM]))
+            out = r.render(layout, variant=index, rng=lrng)
+        else:
+            out = r.render(layout)
         if on_table(out.scene, r.workspace):
             return out, mode
     raise RuntimeError(f"scene {scene_id(split, index)}: objects left the table in 10 attempts")
@@ -295,17 +332,13 @@ def _complete(path: Path, cfg: GenConfig) -> bool:
 
 
 def camera_for(cfg: GenConfig):
-    from dataclasses import replace
-
-    from nsman.scene.camera import Camera
-
-    return replace(Camera(), width=cfg.width, height=cfg.height)
+    return cfg.look_obj().camera(cfg.width, cfg.height)
 
 
 def write_meta(cfg: GenConfig, root: Path) -> None:
     import mujoco
 
-    from nsman.world.assets import COLOR_RGB, MATERIAL_PARAMS
+    from nsman.world.assets import COLOR_RGB, EXTRA_COLOR_RGB, MATERIAL_PARAMS
 
     ws = Workspace()
     meta = {
@@ -326,15 +359,22 @@ def write_meta(cfg: GenConfig, root: Path) -> None:
         "catalogue": [
             {"instance": i.name, "supercategory": i.supercategory, "category": i.category, "color": i.color,
              "material": i.material, "shape": i.shape, "dims_m": list(i.dims)}
-            for i in synhots()
+            for i in cfg.catalogue_obj()
         ],
     }
+    if cfg.catalogue != DEFAULT_CATALOGUE or cfg.look != DEFAULT_LOOK:  # keys SynHOTS's meta.json never had
+        meta["catalogue_name"] = cfg.catalogue_obj().name
+        meta["looks"]["colors_rgb"] = {**COLOR_RGB, **EXTRA_COLOR_RGB}
+        meta["scene_look"] = cfg.look_obj().to_meta()
     path = root / "meta.json"
     if path.exists():
         try:
             old = json.loads(path.read_text())
         except json.JSONDecodeError as e:
             raise ConfigError(f"{path}: malformed JSON ({e.msg}); delete it or choose another out_dir") from None
+        if old.get("scene_look") != json.loads(json.dumps(meta.get("scene_look"))):
+            raise ConfigError(f"{path}: an existing dataset rendered with other {cfg.look!r} look settings "
+                              "(nsman/world/looks.py changed); set overwrite=true or choose another out_dir")
         if old.get("config") != meta["config"] or old.get("generator_version") != GENERATOR_VERSION:
             raise ConfigError(
                 f"{path}: an existing dataset with a different config or generator version "

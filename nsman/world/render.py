@@ -11,6 +11,10 @@ table), settles the physics, and re-measures everything from the settled state:
 - a top-down antipodal grasp from the object's heightmap (:mod:`nsman.world.grasp`).
 
 Relations follow from the settled boxes: they are computed by ``SceneGraph.relations``.
+
+The scene's appearance (lights, table surface, camera pose, per-scene material variation, sensor noise)
+is a :class:`~nsman.world.looks.SceneLook` (``RenderConfig.look``); the default is SynHOTS's, which
+draws nothing per scene and adds no noise.
 Headless: set ``MUJOCO_GL=egl`` (default here) or ``osmesa``.
 """
 
@@ -30,20 +34,16 @@ from nsman.scene.camera import Camera  # noqa: E402
 from nsman.scene.graph import Grasp, SceneGraph, Workspace  # noqa: E402
 from nsman.world.assets import ObjectAsset, catalogue_assets  # noqa: E402
 from nsman.world.grasp import plan_topdown  # noqa: E402
+from nsman.world.looks import SYNHOTS, SceneLook, kelvin_rgb, look_rng, noisy_depth, noisy_rgb, surface_texture  # noqa: E402
 
 MUJOCO_VERSION = "4.0.1"  # the one engine for rendering and, later, the robot
-TABLE_RGB = (0.62, 0.47, 0.32)
+TABLE_RGB = SYNHOTS.surfaces[0].rgb
 PARK_Y = -20.0
 
 
 def _wood_texture(size=(256, 256), seed: int = 7) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    h, w = size
-    y, x = np.mgrid[0:h, 0:w] / np.array([h, w])[:, None, None]
-    rings = 0.5 + 0.5 * np.sin(2 * np.pi * (9 * x + 0.25 * np.sin(2 * np.pi * y * 1.3)))
-    streak = rng.standard_normal(w)[None, :] * 0.03
-    img = np.asarray(TABLE_RGB) * (0.94 + 0.06 * rings[..., None] + streak[..., None]) * (1 + 0.015 * rng.standard_normal((h, w, 1)))
-    return (np.clip(img, 0, 1) * 255).astype(np.uint8)
+    """SynHOTS's table texture."""
+    return surface_texture(replace(SYNHOTS.surfaces[0], seed=seed), size)
 
 
 @dataclass(frozen=True)
@@ -54,7 +54,8 @@ class RenderConfig:
     antialias: bool = False
     settle_time: float = 0.6  # seconds of physics before measuring
     timestep: float = 0.002
-    camera: Camera | None = None
+    camera: Camera | None = None  # None: the look's camera
+    look: SceneLook = SYNHOTS
 
 
 @dataclass
@@ -83,8 +84,21 @@ def _add_texture(spec: mujoco.MjSpec, name: str, img: np.ndarray) -> None:
     t.data = np.ascontiguousarray(img).tobytes()  # row 0 = texture v 0
 
 
+def render_camera(cfg: RenderConfig) -> Camera:
+    """The camera of a render config: ``cfg.camera`` (resized) or its look's."""
+    if cfg.camera is not None:
+        return replace(cfg.camera, width=cfg.width, height=cfg.height)
+    return cfg.look.camera(cfg.width, cfg.height)
+
+
+def surface_material(k: int) -> str:
+    """Name of the material of table surface ``k`` of the look (0 keeps SynHOTS's name)."""
+    return "table" if k == 0 else f"table{k}"
+
+
 def build_spec(assets: tuple[ObjectAsset, ...], workspace: Workspace, cfg: RenderConfig) -> mujoco.MjSpec:
-    camera = replace(cfg.camera or Camera(), width=cfg.width, height=cfg.height)
+    camera = render_camera(cfg)
+    look = cfg.look
     spec = mujoco.MjSpec()
     spec.modelname = "nsman_tabletop"
     spec.option.timestep = cfg.timestep
@@ -99,27 +113,29 @@ def build_spec(assets: tuple[ObjectAsset, ...], workspace: Workspace, cfg: Rende
     vis.map.zfar = 30.0
     vis.quality.shadowsize = 2048 if cfg.shadows else 0
     vis.quality.offsamples = 4 if cfg.antialias else 0
-    vis.headlight.ambient = [0.35, 0.35, 0.35]
-    vis.headlight.diffuse = [0.35, 0.35, 0.35]
-    vis.headlight.specular = [0.15, 0.15, 0.15]
+    vis.headlight.ambient = list(look.headlight_ambient)
+    vis.headlight.diffuse = list(look.headlight_diffuse)
+    vis.headlight.specular = list(look.headlight_specular)
 
     # sky, floor, table
     sky = spec.add_texture()
     sky.name = "sky"
     sky.type = mujoco.mjtTexture.mjTEXTURE_SKYBOX
     sky.builtin = mujoco.mjtBuiltin.mjBUILTIN_GRADIENT
-    sky.rgb1 = [0.75, 0.8, 0.85]
-    sky.rgb2 = [0.35, 0.38, 0.42]
+    sky.rgb1 = list(look.sky_rgb1)
+    sky.rgb2 = list(look.sky_rgb2)
     sky.width = sky.height = 64
-    _add_texture(spec, "wood", _wood_texture())
-    m = spec.add_material()
-    m.name = "table"
-    m.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "wood"
-    m.texuniform = False
-    m.specular, m.shininess = 0.15, 0.2
+    for k, surface in enumerate(look.surfaces):  # the table geom uses surface 0; a scene may switch
+        tex = "wood" if k == 0 else f"table_tex{k}"
+        _add_texture(spec, tex, surface_texture(surface))
+        m = spec.add_material()
+        m.name = surface_material(k)
+        m.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex
+        m.texuniform = False
+        m.specular, m.shininess = surface.specular, surface.shininess
     fl = spec.add_material()
     fl.name = "floor"
-    fl.rgba = [0.42, 0.42, 0.44, 1]
+    fl.rgba = list(look.floor_rgba)
     wb = spec.worldbody
     g = wb.add_geom()
     g.name = "floor"
@@ -138,10 +154,10 @@ def build_spec(assets: tuple[ObjectAsset, ...], workspace: Workspace, cfg: Rende
     lt = wb.add_light()
     lt.name = "sun"
     lt.type = mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
-    lt.pos = [0.3, -0.4, 2.0]
-    lt.dir = [-0.25, 0.3, -1.0]
-    lt.diffuse = [0.6, 0.6, 0.58]
-    lt.specular = [0.4, 0.4, 0.4]
+    lt.pos = list(look.light_pos)
+    lt.dir = list(look.light_dir)
+    lt.diffuse = list(look.light_diffuse)
+    lt.specular = list(look.light_specular)
     lt.castshadow = cfg.shadows
     cam = wb.add_camera()
     cam.name = "rgbd"
@@ -223,7 +239,7 @@ class SceneRenderer:
         self.cfg = cfg
         self.catalogue = catalogue or synhots()
         self.workspace = workspace or Workspace()
-        self.camera = replace(cfg.camera or Camera(), width=cfg.width, height=cfg.height)
+        self.camera = render_camera(cfg)
         self.assets = catalogue_assets(self.catalogue)
         self.index = {a.instance.name: k for k, a in enumerate(self.assets)}
         self.model = build_spec(self.assets, self.workspace, cfg).compile()
@@ -249,6 +265,8 @@ class SceneRenderer:
             ) from e
         self.cam_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "rgbd")
         self.opt = mujoco.MjvOption()
+        if cfg.look.varies:
+            self._look_init()
 
     def close(self) -> None:
         if getattr(self, "renderer", None) is not None:
@@ -260,6 +278,49 @@ class SceneRenderer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+    # -- look -------------------------------------------------------------------------------
+
+    def _look_init(self) -> None:
+        """What a varying look changes per scene: the base values and the ids to change them at."""
+        m = self.model
+        oid = mujoco.mjtObj
+        self._mat0 = (m.mat_rgba.copy(), m.mat_specular.copy(), m.mat_shininess.copy())
+        self._light0 = (m.light_dir.copy(), m.light_diffuse.copy(), m.vis.headlight.ambient.copy(),
+                        m.vis.headlight.diffuse.copy())
+        self._table_geom = mujoco.mj_name2id(m, oid.mjOBJ_GEOM, "table")
+        self._surface_mats = [mujoco.mj_name2id(m, oid.mjOBJ_MATERIAL, surface_material(k))
+                              for k in range(len(self.cfg.look.surfaces))]
+        self._asset_mats = [[mujoco.mj_name2id(m, oid.mjOBJ_MATERIAL, f"{a.instance.name}__{p.name}") for p in a.parts]
+                            for a in self.assets]
+
+    def _apply_look(self, active: list[int], variant: int | None, rng: np.random.Generator) -> None:
+        """Draw this scene's lighting, table surface and object materials (a varying look only)."""
+        look, m = self.cfg.look, self.model
+        rgba0, spec0, shin0 = self._mat0
+        m.mat_rgba[:], m.mat_specular[:], m.mat_shininess[:] = rgba0, spec0, shin0
+        k = look.surface_index(variant) if variant is not None else int(rng.integers(len(look.surfaces)))
+        m.geom_matid[self._table_geom] = self._surface_mats[k]
+        dir0, diff0, amb0, hdiff0 = self._light0
+        d = dir0[0] / np.linalg.norm(dir0[0])
+        if look.light_dir_jitter > 0:
+            d = d + np.tan(look.light_dir_jitter) * rng.uniform(-1, 1, 3) * [1, 1, 0.3]
+            d = d / np.linalg.norm(d)
+            d[2] = min(d[2], -0.3)
+        m.light_dir[0] = d / np.linalg.norm(d)
+        gain = float(rng.uniform(*look.intensity))
+        colour = kelvin_rgb(float(rng.uniform(*look.kelvin))) if look.kelvin else np.ones(3)
+        m.light_diffuse[0] = np.clip(diff0[0] * gain * colour, 0, 1)
+        ambient = kelvin_rgb(look.ambient_kelvin) if look.ambient_kelvin else np.ones(3)
+        m.vis.headlight.ambient[:] = np.clip(amb0 * (0.5 + 0.5 * gain) * ambient, 0, 1)
+        m.vis.headlight.diffuse[:] = np.clip(hdiff0 * (0.5 + 0.5 * gain) * ambient, 0, 1)
+        for a in active:
+            tint = 1 + rng.uniform(-look.tint, look.tint, 3)
+            sp, sh = rng.uniform(*look.specular_scale), rng.uniform(*look.shininess_scale)
+            for mid in self._asset_mats[a]:
+                m.mat_rgba[mid, :3] = np.clip(rgba0[mid, :3] * tint, 0, 1)
+                m.mat_specular[mid] = np.clip(spec0[mid] * sp, 0, 1)
+                m.mat_shininess[mid] = np.clip(shin0[mid] * sh, 0, 1)
 
     # -- physics ----------------------------------------------------------------------------
 
@@ -315,8 +376,20 @@ class SceneRenderer:
         r.disable_segmentation_rendering()
         return rgb, depth, seg
 
-    def render(self, layout: SceneGraph) -> RenderedScene:
-        """Settle ``layout`` (from :func:`nsman.scene.sample.sample_layout`) and annotate it."""
+    def render(self, layout: SceneGraph, *, variant: int | None = None, rng: np.random.Generator | None = None
+               ) -> RenderedScene:
+        """Settle ``layout`` (from :func:`nsman.scene.sample.sample_layout`) and annotate it.
+
+        A look with per-scene variation or sensor noise draws from ``rng`` (default: :func:`look_rng` of the
+        scene id); ``variant`` (the scene's index in its split) picks the table surface."""
+        look = self.cfg.look
+        if (look.varies or look.noisy) and rng is None:
+            rng = look_rng(look, layout.scene_id)
+        if look.varies:
+            assert rng is not None
+            if not hasattr(self, "_mat0"):  # a look set after construction
+                self._look_init()
+            self._apply_look([self.index[o.instance] for o in layout.objects], variant, rng)
         active, speed = self.settle(layout)
         rgb, depth, seg = self._images()
         ids = {k: o.id for k, o in zip(active, layout.objects)}
@@ -327,7 +400,12 @@ class SceneRenderer:
         gid = np.where(is_geom & (seg[..., 0] >= 0), seg[..., 0], len(self.geom_asset))
         mask = geom_obj[gid]
         valid = (depth > 0) & (depth < self.model.vis.map.zfar * self.model.stat.extent * 0.99)
-        depth_mm = np.where(valid, np.clip(np.round(depth * 1000.0), 0, 65535), 0).astype(np.uint16)
+        if look.noisy:
+            assert rng is not None
+            depth_mm = noisy_depth(depth, valid, look, rng)
+            rgb = noisy_rgb(rgb, look, rng)
+        else:
+            depth_mm = np.where(valid, np.clip(np.round(depth * 1000.0), 0, 65535), 0).astype(np.uint16)
 
         ws = self.workspace
         objects = []

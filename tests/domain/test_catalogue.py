@@ -62,3 +62,24 @@ def test_malformed_catalogue_names_file_line_and_field(tmp_path):
                  "mug\tkitchenware\tmug\tred\tceramic\tmug\ttwelve\t8\t9\n")
     with pytest.raises(CatalogueError, match=r"bad.tsv:2: fields lx/ly/lz"):
         parse_catalogue(p, "bad")
+
+
+def test_hots_sim_adds_shapes_and_sizes_to_the_hots_catalogue(tmp_path):
+    from nsman.domain.catalogue import hots_sim, with_shapes
+
+    sim, real = hots_sim(), hots()
+    assert [(i.name, i.category, i.color, i.material) for i in sim] == [
+        (i.name, i.category, i.color, i.material) for i in real]
+    assert sim["monitor"].shape == "monitor" and sim["can_coke"].dims == (0.066, 0.066, 0.122)
+    header = "instance\tshape\tlx\tly\tlz\n"
+    rows = "".join(f"{i.name}\tbox\t5\t5\t5\n" for i in real)
+    p = tmp_path / "shapes.tsv"
+    p.write_text(header + rows.replace("stapler\tbox\t5\t5\t5\n", ""))
+    with pytest.raises(CatalogueError, match=r"shapes.tsv: no row for stapler"):
+        with_shapes(real, p, "x")
+    p.write_text(header + rows + "teapot\tbox\t5\t5\t5\n")
+    with pytest.raises(CatalogueError, match=r"shapes.tsv:48: field 'instance': 'teapot' is not an instance"):
+        with_shapes(real, p, "x")
+    p.write_text(header + rows.replace("apple\tbox\t5\t5\t5", "apple\tbox\t5\t0\t5"))
+    with pytest.raises(CatalogueError, match=r"shapes.tsv:2: fields lx/ly/lz must be positive"):
+        with_shapes(real, p, "x")
