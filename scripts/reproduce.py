@@ -38,10 +38,18 @@ the table can be computed (the lines above it say what is missing and which opti
   detections, correct when it names the detection matched to the gold object (Hungarian mask IoU >= 0.5,
   the feature cache's match). Missing checkpoints are trained as for Tables 2 / 4. Not computable here,
   and said so in the output: the OCID-VLG columns (``ocid_vlg_root=<OCID_VLG/OCID_Grasp>``; no OCID-VLG
-  reader or model trained on it in nsman yet), gpt-4o, CLIP + SAM and SoM-GPT + SAM (external models).
+  model trained on it in nsman yet), gpt-4o, CLIP + SAM and SoM-GPT + SAM (external models).
   Options: ``retrain``, ``n_questions``, ``models`` (Table 7: nsvqa, nsman), ``ocid_vlg_root``.
 
-``table=3`` (few-shot transfer to real HOTS) and ``table=9`` (J@1 of the referred object's grasps on
+``table=3 data=hots_sim`` (few-shot transfer of the visual grounders, on the HOTS-like stand-in domain of
+  ``python scripts/generate_data.py data=hots_sim``): :mod:`nsman.pipelines.table3` fine-tunes the SynHOTS
+  grounders of ``ckpt_dir`` (default ``checkpoints/mini``) on the 22 fine-tune scenes with 0 / 1 / 5 / 20 / all
+  labelled examples per instance, trains them from scratch on all of them, and scores every row and the GT row
+  on the 86 test scenes (Cat / Col / Mat top-1, REF and VQA execution with the SynHOTS tagger + parser);
+  runs keyed by their settings under ``checkpoints/hots_sim/table3/``. Options: ``ckpt_dir``, ``epochs`` (30),
+  ``seed``, ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``.
+
+``table=3 hots_root=<HOTS_v1>`` (real HOTS) and ``table=9`` (J@1 of the referred object's grasps on
   OCID-VLG): nothing can be computed here; the output lists what is missing (``hots_root=<HOTS_v1>`` /
   ``ocid_vlg_root=...``, their on-disk layout, and the pieces nsman lacks) and the run exits 2.
 
@@ -126,7 +134,8 @@ COMMON = {"data": "mini", "out_dir": "outputs/tables"}
 VQA_OPTIONS = {"retrain": "false", "n_questions": "", "models": ""}
 ROBOT_OPTIONS = {"trials": "20", "seed": "0", "oracle": "none", "grasp": "clearance", "rerun": "false"}
 OPTIONS = {  # per table: its options and their defaults (besides COMMON)
-    "2": VQA_OPTIONS, "4": VQA_OPTIONS, "3": {"hots_root": ""}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
+    "2": VQA_OPTIONS, "4": VQA_OPTIONS, "3": {"hots_root": "", "ckpt_dir": "checkpoints/mini", "epochs": "30", "seed": "0",
+                                                        "encoder": "efficientnet_lite0", "segmentation": "gt", "n_questions": "", "retrain": "false"}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
     "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": ""},
     "9": {"ocid_vlg_root": ""},
 }
@@ -621,6 +630,57 @@ def run_missing_table(table: int, args: dict) -> None:
     raise MissingInput(f"table {table}: nothing can be computed here: it needs {need} (the lines above say what each is)")
 
 
+def is_hots_like(data: str) -> bool:
+    """A ``configs/data/`` preset that generates a HOTS-like dataset (``export: hots``, e.g. hots_sim)."""
+    from omegaconf import OmegaConf
+
+    return OmegaConf.load(CONFIGS / "data" / f"{data}.yaml").get("export") == "hots"
+
+
+def run_hots_sim_table(args: dict) -> None:
+    """Table 3 on a HOTS-like dataset (data=hots_sim): :mod:`nsman.pipelines.table3` trains the missing fine-tune
+    rows and scores the seven rows on its test split."""
+    from nsman.pipelines import table3
+
+    data, out_dir = args["data"], out_dir_of(args)
+    for k in ("epochs", "seed"):
+        if not args[k].isdigit() or (k == "epochs" and int(args[k]) < 1):
+            raise ConfigError(f"{k}={args[k]!r}: expected a {'positive' if k == 'epochs' else 'non-negative'} integer")
+    if args["segmentation"] not in ("gt", "depth", "maskrcnn"):
+        raise ConfigError(f"segmentation={args['segmentation']!r}: expected gt, depth or maskrcnn")
+    if not (ROOT / "data" / data / "questions" / "val.jsonl").is_file():
+        raise MissingInput(f"no dataset {rel(ROOT / 'data' / data)} (its questions/val.jsonl); generate it first: python scripts/generate_data.py data={data}")
+    ckpt_dir = Path(args["ckpt_dir"])
+    ckpt_dir = ckpt_dir if ckpt_dir.is_absolute() else ROOT / ckpt_dir
+    t0 = time.perf_counter()
+    res = table3.run(ROOT, data, ckpt_dir, out_dir, run_logged, epochs=int(args["epochs"]), seed=int(args["seed"]),
+                     encoder=args["encoder"], segmentation=args["segmentation"], n_questions=int(args["n_questions"]) if args["n_questions"] else None,
+                     retrain=args["retrain"].lower() in ("1", "true", "yes"), log=lambda m: print(m, flush=True))
+    res["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    for r in res["rows"]:
+        r["checkpoint"] = rel(Path(r["checkpoint"])) if r["checkpoint"].startswith("/") else r["checkpoint"]
+    write_table(out_dir, 3, data, table3_markdown(data, res), {"table": 3, "data": data, **res, "paper": PAPER_TABLE3})
+
+
+def table3_markdown(data: str, res: dict) -> str:
+    st = res["settings"]
+    lines = [f"## Table 3 on {data}: few-shot transfer of the visual grounders (test split: {res['n_scenes']} scenes, "
+             f"{res['n_objects']} objects, {res['n_questions']} questions of which {res['n_ref']} REF)", "",
+             f"Fine-tuned on {data}'s train split ({st['epochs']} epochs, seed {st['seed']}, {st['encoder']}-"
+             f"{st['segmentation']} features) from the SynHOTS grounders of {rel(Path(st['pretrained']))}; tagger + "
+             "parser (tagger.ckpt, reinforce.ckpt) unchanged. Cat / Col / Mat: top-1 query accuracy of the matched "
+             "objects; REF: execution accuracy of the REF questions; VQA: of every other question.", "",
+             "| Method | #Data | Cat | Col | Mat | REF | VQA | train time | checkpoint |",
+             "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    for r in res["rows"]:
+        lines.append(f"| {r['name']} | {r['data']} | " + " | ".join(fmt(r[c]) for c in ("Cat", "Col", "Mat", "REF", "VQA"))
+                     + f" | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
+    lines += ["", "Paper (Table 3, real HOTS; reference only, not measured here):", "",
+              "| Method | #Data | Cat | Col | Mat | REF | VQA |", "|---|---|---:|---:|---:|---:|---:|"]
+    lines += [f"| {k} | " + " | ".join(str(v) for v in vals) + " |" for k, vals in PAPER_TABLE3.items()]
+    return "\n".join(lines) + "\n"
+
+
 # ---------------------------------------------------------------------------------- figures
 def run_figure(figure: str, options: dict[str, str]) -> None:
     """``nsman.pipelines.figure<N>.run(options)`` (imported here: its dependencies load only for it)."""
@@ -742,6 +802,8 @@ def run(argv: list[str]) -> None:
         run_robot_table(table, args)
     elif table in ("7", "8"):
         run_ref_table(int(table), args)
+    elif table == "3" and not args["hots_root"] and is_hots_like(args["data"]):
+        run_hots_sim_table(args)
     else:
         run_missing_table(int(table), args)
 

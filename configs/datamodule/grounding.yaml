@@ -7,3 +7,6 @@ batch_size: 128               # positive (object, concept) pairs per attribute p
 scenes_per_batch: 8
 seed: ${seed}
 max_scenes: null
+positives: traces             # traces: (object, concept) pairs of the questions' program traces | labels: every attribute
+#                               label of the supervised objects (labelled crops: Table 3's fine-tuning, scripts/reproduce.py table=3)
+per_instance: null            # k: supervise only k occurrences per catalogue instance, drawn with the seed (null: all)

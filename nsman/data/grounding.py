@@ -58,6 +58,8 @@ class GroundingSplit:
     open_label: torch.Tensor  # (M,) index into attribute_keys("category") of the instance, -1 none
     positives: dict[str, torch.Tensor] = field(default_factory=dict)  # attr -> (P, 2) [row, concept]
     scenes: list[SceneTensors] = field(default_factory=list)
+    instances: list[str] = field(default_factory=list)  # (M,) the matched object's catalogue instance ("" unmatched)
+    supervised: torch.Tensor | None = None  # (M,) bool: rows whose labels training may use (None: every matched row)
 
 
 def scene_tensors(scene: SceneGraph, feats: SceneFeatures) -> SceneTensors:
@@ -108,7 +110,7 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
         for q in read_jsonl(qpath, ("scene_id", "program")):
             programs.setdefault(q["scene_id"], []).append(q["program"])
     backend = SymbolicBackend(vocab)
-    vis, matched, open_l, scenes = [], [], [], []
+    vis, matched, open_l, scenes, instances = [], [], [], [], []
     labels: dict[str, list[int]] = {a: [] for a in ATTRIBUTES}
     pos: dict[str, list[tuple[int, int]]] = {a: [] for a in ATTRIBUTES}
     sids = sorted(cache.scenes)[:max_scenes]
@@ -124,6 +126,7 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
             for a in ATTRIBUTES:
                 labels[a].append(keys[a].get((a, o.attribute(a)), -1) if o is not None else -1)
             open_l.append(keys["category"].get(("open", o.instance), -1) if o is not None else -1)
+            instances.append(o.instance if o is not None else "")
         for oid, attr, kind, value in trace_positives(scene, programs.get(sid, []), backend):
             if oid in row_of and (kind, value) in keys[attr]:
                 pos[attr].append((row_of[oid], keys[attr][(kind, value)]))
@@ -138,7 +141,45 @@ def build_split(dataset_dir: str | Path, split: str, cache: FeatureCache, vocab:
         open_label=torch.tensor(open_l, dtype=torch.long),
         positives={a: torch.tensor(sorted(set(v)), dtype=torch.long).reshape(-1, 2) for a, v in pos.items()},
         scenes=scenes,
+        instances=instances,
     )
+
+
+def few_shot_rows(split: GroundingSplit, per_instance: int | None, seed: int) -> torch.Tensor:
+    """(M,) bool: ``per_instance`` matched rows (object occurrences) of every catalogue instance, drawn with ``seed``
+    (an instance with fewer occurrences keeps them all); None: every matched row."""
+    if per_instance is None:
+        return split.matched.clone()
+    out = torch.zeros_like(split.matched)
+    by_instance: dict[str, list[int]] = {}
+    for r in torch.nonzero(split.matched).flatten().tolist():
+        by_instance.setdefault(split.instances[r], []).append(r)
+    gen = torch.Generator().manual_seed(int(seed))
+    for inst in sorted(by_instance):
+        rows = by_instance[inst]
+        for j in torch.randperm(len(rows), generator=gen)[: int(per_instance)].tolist():
+            out[rows[j]] = True
+    return out
+
+
+def label_positives(split: GroundingSplit, rows: torch.Tensor) -> dict[str, torch.Tensor]:
+    """(row, concept) positives from the ground-truth labels of ``rows`` (bool mask): each attribute's value, and for
+    category also the instance-level (open) concept: the supervision of labelled object crops (Table 3's fine-tuning)."""
+    idx = torch.nonzero(rows).flatten()
+    out = {}
+    for a in ATTRIBUTES:
+        lab = split.labels[a][idx]
+        pairs = [torch.stack([idx[lab >= 0], lab[lab >= 0]], 1)]
+        if a == "category":
+            op = split.open_label[idx]
+            pairs.append(torch.stack([idx[op >= 0], op[op >= 0]], 1))
+        out[a] = torch.unique(torch.cat(pairs), dim=0).reshape(-1, 2)
+    return out
+
+
+def restrict_positives(split: GroundingSplit, rows: torch.Tensor) -> dict[str, torch.Tensor]:
+    """The split's (trace) positives whose row is in ``rows``."""
+    return {a: p[rows[p[:, 0]]] if len(p) else p for a, p in split.positives.items()}
 
 
 def positive_matrix(split: GroundingSplit, attr: str, rows: torch.Tensor, concepts: torch.Tensor) -> torch.Tensor:
@@ -188,8 +229,14 @@ class _TrainBatches(IterableDataset):
 class GroundingDataModule(pl.LightningDataModule):
     def __init__(self, dataset_dir: str, encoder: str = "efficientnet_lite0", segmentation: str = "gt",
                  batch_size: int = 128, scenes_per_batch: int = 8, seed: int = 0, max_scenes: int | None = None,
-                 train_split: str = "train", val_split: str = "val"):
+                 train_split: str = "train", val_split: str = "val", positives: str = "traces",
+                 per_instance: int | None = None):
         super().__init__()
+        if positives not in ("traces", "labels"):
+            raise ValueError(f"datamodule.positives={positives!r}: expected traces or labels")
+        if per_instance is not None and int(per_instance) < 0:
+            raise ValueError(f"datamodule.per_instance={per_instance!r}: expected null or a count >= 0")
+        self.positives, self.per_instance = positives, per_instance
         self.dataset_dir, self.encoder, self.segmentation = dataset_dir, encoder, segmentation
         self.batch_size, self.scenes_per_batch, self.seed, self.max_scenes = batch_size, scenes_per_batch, seed, max_scenes
         self.train_split, self.val_split = train_split, val_split
@@ -206,7 +253,13 @@ class GroundingDataModule(pl.LightningDataModule):
 
     def setup(self, stage: str | None = None) -> None:
         if self.train is None:
-            self.train = build_split(self.dataset_dir, self.train_split, self.cache(self.train_split), max_scenes=self.max_scenes)
+            self.train = build_split(self.dataset_dir, self.train_split, self.cache(self.train_split), max_scenes=self.max_scenes,
+                                     with_positives=self.positives == "traces")
+            if self.positives == "labels" or self.per_instance is not None:
+                rows = few_shot_rows(self.train, self.per_instance, self.seed)
+                self.train.supervised = rows
+                self.train.positives = (label_positives(self.train, rows) if self.positives == "labels"
+                                        else restrict_positives(self.train, rows))
             self.val = build_split(self.dataset_dir, self.val_split, self.cache(self.val_split), with_positives=False,
                                    max_scenes=self.max_scenes)
 

@@ -60,6 +60,27 @@ class LitGrounders(NSManModule):
         for hr in HYPER_RELATIONS:
             self.metrics[f"f1_hyper_{hr}"] = torchmetrics.classification.BinaryF1Score()
 
+    def load_init(self, path) -> None:
+        """``init_from=<grounders.ckpt>`` (train.py): build the model at the checkpoint's dimensions and load all its
+        weights, concept memory and feature standardisation included (setup then leaves them as they are), so
+        fine-tuning starts from exactly the checkpoint's grounders."""
+        from nsman.checkpoint import CONFIG_KEY, CheckpointError, read_checkpoint
+
+        ckpt = read_checkpoint(path)
+        src = (ckpt.get(CONFIG_KEY) or {}).get("module") or {}
+        if not src.get("visual_dim") or not src.get("text_dim"):
+            raise CheckpointError(f"{path}: not a grounders checkpoint (no module.visual_dim / text_dim in its config)")
+        self._build(int(src["visual_dim"]), int(src["text_dim"]))
+        try:
+            self.load_state_dict(ckpt["state_dict"])
+        except RuntimeError as e:
+            first = " ".join(x.strip() for x in str(e).strip().splitlines()[:2])[:300]
+            raise CheckpointError(f"init_from={path}: its weights do not fit these model settings ({first})") from None
+        self.hparams.visual_dim, self.hparams.text_dim = int(src["visual_dim"]), int(src["text_dim"])
+        if self.run_config is not None:
+            self.run_config["module"]["visual_dim"] = int(src["visual_dim"])
+            self.run_config["module"]["text_dim"] = int(src["text_dim"])
+
     def setup(self, stage: str | None = None) -> None:
         if self.model is not None:
             return
@@ -196,7 +217,10 @@ class LitGrounders(NSManModule):
         from nsman.data.grounding import positive_matrix
 
         m = self.model
-        rows = torch.nonzero(split.matched).flatten()
+        sup = split.matched if split.supervised is None else split.matched & split.supervised
+        rows = torch.nonzero(sup).flatten()
+        if not len(rows):
+            return
         for j, a in enumerate(ATTRIBUTES):
             keys, mat = m.concept_matrix(a)
             seen = self._seen(a, keys)

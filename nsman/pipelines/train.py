@@ -122,7 +122,10 @@ def _run(cfg: DictConfig) -> dict:
     if cfg.get("init_from"):
         from nsman.checkpoint import load_weights_into
 
-        load_weights_into(module, cfg.init_from)
+        if hasattr(module, "load_init"):  # a module that builds itself lazily loads its whole init checkpoint
+            module.load_init(cfg.init_from)
+        else:
+            load_weights_into(module, cfg.init_from)
         log.info("initialised %s from %s", cfg.stage_name, cfg.init_from)
     trainer: pl.Trainer = instantiate(
         cfg.trainer, logger=_instantiate_group(cfg.get("logger")) or False, callbacks=_instantiate_group(cfg.get("callbacks"))

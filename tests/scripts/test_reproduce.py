@@ -45,7 +45,7 @@ def test_unknown_option_is_refused():
     (["table=1"], "table='1': expected one of 2, 3, 4, 5, 6, 7, 8, 9"),
     (["figure=4"], "figure='4': expected 5"),
     (["table=2", "figure=5"], "give one target"),
-    (["data=bogus"], "data='bogus': expected one of mini, "),
+    (["data=bogus"], "data='bogus': expected one of hots_sim, mini, "),
     (["table=5", "trials=0"], "trials='0': expected a positive integer"),
     (["table=6", "seed=-1"], "seed='-1': expected a non-negative integer"),
     (["table=6", "oracle=gt"], "oracle='gt': expected one of none, parse, grounding"),
@@ -209,3 +209,42 @@ def test_tables_7_8_compute_the_synhots_ref_rows(curriculum, monkeypatch, capsys
         md = (root / "outputs" / "tables" / f"table{table}_mini.md").read_text()
         assert "SynHOTS-REF val (mini" in md and "OCID-VLG is not used" in md and "| n/c | n/c |" in md
         assert "ocid_vlg_root=" in text
+
+
+@pytest.mark.slow
+def test_table3_on_a_hots_like_dataset_trains_and_scores_seven_rows(curriculum, monkeypatch, capsys):  # noqa: F811
+    """Table 3's protocol end to end on the tiny curriculum's dataset standing in for hots_sim (its train split the
+    fine-tune scenes, val the test scenes; the curriculum's checkpoints the SynHOTS ones): five grounder runs, keyed
+    and reused, seven rows, and fine-tuning changes the grounders."""
+    import json
+
+    import torch
+
+    root, data, _ = curriculum
+    (root / "data" / "hots_sim").symlink_to(data, target_is_directory=True)
+    monkeypatch.setattr(reproduce, "ROOT", root)
+    argv = ["table=3", "data=hots_sim", "ckpt_dir=checkpoints/mini", "epochs=3", "encoder=synthetic", "n_questions=60"]
+    reproduce.main(argv)
+    out = capsys.readouterr().out
+    js = json.loads((root / "outputs" / "tables" / "table3_hots_sim.json").read_text())
+    names = [r["name"] for r in js["rows"]]
+    assert names == ["GT", "VG-no-pretrain", *(f"VG-pretrain ({k})" for k in ("0", "1", "5", "20", "full"))]
+    by = {r["name"]: r for r in js["rows"]}
+    for r in js["rows"]:
+        assert all(r[c] is None or 0.0 <= r[c] <= 100.0 for c in ("Cat", "Col", "Mat", "REF", "VQA")), r
+    assert by["GT"]["Cat"] == 100.0 and by["VG-pretrain (0)"]["checkpoint"] == "checkpoints/mini/grounders.ckpt"
+    runs = sorted((root / "checkpoints" / "hots_sim" / "table3").glob("grounders-*/grounders.ckpt"))
+    assert len(runs) == 5 and all(by[n]["checkpoint"].startswith("checkpoints/hots_sim/table3/grounders-")
+                                  for n in names[1:] if n != "VG-pretrain (0)")
+
+    def visual_weights(path):
+        sd = torch.load(root / path, map_location="cpu", weights_only=False)["state_dict"]
+        return torch.cat([v.flatten().float() for k, v in sorted(sd.items()) if ".visual." in k])
+
+    w0, wf = visual_weights(by["VG-pretrain (0)"]["checkpoint"]), visual_weights(by["VG-pretrain (full)"]["checkpoint"])
+    assert w0.shape == wf.shape and not torch.allclose(w0, wf)  # fine-tuning moved the visual grounders
+    md = (root / "outputs" / "tables" / "table3_hots_sim.md").read_text()
+    assert md.index("| VG-pretrain (full) | full |") < md.index("Paper (Table 3") and "| VG-pretrain (20) | 20 | 90.5 |" in md
+    assert "| GT | - | 100.0 |" in out
+    reproduce.main(argv)  # the runs are keyed by their settings: a rerun trains nothing
+    assert "$ train.py" not in capsys.readouterr().out
