@@ -115,6 +115,17 @@ def _read_rows(path, label: str) -> list[tuple[int, dict[str, str]]]:
     return rows
 
 
+
+def _dims(row: dict, label: str, n: int) -> tuple[float, float, float]:
+    """A row's lx / ly / lz in metres (the file holds centimetres); CatalogueError naming the line otherwise."""
+    try:
+        dims = tuple(float(row[k]) / 100.0 for k in ("lx", "ly", "lz"))  # cm -> m
+    except ValueError:
+        raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be numbers (cm)") from None
+    if min(dims) <= 0:
+        raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be positive")
+    return dims  # type: ignore[return-value]
+
 def parse_catalogue(path, name: str, *, require_dims: bool = True, closed_attributes: bool = True) -> Catalogue:
     """Parse a catalogue TSV.
 
@@ -139,12 +150,7 @@ def parse_catalogue(path, name: str, *, require_dims: bool = True, closed_attrib
                 raise CatalogueError(f"{label}:{n}: field {f!r}: {row[f]!r} is not one of {', '.join(allowed)}")
         dims = (0.1, 0.1, 0.1)
         if require_dims:
-            try:
-                dims = tuple(float(row[k]) / 100.0 for k in ("lx", "ly", "lz"))  # cm -> m
-            except ValueError:
-                raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be numbers (cm)") from None
-            if min(dims) <= 0:
-                raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be positive")
+            dims = _dims(row, label, n)
         instances.append(
             Instance(
                 name=row["instance"],
@@ -189,13 +195,7 @@ def with_shapes(base: Catalogue, path, name: str) -> Catalogue:
             raise CatalogueError(f"{label}:{n}: field 'instance': {inst!r} is not an instance of catalogue {base.name!r}")
         if inst in rows:
             raise CatalogueError(f"{label}:{n}: field 'instance': duplicate name {inst!r}")
-        try:
-            dims = tuple(float(row[k]) / 100.0 for k in ("lx", "ly", "lz"))  # cm -> m
-        except ValueError:
-            raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be numbers (cm)") from None
-        if min(dims) <= 0:
-            raise CatalogueError(f"{label}:{n}: fields lx/ly/lz must be positive")
-        rows[inst] = (row["shape"].strip(), dims)  # type: ignore[assignment]
+        rows[inst] = (row["shape"].strip(), _dims(row, label, n))  # type: ignore[assignment]
     missing = [i.name for i in base if i.name not in rows]
     if missing:
         raise CatalogueError(f"{label}: no row for {', '.join(missing)} (every {base.name} instance needs a shape)")

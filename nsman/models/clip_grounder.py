@@ -67,7 +67,7 @@ from nsman.checkpoint import ConfigError, InputError, MissingInput
 from nsman.data.scene_images import SceneImages
 from nsman.domain.catalogue import Catalogue, synhots
 from nsman.domain.vocabulary import Vocabulary, normalise, vocabulary
-from nsman.dsl.backends.base import Backend
+from nsman.dsl.backends.base import Backend, SpatialFromBackend
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
 from nsman.dsl.program import Program
@@ -308,7 +308,7 @@ class CLIPBackend:
         return int(scene.ids[int(np.argmax(self.ref_scores(scene, expression)))])
 
 
-class CLIPGrounding:
+class CLIPGrounding(SpatialFromBackend):
     """A CLIPBackend bound to one scene: the Grounding interface the executor calls."""
 
     def __init__(self, backend: CLIPBackend, scene: SceneGraph, program: Program | None):
@@ -392,19 +392,6 @@ class CLIPGrounding:
         out = pred == pred[obj]
         out[obj] = False
         return out
-
-    # spatial steps: the wrapped backend
-    def relate(self, relation: str, obj: int) -> np.ndarray:
-        return self.spatial.relate(relation, obj)
-
-    def locate_scores(self, relation: str, mask: np.ndarray) -> np.ndarray:
-        return self.spatial.locate_scores(relation, mask)
-
-    def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
-        return self.spatial.hyper_relate(hyper, obj_m, obj_k)
-
-    def resolve_relation(self, word: str) -> str:
-        return self.spatial.resolve_relation(word)
 
 
 __all__ = ["CLIPBackend", "CLIPGrounding", "MissingDependency", "TEMPLATES", "import_open_clip",

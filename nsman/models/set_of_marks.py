@@ -49,7 +49,7 @@ import numpy as np
 from nsman.checkpoint import ConfigError
 from nsman.data.scene_images import SceneImages
 from nsman.domain.vocabulary import Vocabulary, normalise, vocabulary
-from nsman.dsl.backends.base import Backend
+from nsman.dsl.backends.base import Backend, SpatialFromBackend
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.executor import StepFailure
 from nsman.dsl.primitives import ATTRIBUTE_KINDS
@@ -370,7 +370,7 @@ class VLMBackend:
         return VLMGrounding(self, scene, program)
 
 
-class VLMGrounding:
+class VLMGrounding(SpatialFromBackend):
     def __init__(self, backend: VLMBackend, scene: SceneGraph, program: Program | None):
         self.b, self.g, self.scene, self.n = backend, backend.grounder, scene, len(scene)
         self.spatial = backend.spatial.bind(scene, program)
@@ -422,18 +422,6 @@ class VLMGrounding:
         out[ans.rows] = True
         out[obj] = False
         return out
-
-    def relate(self, relation: str, obj: int) -> np.ndarray:
-        return self.spatial.relate(relation, obj)
-
-    def locate_scores(self, relation: str, mask: np.ndarray) -> np.ndarray:
-        return self.spatial.locate_scores(relation, mask)
-
-    def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
-        return self.spatial.hyper_relate(hyper, obj_m, obj_k)
-
-    def resolve_relation(self, word: str) -> str:
-        return self.spatial.resolve_relation(word)
 
 
 __all__ = ["Mark", "MarkedImage", "SYSTEM", "VLMAnswer", "VLMBackend", "VLMGrounder", "VLMGrounding", "build_request",

@@ -5,9 +5,7 @@ message, endpoint failures as messages, and what the request carries. No network
 from __future__ import annotations
 
 import json
-import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import pytest
 
@@ -18,6 +16,7 @@ from nsman.dsl.typecheck import ProgramTypeError, check
 from nsman.models.llm_parser import LLMParser, extract_program
 from nsman.models.nsman import NSMAN
 from nsman.scene.graph import SceneGraph, SceneObject
+from tests.chat_endpoint import Endpoint, chat, endpoint_fixture
 
 QUERY = "How many red mugs are there?"
 GOOD = "scene filter_color[red] filter_category[mug] count"
@@ -29,62 +28,7 @@ EXAMPLES = [
 ]
 
 
-def chat(content: str) -> tuple[int, str]:
-    return 200, json.dumps({"id": "x", "object": "chat.completion",
-                            "choices": [{"index": 0, "message": {"role": "assistant", "content": content},
-                                         "finish_reason": "stop"}]})
-
-
-class Endpoint:
-    """Answers POST /v1/chat/completions from a script: (status, body) pairs or ("sleep", seconds)."""
-
-    def __init__(self):
-        self.script: list = []
-        self.responder = None  # or body -> (status, text): answers every request
-        self.requests: list[dict] = []
-        endpoint = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_POST(self):  # noqa: N802 - http.server's name
-                n = int(self.headers.get("Content-Length", 0))
-                body = json.loads(self.rfile.read(n))
-                endpoint.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
-                if endpoint.responder is not None:
-                    step = endpoint.responder(body)
-                else:
-                    step = endpoint.script.pop(0) if endpoint.script else (500, "script exhausted")
-                if step[0] == "sleep":
-                    time.sleep(step[1])
-                    step = chat(GOOD)
-                status, text = step
-                data = text.encode()
-                try:
-                    self.send_response(status)
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(data)))
-                    self.end_headers()
-                    self.wfile.write(data)
-                except OSError:  # the client gave up (timeout test)
-                    pass
-
-            def log_message(self, *args):
-                pass
-
-        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.thread = threading.Thread(target=self.server.serve_forever, args=(0.05,), daemon=True)
-        self.thread.start()
-        self.base_url = f"http://127.0.0.1:{self.server.server_address[1]}/v1"
-
-    def close(self):
-        self.server.shutdown()
-        self.server.server_close()
-
-
-@pytest.fixture
-def endpoint():
-    ep = Endpoint()
-    yield ep
-    ep.close()
+endpoint = endpoint_fixture(after_sleep=GOOD)
 
 
 def make_parser(ep: Endpoint, **kw) -> LLMParser:

@@ -8,9 +8,7 @@ from __future__ import annotations
 import base64
 import io
 import json
-import threading
 import time
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 import numpy as np
 import pytest
@@ -29,6 +27,7 @@ from nsman.models.set_of_marks import (
     parse_value,
 )
 from nsman.scene.graph import SceneGraph, SceneObject
+from tests.chat_endpoint import chat, endpoint_fixture
 
 H, W = 90, 120
 TABLE = (90, 110, 130)
@@ -53,57 +52,7 @@ def toy():
     return scene, rgb, ids, masks
 
 
-def chat(content: str) -> tuple[int, str]:
-    return 200, json.dumps({"choices": [{"index": 0, "message": {"role": "assistant", "content": content}}]})
-
-
-class Endpoint:
-    """POST /v1/chat/completions: a scripted (status, body) per request, ("sleep", s) to stall, or a callable
-    of the request body."""
-
-    def __init__(self):
-        self.script: list = []
-        self.requests: list[dict] = []
-        ep = self
-
-        class Handler(BaseHTTPRequestHandler):
-            def do_POST(self):  # noqa: N802 - http.server's name
-                body = json.loads(self.rfile.read(int(self.headers.get("Content-Length", 0))))
-                ep.requests.append({"path": self.path, "body": body})
-                step = ep.script.pop(0) if ep.script else (500, '{"error": {"message": "script exhausted"}}')
-                if callable(step):
-                    step = step(body)
-                if step[0] == "sleep":
-                    time.sleep(step[1])
-                    step = chat("1")
-                data = step[1].encode()
-                try:
-                    self.send_response(step[0])
-                    self.send_header("Content-Type", "application/json")
-                    self.send_header("Content-Length", str(len(data)))
-                    self.end_headers()
-                    self.wfile.write(data)
-                except OSError:  # the client gave up
-                    pass
-
-            def log_message(self, *args):
-                pass
-
-        self.server = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
-        self.thread = threading.Thread(target=self.server.serve_forever, args=(0.05,), daemon=True)
-        self.thread.start()
-        self.base_url = f"http://127.0.0.1:{self.server.server_address[1]}/v1"
-
-    def close(self):
-        self.server.shutdown()
-        self.server.server_close()
-
-
-@pytest.fixture
-def endpoint():
-    ep = Endpoint()
-    yield ep
-    ep.close()
+endpoint = endpoint_fixture(after_sleep="1")
 
 
 def text_of(body: dict) -> str:

@@ -45,3 +45,23 @@ class Backend(Protocol):
     name: str
 
     def bind(self, scene: SceneGraph, program: Program | None = None) -> Grounding: ...
+
+
+class SpatialFromBackend:
+    """The spatial steps (relate, locate, hyper_relate, relation words) of a bound Grounding answered by another
+    bound Grounding, ``self.spatial``: for attribute-only groundings (CLIP, a VLM) over a backend's geometry."""
+
+    spatial: Grounding
+
+    def relate(self, relation: str, obj: int) -> np.ndarray:
+        return self.spatial.relate(relation, obj)
+
+    def locate_scores(self, relation: str, mask: np.ndarray) -> np.ndarray:
+        return self.spatial.locate_scores(relation, mask)
+
+    def hyper_relate(self, hyper: str, obj_m: int, obj_k: int) -> np.ndarray:
+        return self.spatial.hyper_relate(hyper, obj_m, obj_k)
+
+    def resolve_relation(self, word: str) -> str:
+        return self.spatial.resolve_relation(word)
+
