@@ -10,4 +10,5 @@ BENCHMARKS: dict[str, str] = {  # module benchmarks.<name> -> what it measures
     "render": "MuJoCo renderer: scenes per second at 320x240 and 640x480",
     "features": "visual encoders: crops per second, fp32 and bf16",
     "inference": "parse + execute: queries per second and p50/p95 latency",
+    "end_to_end": "new scene from RGB-D + NSMAN.answer (neural, beam): ms per scene + query, queries/s",
 }

@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from benchmarks import BENCHMARKS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -47,3 +49,23 @@ def test_render_benchmark():
     r = _run("render", "--scenes", "1", "--objects", "2")
     assert r.returncode == 0, r.stderr
     assert "320x240" in r.stdout and "640x480" in r.stdout and "scenes/s" in r.stdout
+
+
+def test_end_to_end_benchmark_missing_checkpoint(tmp_path):
+    r = _run("end_to_end", "--ckpt-dir", str(tmp_path), "--scenes", "1")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "error:" in r.stdout and "tagger.ckpt: missing" in r.stdout
+
+
+def test_end_to_end_benchmark():
+    """Perceives mini val scenes from RGB-D with the demo checkpoints (make demo writes them); skipped without."""
+    need = [ROOT / "checkpoints" / "mini" / f"{s}.ckpt" for s in ("tagger", "reinforce", "grounders")]
+    need += [ROOT / "data" / "mini" / "meta.json", ROOT / "data" / "mini" / "questions" / "val.jsonl"]
+    missing = [str(p.relative_to(ROOT)) for p in need if not p.is_file()]
+    if missing:
+        pytest.skip(f"needs the mini demo data and checkpoints (make demo); missing {', '.join(missing)}")
+    r = _run("end_to_end", "--scenes", "2", "--queries", "2")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "2 mini/val scenes perceived from RGB-D" in r.stdout and "beam 4, NeuralBackend" in r.stdout
+    assert "| scene + 1 query | 2 |" in r.stdout and "| scene + 2 queries | 4 |" in r.stdout
+    assert "where the time goes:" in r.stdout and "segmentation" in r.stdout and "execute" in r.stdout
