@@ -477,9 +477,11 @@ def ref_notes(table: int) -> list[str]:
         return ["gpt-4o (8-shot parser): needs an OpenAI-compatible endpoint (network access and a key; neither is "
                 "here); the parser is there: python eval.py task=parser parser=llm parser.base_url=... "
                 "parser.model=gpt-4o parser.k=8 (nsman/models/llm_parser.py)"]
-    return ["CLIP + SAM (alone or as NS-MAN's grounder): needs the CLIP and SAM weights (not downloadable here) and a "
-            "grounder adapter (SAM mask candidates, CLIP crop-query similarity), which nsman does not have",
-            "SoM-GPT + SAM (alone or as NS-MAN's grounder): needs the gpt-4o API (network and a key) and SAM"]
+    return ["CLIP + SAM (alone or as NS-MAN's grounder): needs CLIP weights and SAM's masks (neither downloadable "
+            "here); the grounder is there: python eval.py task=parser grounder=clip grounder.weights=/path/ViT-B-32.pt "
+            "(nsman/models/clip_grounder.py; CLIPBackend.ground for the parser-free row, whose REF loop is not written yet)",
+            "SoM-GPT + SAM (alone or as NS-MAN's grounder): needs the gpt-4o API (network and a key) and SAM's masks; "
+            "the grounder is there: grounder=som grounder.base_url=... grounder.model=gpt-4o (nsman/models/set_of_marks.py)"]
 
 
 def print_notes(title: str, notes: list[str]) -> None:
