@@ -74,6 +74,8 @@ CONFIGS = REPO / "configs"
 sys.path.insert(0, str(REPO))
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("TRANSFORMERS_VERBOSITY", "error")  # no weight-loading reports between the tables, as in demo.py
+os.environ.setdefault("HF_HUB_DISABLE_PROGRESS_BARS", "1")
 
 from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # noqa: E402
 from nsman.eval.question_types import TABLE2_COLUMNS, TABLE4_COLUMNS  # noqa: E402
