@@ -9,6 +9,7 @@ scenes: sampled:20
 split: null
 out: null             # null = <dataset>/questions/<split>.jsonl beside <dataset>/scenes/<split>, else data/questions/<split>.jsonl
 progress: true
+paraphrase: 0.4       # share of a train split's questions rephrased into everyday frames (nsman/questions/paraphrase.py); other splits never
 
 defaults:
   - _self_

@@ -23,7 +23,8 @@ from nsman.questions.generate import generate_questions  # noqa: E402
 def main(cfg: DictConfig) -> None:
     with exit_on_input_error():  # a bad setting or scene file: one line, exit 2
         summary = generate_questions(str(cfg.scenes), cfg.out, per_scene=cfg.per_scene, seed=cfg.seed,
-                                     split=cfg.split, progress=bool(cfg.progress))
+                                     split=cfg.split, progress=bool(cfg.progress),
+                                     paraphrase=float(cfg.paraphrase))
     print(json.dumps(summary))
 
 

@@ -1,7 +1,7 @@
 """Manipulation instruction-program pairs on novel robot scenes, for ``python train.py stage=parser_manip``.
 
 ``python scripts/manip_pairs.py data=mini [scenes=50] [per_scene=10] [held_out=20] [seed=1000]
-[held_out_seed=2000] [out_dir=data/<data>/manip]``
+[held_out_seed=2000] [out_dir=data/<data>/manip] [paraphrase=0.4]``
 
 Each scene is a fresh layout of the robot trials' sampler (:func:`nsman.robot.env.robot_layout`,
 scattered and crowded alternately, its own seed range, disjoint from the trials'), settled and
@@ -10,7 +10,8 @@ measured in the robot's world (the Panda's table, so object poses are those a tr
 and sort instructions, simple and complex (the paper: "10 instruction-program pairs for 50 novel
 synthetic scenes"). Written:
 
-- ``<out_dir>/train.jsonl``: the pairs of ``scenes`` scenes (the stage trains on them);
+- ``<out_dir>/train.jsonl``: the pairs of ``scenes`` scenes (the stage trains on them), ``paraphrase`` of
+  them rephrased into everyday frames (:mod:`nsman.questions.paraphrase`; the held-out pairs never are);
 - ``<out_dir>/held_out.jsonl``: the pairs of ``held_out`` further scenes (the stage's ``manip/acc``);
 - ``<out_dir>/meta.json``: the arguments and counts.
 
@@ -33,7 +34,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
 
 DEFAULTS = {"data": "mini", "scenes": "50", "per_scene": "10", "held_out": "20", "seed": "1000",
-            "held_out_seed": "2000", "out_dir": None}
+            "held_out_seed": "2000", "out_dir": None, "paraphrase": "0.4"}
 
 
 def make_pairs(n_scenes: int, per_scene: int, seed: int, world=None, prefix: str = "manip") -> list[dict]:
@@ -77,6 +78,12 @@ def parse_args(argv: list[str]) -> dict:
         if not args[k].isdigit() or (k in ("scenes", "per_scene") and int(args[k]) < 1):
             kind = "a positive" if k in ("scenes", "per_scene") else "a non-negative"
             raise ConfigError(f"manip_pairs: {k}={args[k]!r}: expected {kind} integer")
+    try:
+        share = float(args["paraphrase"])
+    except ValueError:
+        share = -1.0
+    if not 0.0 <= share <= 1.0:
+        raise ConfigError(f"manip_pairs: paraphrase={args['paraphrase']!r}: expected a share in [0, 1]")
     return args
 
 
@@ -90,11 +97,15 @@ def main(argv: list[str] | None = None) -> int:
 
     w = RobotWorld(RobotConfig(shadows=False))
     train = make_pairs(int(args["scenes"]), int(args["per_scene"]), int(args["seed"]), w, "manip_train")
+    from nsman.questions.paraphrase import paraphrase_records, stream
+
+    train = paraphrase_records(train, float(args["paraphrase"]), stream(int(args["seed"]), "manip_train"))
     held = make_pairs(int(args["held_out"]), int(args["per_scene"]), int(args["held_out_seed"]), w, "manip_held_out")
     _write_jsonl(out / "train.jsonl", train)
     _write_jsonl(out / "held_out.jsonl", held)
     meta = {"command": "python scripts/manip_pairs.py " + " ".join(f"{k}={v}" for k, v in args.items() if v is not None),
-            "train": {"pairs": len(train), "scenes": len({r["scene_id"] for r in train})},
+            "train": {"pairs": len(train), "scenes": len({r["scene_id"] for r in train}),
+                      "paraphrased": sum(1 for r in train if r.get("paraphrase"))},
             "held_out": {"pairs": len(held), "scenes": len({r["scene_id"] for r in held})},
             "seconds": round(time.time() - t0, 1)}
     (out / "meta.json").write_text(json.dumps(meta, indent=1) + "\n")

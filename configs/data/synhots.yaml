@@ -12,3 +12,4 @@ n_objects: [4, 10]
 crowded_fraction: 0.3
 distractors: [1, 3]
 per_scene: 66
+paraphrase: 0.4         # share of the train questions rephrased into everyday frames (nsman/questions/paraphrase.py); val / gen_test never

@@ -17,12 +17,13 @@ from pathlib import Path
 
 from nsman.checkpoint import ConfigError, MissingInput
 from nsman.questions.engine import SPLITS, QuestionEngine
+from nsman.questions.paraphrase import paraphrase_records, stream
 from nsman.scene.graph import SceneGraph
 from nsman.scene.io import SceneValidationError, atomic_write_text, load_scene
 from nsman.scene.sample import LayoutConfig, sample_layout
 
 FIELD_ORDER = ("id", "scene_id", "split", "family", "template", "task", "question", "words", "tags", "abstract",
-               "program", "program_tokens", "program_abstract", "answer", "args", "split_kind")
+               "program", "program_tokens", "program_abstract", "answer", "args", "split_kind", "paraphrase")
 
 
 def scene_seed(seed: int, scene_id: str) -> int:
@@ -94,12 +95,15 @@ def generate_questions(
     split: str | None = None,
     progress: bool = True,
     engine: QuestionEngine | None = None,
+    paraphrase: float = 0.0,
 ) -> dict:
     """Generate ``per_scene`` questions per scene and write them to ``out_path`` (JSON lines, atomically).
 
     ``scenes_dir`` is a directory of scenes or ``sampled:<N>``; ``split`` (train, val, gen_test) defaults
     to the directory's name when it is one of those, else train; ``out_path`` None = :func:`default_out`.
-    Returns a summary dict.
+    ``paraphrase``: the share of a ``train`` split's questions rephrased into an everyday form with the
+    same program (:mod:`nsman.questions.paraphrase`; its own random stream, so the other questions are
+    unchanged); other splits are never rephrased. Returns a summary dict.
     """
     scenes_dir = str(scenes_dir)
     split = infer_split(scenes_dir, split)
@@ -108,6 +112,8 @@ def generate_questions(
         raise ConfigError(f"per_scene: expected a positive integer, got {per_scene!r}")
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"seed: expected an integer, got {seed!r}")
+    if isinstance(paraphrase, bool) or not isinstance(paraphrase, (int, float)) or not 0 <= paraphrase <= 1:
+        raise ConfigError(f"paraphrase: expected a share in [0, 1], got {paraphrase!r}")
     if out_path.is_dir():
         raise ConfigError(f"out: {out_path} is a directory; name the question file to write "
                           "(e.g. out=data/questions/train.jsonl)")
@@ -133,6 +139,8 @@ def generate_questions(
     short = 0
     for scene in scenes:
         recs = engine.generate_scene(scene, random.Random(scene_seed(seed, scene.scene_id)), per_scene, split)
+        if split == "train" and paraphrase > 0:
+            recs = paraphrase_records(recs, float(paraphrase), stream(seed, scene.scene_id))
         short += per_scene - len(recs)
         records.extend(recs)
         n_scenes += 1
@@ -146,4 +154,5 @@ def generate_questions(
         "out": str(out_path), "split": split, "scenes": n_scenes, "questions": len(records),
         "short_of_target": short, "per_family": dict(Counter(r["family"] for r in records)),
         "disagreements": engine.stats.disagreements,
+        "paraphrased": sum(1 for r in records if r.get("paraphrase")),
     }

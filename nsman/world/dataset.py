@@ -86,6 +86,7 @@ class GenConfig:
     shard: tuple[int, int] = (0, 1)  # (i, n): only the scenes whose index is i mod n
     catalogue: str = DEFAULT_CATALOGUE  # a key of nsman.domain.catalogue.CATALOGUES
     look: str = DEFAULT_LOOK  # a key of nsman.world.looks.LOOKS
+    paraphrase: float = 0.0  # share of the train split's questions rephrased (nsman.questions.paraphrase)
 
     @staticmethod
     def from_cfg(cfg: Any) -> GenConfig:
@@ -150,12 +151,13 @@ class GenConfig:
             shard=parse_shard(cfg.get("shard")),
             catalogue=catalogue,
             look=look,
+            paraphrase=need(d, "paraphrase", "data", float, 0.0),
         )
 
     def identity(self) -> dict[str, Any]:
         """What fixes the content of the files (a resume must match it)."""
         d = asdict(self)
-        for k in ("out_dir", "workers", "progress", "questions", "splits", "shard"):
+        for k in ("out_dir", "workers", "progress", "questions", "splits", "shard", "paraphrase"):  # questions are rewritten every run
             d.pop(k)
         for k, default in (("catalogue", DEFAULT_CATALOGUE), ("look", DEFAULT_LOOK)):
             if d[k] == default:  # absent, as before the option existed: old datasets resume unchanged
@@ -459,7 +461,8 @@ def generate_question_files(cfg: GenConfig, root: Path) -> list[str]:
         if n == 0:
             continue
         out = questions_path(root, split)
-        generate_questions(scenes_dir=split_dir(root, split), out_path=out, per_scene=cfg.per_scene, seed=cfg.seed, split=split)
+        generate_questions(scenes_dir=split_dir(root, split), out_path=out, per_scene=cfg.per_scene, seed=cfg.seed, split=split,
+                           paraphrase=cfg.paraphrase)
         done.append(str(out))
     return done
 

@@ -34,3 +34,13 @@ def test_pairs_are_written_deterministically_and_load(tmp_path):
     assert {r["task"] for r in train} <= {"pick_and_place", "sort"}
     for r in train + held:
         assert tuple(r["program_abstract"]) == example_of(r).target
+
+
+def test_paraphrase_share_is_checked():
+    from nsman.checkpoint import ConfigError
+
+    mod = _script()
+    assert mod.parse_args(["paraphrase=0.25"])["paraphrase"] == "0.25"
+    for bad in ("paraphrase=2", "paraphrase=lots"):
+        with pytest.raises(ConfigError, match="paraphrase=.*expected a share in \\[0, 1\\]"):
+            mod.parse_args([bad])
