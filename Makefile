@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 export MUJOCO_GL ?= egl
 export PYTHONHASHSEED := 0
 
-.PHONY: setup test test-all demo lint clean
+.PHONY: setup test test-all demo app lint clean
 
 setup: $(VENV)/.installed
 
@@ -27,6 +27,9 @@ test-all: setup
 
 demo: setup
 	$(PY) scripts/demo.py $(DEMO_ARGS)   # e.g. make demo DEMO_ARGS="--force --jobs 2"
+
+app: setup
+	$(PY) -m nsman.app $(APP_ARGS)   # e.g. make app APP_ARGS="--ckpt-dir checkpoints/mini --port 7861"
 
 lint: setup
 	$(PY) -m ruff check nsman benchmarks scripts tests
