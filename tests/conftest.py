@@ -29,3 +29,12 @@ def toy_scene() -> SceneGraph:
         make_object(5, "bowl_white", "bowl", "white", "ceramic", (0.4, 0.5, 0.1, 0.15, 0.2, 0.2)),
     )
     return SceneGraph(objects=objs, scene_id="toy")
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """(dataset dir, checkpoint dir, val feature cache path) of a tiny run made by code in seconds
+    (:mod:`tests.tiny_run`), once per session: the notebook and web-app tests share it."""
+    from tests.tiny_run import build_tiny_run
+
+    return build_tiny_run(tmp_path_factory.mktemp("tiny_run"))

@@ -258,11 +258,10 @@ class Reasoner:
     def uploaded_scene(self, rgb_path: str | Path | None, depth_path: str | Path | None) -> Scene:
         """An RGB PNG + a uint16 depth PNG (mm) of the dataset's camera, perceived anew. Raises InputError / ValueError."""
         from nsman.perception.scene_encoder import SceneEncoder
-        from nsman.scene.dataset import read_image
 
         if not rgb_path or not depth_path:
             raise ValueError("drop in both images: an RGB PNG and its depth PNG (uint16, millimetres)")
-        rgb, depth = read_image(rgb_path, "rgb"), read_image(depth_path, "depth")
+        rgb, depth = _read_upload(rgb_path, "rgb"), _read_upload(depth_path, "depth")
         camera, workspace = self._camera()
         if rgb.shape[:2] != depth.shape or depth.shape != (camera.height, camera.width):
             raise ValueError(f"the RGB image is {rgb.shape[1]}x{rgb.shape[0]} and the depth {depth.shape[1]}x{depth.shape[0]}; "
@@ -402,6 +401,16 @@ def draw_objects(scene: Scene, ids, colour=MASK_COLOUR, width: int = STEP_WIDTH)
         cv2.rectangle(img, (x0, ty - th - 4), (x0 + tw + 4, ty), c, -1)
         cv2.putText(img, label, (x0 + 2, ty - 3), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (255, 255, 255), 1, cv2.LINE_AA)
     return img
+
+
+def _read_upload(path: str | Path, kind: str) -> np.ndarray:
+    """read_image, its error naming the file as the user dropped it in (not the server's temporary copy)."""
+    from nsman.scene.dataset import ImageError, read_image
+
+    try:
+        return read_image(path, kind)
+    except ImageError as e:
+        raise ImageError(str(e).replace(str(path), Path(path).name)) from None
 
 
 def _box2d(scene: Scene, oid: int) -> tuple[float, float, float, float] | None:

@@ -1,9 +1,10 @@
 """notebooks/trace_walkthrough.ipynb runs headless (nbclient, an ipykernel of this interpreter) on a
-tiny dataset made here: 2 val scenes rendered by MuJoCo, symbolic train / gen_test scenes, generated
+tiny dataset made by code: 2 val scenes rendered by MuJoCo, symbolic train / gen_test scenes, generated
 questions, a synthetic feature cache, and grounders / tagger / parser checkpoints trained for seconds.
 
-The notebook reads its parameters from ``NSMAN_NB_*`` environment variables, which the kernel
-inherits from this process. A cell that raises fails the test (nbclient's CellExecutionError); an
+The tiny run is ``tests/conftest.py``'s ``tiny_run`` (:mod:`tests.tiny_run`), shared with the web
+app's tests. The notebook reads its parameters from ``NSMAN_NB_*`` environment variables, which the
+kernel inherits from this process. A cell that raises fails the test (nbclient's CellExecutionError); an
 extra cell appended here reports what the notebook computed, and the test checks it against the
 same model run in this process."""
 
@@ -18,72 +19,12 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 import nbclient  # noqa: E402
 import nbformat  # noqa: E402
-import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
 NOTEBOOK = ROOT / "notebooks" / "trace_walkthrough.ipynb"
 KERNEL = "nsman-test-python"
 REPORT = "NSMAN_NB_REPORT "
-# Seconds of training each (2 shared CPU cores): enough for the parser to execute some val questions.
-STAGES = (
-    ("stage=grounders", "datamodule.encoder=synthetic", "datamodule.segmentation=gt", "model.text_model=hashing",
-     "trainer.max_epochs=10"),
-    ("stage=tagger", "model.arch=gru", "datamodule.n_samples=200", "datamodule.batch_size=16", "trainer.max_epochs=6",
-     "datamodule.n_eval=20"),
-    ("stage=parser", "datamodule.n_samples=200", "trainer.max_epochs=8", "model.hidden=64", "model.embed=32",
-     "datamodule.n_eval=20"),
-)
-
-
-def _dataset(root: Path) -> Path:
-    from nsman.questions.generate import sampled_scenes
-    from nsman.scene.io import load_scene, save_scene
-    from nsman.world.dataset import write_scene
-    from nsman.world.render import RenderConfig, SceneRenderer
-    from tests.models.grounding_fixture import write_synthetic_split
-
-    rng = np.random.default_rng(0)
-    renderer = SceneRenderer(RenderConfig(width=320, height=240))
-    try:
-        for split, n in {"train": 10, "val": 2, "gen_test": 2}.items():
-            scenes = []
-            for scene in sampled_scenes(n, split, seed=0):
-                if split == "val":  # the notebook draws these: rgb.png + mask.png; the settled scene.json
-                    write_scene(renderer.render(scene), root / "scenes" / split)
-                    scene = load_scene(root / "scenes" / split / scene.scene_id / "scene.json")
-                else:
-                    save_scene(scene, root / "scenes" / split / scene.scene_id / "scene.json")
-                scenes.append(scene)
-            write_synthetic_split(root, split, scenes, rng)
-    finally:
-        renderer.close()
-    return root
-
-
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    """(dataset dir, checkpoint dir, val feature cache path) made by code in seconds."""
-    import torch
-
-    from nsman.data.features import feature_cache_path
-    from nsman.pipelines.train import run as train
-    from tests.compose import compose_config
-
-    torch.set_num_threads(1)
-    root = tmp_path_factory.mktemp("walkthrough")
-    data = _dataset(root / "data" / "tiny")
-
-    def stage(*overrides):
-        return train(compose_config("train", root, "logger=none", *overrides, dataset=data))
-
-    for overrides in STAGES:
-        stage(*overrides)
-    ckpts = root / "checkpoints" / "mini"
-    assert {"grounders.ckpt", "tagger.ckpt", "parser.ckpt"} <= {p.name for p in ckpts.iterdir()}
-    return data, ckpts, feature_cache_path(data, "synthetic", "gt", "val")
-
-
 @pytest.fixture
 def kernel(tmp_path, monkeypatch):
     """A kernelspec that starts ipykernel on this interpreter (the venv's), found through JUPYTER_PATH."""
