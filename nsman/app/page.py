@@ -2,7 +2,8 @@
 
 Left: a dataset scene (split + scene id) or an uploaded RGB + depth pair, and its RGB image. Right:
 the query (typed, or one of the dataset's questions about the scene), the "GT perception" toggle,
-then the answer or the explained failure, the concept tags and the program. Below: one image per
+then the answer or the explained failure (when the dialogue asks back, a reply box: its answer repairs
+the program, Fig. 11), the concept tags and the program. Below: one image per
 executed step with the objects it outputs masked and boxed (Fig. 12), and the full text trace.
 
 Every handler returns what the page shows; a problem is a message in the page (``#answer``,
@@ -62,9 +63,9 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         except Exception as e:  # noqa: BLE001 - shown in the page
             if not isinstance(e, (OSError, ValueError)):
                 _log(e)
-            return None, None, f"⚠ {_say(e)}", gr.update(choices=[], value=None)
+            return None, None, f"⚠ {_say(e)}", gr.update(choices=[], value=None), None, gr.update(visible=False)
         qs = reasoner.questions(split, sid)
-        return scene, scene.rgb, _scene_line(scene), gr.update(choices=qs, value=None)
+        return scene, scene.rgb, _scene_line(scene), gr.update(choices=qs, value=None), None, gr.update(visible=False)
 
     def load_upload(rgb_path: str | None, depth_path: str | None):
         try:
@@ -72,23 +73,32 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         except Exception as e:  # noqa: BLE001 - shown in the page
             if not isinstance(e, (OSError, ValueError)):
                 _log(e)
-            return gr.skip(), gr.skip(), f"⚠ the uploaded images: {_say(e)}", gr.skip()
-        return scene, scene.rgb, _scene_line(scene), gr.update(choices=[], value=None)
+            return gr.skip(), gr.skip(), f"⚠ the uploaded images: {_say(e)}", gr.skip(), gr.skip(), gr.skip()
+        return scene, scene.rgb, _scene_line(scene), gr.update(choices=[], value=None), None, gr.update(visible=False)
 
     def change_split(split: str | None):
         ids = reasoner.scene_ids(split) if split else []
         return gr.update(choices=ids, value=ids[0] if ids else None)
 
-    def run(scene: Scene | None, text: str, gt: bool):
-        view = reasoner.ask(scene, text, gt)
-        words = [(w + " ", TAG_NAMES.get(k, k) if k else None) for w, k in view.highlighted]
+    def show(view: View, words=None):
         steps = [img for img, _ in view.steps]  # each image carries its step and value (a caption would cover them)
-        return (_answer_markdown(view), words, view.program, steps, view.trace)
+        if words is None:
+            words = [(w + " ", TAG_NAMES.get(k, k) if k else None) for w, k in view.highlighted]
+        return (_answer_markdown(view), words, view.program, steps, view.trace, view.dialogue,
+                gr.update(visible=view.dialogue is not None), "")
+
+    def run(scene: Scene | None, text: str, gt: bool):
+        return show(reasoner.ask(scene, text, gt))
+
+    def answer_back(scene: Scene | None, dialogue, text: str, gt: bool):
+        backend = "GT perception (symbolic backend on scene.json)" if gt else "neural grounders"
+        return show(reasoner.reply(scene, dialogue, text, backend), words=gr.skip())
 
     with gr.Blocks(title="NS-MAN demo") as demo:
         gr.Markdown(f"## {TITLE}")
         gr.Markdown(reasoner.status + (f"\n\n{no_data}" if no_data else ""), elem_id="status")
         scene_state = gr.State(None)
+        dialogue_state = gr.State(None)  # the repair dialogue while it waits for the user's answer
         with gr.Row():
             with gr.Column(scale=2):
                 with gr.Row():
@@ -113,6 +123,10 @@ def build(reasoner: Reasoner) -> gr.Blocks:
                                      value=False, elem_id="gt-perception")
                     go = gr.Button("Run", variant="primary", elem_id="run")
                 answer = gr.Markdown(elem_id="answer")
+                with gr.Row(visible=False) as reply_row:
+                    reply = gr.Textbox(label="answer the question (repair dialogue)", elem_id="reply", scale=4,
+                                       placeholder="e.g. the red one / the leftmost / the coca-cola")
+                    reply_go = gr.Button("Reply", elem_id="reply-run", scale=1)
                 tags = gr.HighlightedText(label="concept tags (IOB tagger)", elem_id="tags", show_legend=True,
                                           color_map={TAG_NAMES[k]: v for k, v in TAG_COLOURS.items() if k})
                 program = gr.Textbox(label="program", elem_id="program", interactive=False, lines=2)
@@ -121,15 +135,17 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         with gr.Accordion("full trace", open=False):
             trace = gr.Code(label="trace", elem_id="trace", language=None, interactive=False)
 
-        scene_out = [scene_state, image, scene_msg, examples]
+        scene_out = [scene_state, image, scene_msg, examples, dialogue_state, reply_row]  # a new scene ends a dialogue
         split.change(change_split, split, sid)
         sid.change(load_dataset_scene, [split, sid], scene_out)
         demo.load(load_dataset_scene, [split, sid], scene_out)
         use_upload.click(load_upload, [rgb_file, depth_file], scene_out)
         examples.input(lambda q: q or gr.skip(), examples, query)
-        outputs = [answer, tags, program, steps, trace]
-        go.click(run, [scene_state, query, gt], outputs)
-        query.submit(run, [scene_state, query, gt], outputs)
+        outputs = [answer, tags, program, steps, trace, dialogue_state, reply_row, reply]
+        for event in (go.click, query.submit):
+            event(run, [scene_state, query, gt], outputs)
+        for event in (reply_go.click, reply.submit):
+            event(answer_back, [scene_state, dialogue_state, reply, gt], outputs)
     return demo
 
 

@@ -93,6 +93,7 @@ class View:
     trace: str = ""  # Result.format(): question, tags, program, every step, answer
     backend: str = ""
     note: str = ""  # e.g. what an action needs for a robot video
+    dialogue: Any = None  # the repair Dialogue when the message is a question back (answer it with Reasoner.reply)
 
     @property
     def highlighted(self) -> list[tuple[str, str | None]]:
@@ -334,11 +335,41 @@ class Reasoner:
                 view.note = ROBOT_NOTE
             return view
         # the explained failure: what the repair dialogue says back (Fig. 11)
-        turn = Dialogue(model, where).say(text.strip())
+        dialogue = Dialogue(model, where)
+        turn = dialogue.say(text.strip())
         view.message = turn.text if turn.kind in ("question", "failure") else r.message
         if turn.kind == "failure" and r.message not in view.message:
             view.message += f" ({r.message})"
+        if turn.kind == "question":
+            view.dialogue = dialogue
         return view
+
+    def reply(self, scene: Scene | None, dialogue, text: str, backend: str = "") -> View:
+        """The user's answer to the dialogue's question: the repaired program executed (or the next question)."""
+        try:
+            if dialogue is None or dialogue.pending is None:
+                return message_view("⚠ nothing to answer: when a step fails the system asks back, and the answer goes here",
+                                    backend)
+            if not (text or "").strip():
+                return message_view("⚠ type an answer to the question (a colour, material, category or location)", backend)
+            turn = dialogue.say(text.strip())
+            kind = {"done": "action", "answer": "answer"}.get(turn.kind, "failure")
+            view = View(ok=turn.kind in ("done", "answer"), message=turn.text, kind=kind,
+                        program="" if turn.program is None else str(turn.program), backend=backend)
+            result = turn.result
+            if result is None and turn.program is not None:  # asked again: show where the repaired program fails
+                result, _, _ = dialogue.model.execute(turn.program, dialogue.scene)
+            if result is not None and scene is not None:
+                view.steps = self.step_images(scene, result)
+                view.trace = f"(repaired) program:  {turn.program}\n" + result.format_trace(scene.gt)
+            if turn.kind == "question":
+                view.dialogue = dialogue
+            if turn.kind == "done":
+                view.note = ROBOT_NOTE
+            return view
+        except Exception as e:  # noqa: BLE001 - the page shows a message, the console the traceback
+            _log(e)
+            return message_view(f"⚠ internal error: {_say(e)}", backend)
 
     # ------------------------------------------------------------------ drawing
     def step_images(self, scene: Scene, execution) -> list[tuple[np.ndarray, str]]:

@@ -164,3 +164,26 @@ def test_the_page_builds_on_a_missing_checkpoint(tmp_path):
 
     demo = build(Reasoner(tmp_path / "nowhere", tmp_path / "no-data"))
     assert demo is not None
+
+
+def test_a_question_back_is_answered_and_the_program_repaired(reasoner, tiny_run):
+    """Fig. 11: a failed ``unique`` asks "the green one or the red one?"; the reply repairs the program."""
+    import json
+    import re
+
+    data, _, _ = tiny_run
+    recs = [json.loads(line) for line in (data / "questions" / "val.jsonl").read_text().splitlines() if line.strip()]
+    for rec in recs:
+        scene = reasoner.dataset_scene("val", rec["scene_id"])
+        view = reasoner.ask(scene, rec["question"], gt_perception=True)
+        m = re.search(r"the (\w+) one or the", view.message)
+        if view.dialogue is not None and m:
+            break
+    else:
+        pytest.fail("no val question made the dialogue ask which one (fixture too small?)")
+    assert not view.ok and "?" in view.message
+    assert "type an answer" in reasoner.reply(scene, view.dialogue, " ").message  # still waiting
+    after = reasoner.reply(scene, view.dialogue, f"the {m.group(1)} one")
+    assert after.message and after.program != view.program and f"[{m.group(1)}]" in after.program
+    assert after.steps and "(repaired) program:" in after.trace
+    assert "nothing to answer" in reasoner.reply(scene, None, "the red one").message
