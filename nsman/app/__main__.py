@@ -12,7 +12,9 @@ import sys
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m nsman.app", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m nsman.app", description=(
+        "Serve the NS-MAN browser demo on this machine: a scene, a query, the tags, the program, each executed "
+        "step's objects over the image, and the answer or the explained failure. Prints the local URL."))
     ap.add_argument("--ckpt-dir", default="checkpoints/mini", help="tagger / parser / grounders checkpoints (default checkpoints/mini)")
     ap.add_argument("--parser", default=None,
                     help="parser checkpoint (default: the first of reinforce / parser / parser_manip.ckpt in --ckpt-dir)")
