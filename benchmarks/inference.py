@@ -1,10 +1,17 @@
-"""Benchmark of inference: ``python scripts/benchmark.py inference [--data mini] [--split val] [--n 512]``.
+"""Benchmark of inference: ``python scripts/benchmark.py inference [--data mini] [--split val] [--n 512]
+[--backend both|symbolic|neural] [--batch 64] [--n-best 1] [--threads 1]``.
 
-Parse (tagger -> seq2seq -> binder) + execute (SymbolicBackend on the ground-truth scene graph, or
-``--backend neural`` hook left to :mod:`nsman.models.nsman`) on CPU, for ``--n`` questions of a split:
-batched (``--batch`` queries per tagger / decoder pass) and one query at a time. Prints queries per
-second and p50 / p95 latency per query (batched: latency of the batch a query is in).
-Checkpoints: ``--tagger-ckpt`` / ``--parser-ckpt`` (default ``checkpoints/<data>/{tagger,parser}.ckpt``).
+Parse (tagger -> seq2seq -> binder) + execute, for ``--n`` questions of a split, through the one
+inference object (:class:`nsman.models.nsman.NSMAN`, ``answer_batch``, no trace, as ``eval.py``
+executes): on the **symbolic** backend (ground-truth scene graphs) and on the **neural** backend (the
+trained grounders over the split's cached detections, ``data/<data>/features/<encoder>-<seg>/<split>.pt``,
+the encoder / segmentation the grounders were trained on). Batched (``--batch`` queries per tagger /
+decoder pass, then one execution per query) and one query at a time. Prints queries per second, p50 /
+p95 latency per query (batched: the latency of the batch a query is in) and accuracy against the gold
+answers (a detection's id is the ground-truth id it was matched to, as in ``eval.py``).
+Checkpoints: ``--ckpt-dir`` (default ``checkpoints/<data>``: tagger.ckpt, grounders.ckpt) and
+``--parser-ckpt`` (default ``<ckpt-dir>/reinforce.ckpt``, the parser ``eval.py`` decodes with;
+``parser.ckpt`` when there is no reinforce.ckpt).
 """
 
 from __future__ import annotations
@@ -16,8 +23,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from nsman.dsl import execute
 from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions, load_scenes
 
@@ -25,6 +32,25 @@ from nsman.scene.dataset import load_questions, load_scenes
 def _percentiles(lat: list[float]) -> tuple[float, float]:
     a = np.asarray(lat) * 1e3
     return float(np.percentile(a, 50)), float(np.percentile(a, 95))
+
+
+def _neural(parser, ck: Path, root: Path, split: str, n_best: int):
+    """NSMAN over the NeuralBackend and the split's feature cache (as ``eval.py`` builds it), or an error."""
+    from nsman.checkpoint import load_module
+    from nsman.data.features import feature_cache_path, load_feature_cache
+    from nsman.models.lit_grounders import LitGrounders
+    from nsman.models.neural_backend import NeuralBackend
+
+    g = ck / "grounders.ckpt"
+    if not g.is_file():
+        return None, f"{g} does not exist; train it first: python train.py stage=grounders"
+    grounders = load_module(g, expect=LitGrounders)
+    enc, seg = grounders.feature_source()
+    path = feature_cache_path(root, enc, seg, split)
+    if not Path(path).is_file():
+        return None, f"{path} does not exist; extract it first: python scripts/extract_features.py encoder={enc} segmentation={seg}"
+    cache = load_feature_cache(path)
+    return NSMAN(parser, NeuralBackend(grounders.model, cache.scenes), cache.scenes, n_best=n_best), f"{enc}-{seg}"
 
 
 def main(argv: list[str]) -> int:
@@ -35,16 +61,19 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--n", type=int, default=512, help="questions timed")
     ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--n-best", type=int, default=1, help="beam width (1: greedy; eval.py decodes with 4)")
+    ap.add_argument("--backend", choices=("both", "symbolic", "neural"), default="both")
+    ap.add_argument("--ckpt-dir", default=None, help="default checkpoints/<data>")
     ap.add_argument("--tagger-ckpt", default=None)
     ap.add_argument("--parser-ckpt", default=None)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
     root = Path(args.data_dir or Path("data") / args.data)
-    ck = Path("checkpoints") / args.data
+    ck = Path(args.ckpt_dir or Path("checkpoints") / args.data)
     tagger_ckpt = Path(args.tagger_ckpt or ck / "tagger.ckpt")
-    parser_ckpt = Path(args.parser_ckpt or ck / "parser.ckpt")
-    for p, stage in ((tagger_ckpt, "tagger"), (parser_ckpt, "parser")):
+    parser_ckpt = Path(args.parser_ckpt or (ck / "reinforce.ckpt" if (ck / "reinforce.ckpt").is_file() else ck / "parser.ckpt"))
+    for p, stage in ((tagger_ckpt, "tagger"), (parser_ckpt, "reinforce")):
         if not p.is_file():
             print(f"error: {p} does not exist; train it first: python train.py stage={stage} data={args.data}")
             return 2
@@ -53,36 +82,43 @@ def main(argv: list[str]) -> int:
     except ValueError as e:
         print(f"error: {e}")
         return 2
-    scenes = load_scenes(root, args.split, {r["scene_id"] for r in records})
-    for s in scenes.values():
-        _ = s.relations, s.hyper_relations, s.attribute_arrays  # per-scene data, as a loaded scene's
     parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
-    backend = SymbolicBackend()
+    models = []
+    if args.backend in ("both", "symbolic"):
+        scenes = load_scenes(root, args.split, {r["scene_id"] for r in records})
+        for s in scenes.values():
+            _ = s.relations, s.hyper_relations, s.attribute_arrays  # per-scene data, as a loaded scene's
+        models.append(("symbolic (GT scene graphs)", NSMAN(parser, SymbolicBackend(), n_best=args.n_best),
+                       [scenes[r["scene_id"]] for r in records]))
+    if args.backend in ("both", "neural"):
+        model, name = _neural(parser, ck, root, args.split, args.n_best)
+        if model is None:
+            print(f"error: {name}")
+            return 2
+        models.append((f"neural ({name} detections)", model, [r["scene_id"] for r in records]))
     texts = [r["question"] for r in records]
 
-    def run(batch: list[int]) -> int:
-        res = parser.parse_batch([texts[i] for i in batch])
-        ok = 0
-        for i, r in zip(batch, res):
-            if r.ok:
-                ok += execute(r.program, scenes[records[i]["scene_id"]], backend).ok
-        return ok
-
-    run(list(range(min(8, len(texts)))))  # warm-up
     print(f"inference benchmark: {len(texts)} {args.data}/{args.split} questions, parse (tagger "
-          f"{type(parser.tagger.net).__name__}) + execute (symbolic, with trace), {args.threads} thread(s)")
-    print("| mode | queries/s | p50 ms | p95 ms | answered |\n|---|---:|---:|---:|---:|")
-    for mode, size in (("batched", args.batch), ("one at a time", 1)):
-        lat: list[float] = []
-        answered = 0
-        t0 = time.perf_counter()
-        for s in range(0, len(texts), size):
-            idx = list(range(s, min(s + size, len(texts))))
-            t1 = time.perf_counter()
-            answered += run(idx)
-            lat += [time.perf_counter() - t1] * len(idx)
-        dt = time.perf_counter() - t0
-        p50, p95 = _percentiles(lat)
-        label = f"{mode} ({size})" if size > 1 else mode
-        print(f"| {label} | {len(texts) / dt:,.1f} | {p50:.1f} | {p95:.1f} | {answered / len(texts):.1%} |")
+          f"{type(parser.tagger.net).__name__}, {parser_ckpt.name}, beam {args.n_best}) + execute (no trace), "
+          f"{args.threads} thread(s)")
+    print("| backend | mode | queries/s | p50 ms | p95 ms | correct |\n|---|---|---:|---:|---:|---:|")
+    for label, model, scene_of in models:
+        def run(batch: list[int], model=model, scene_of=scene_of) -> int:
+            res = model.answer_batch([scene_of[i] for i in batch], [texts[i] for i in batch], trace=False)
+            return sum(NSMAN.correct(r, records[i]["answer"]) for i, r in zip(batch, res))
+
+        run(list(range(min(8, len(texts)))))  # warm-up
+        for mode, size in (("batched", args.batch), ("one at a time", 1)):
+            lat: list[float] = []
+            correct = 0
+            t0 = time.perf_counter()
+            for s in range(0, len(texts), size):
+                idx = list(range(s, min(s + size, len(texts))))
+                t1 = time.perf_counter()
+                correct += run(idx)
+                lat += [time.perf_counter() - t1] * len(idx)
+            dt = time.perf_counter() - t0
+            p50, p95 = _percentiles(lat)
+            mode_label = f"{mode} ({size})" if size > 1 else mode
+            print(f"| {label} | {mode_label} | {len(texts) / dt:,.1f} | {p50:.1f} | {p95:.1f} | {correct / len(texts):.1%} |")
     return 0

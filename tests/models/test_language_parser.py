@@ -98,9 +98,15 @@ def test_inference_benchmark_prints_rates(trained, tiny_dataset, capsys):
 
     root, tag, par = trained
     assert main(["--data-dir", str(tiny_dataset), "--n", "24", "--batch", "8", "--tagger-ckpt", tag["checkpoint"],
-                 "--parser-ckpt", par["checkpoint"]]) == 0
+                 "--parser-ckpt", par["checkpoint"], "--backend", "symbolic"]) == 0
     text = capsys.readouterr().out
-    assert "| batched (8) |" in text and "| one at a time |" in text and "queries/s" in text
+    assert "| symbolic (GT scene graphs) | batched (8) |" in text and "| one at a time |" in text and "queries/s" in text
+    rows = [ln for ln in text.splitlines() if ln.startswith("| symbolic")]
+    assert len(rows) == 2 and all(ln.rstrip(" |").endswith("%") for ln in rows)  # accuracy against the gold answers
     assert main(["--data-dir", str(tiny_dataset), "--parser-ckpt", "/nonexistent.ckpt", "--tagger-ckpt",
                  tag["checkpoint"]]) == 2
-    assert "train it first: python train.py stage=parser" in capsys.readouterr().out
+    assert "/nonexistent.ckpt does not exist; train it first: python train.py stage=reinforce" in capsys.readouterr().out
+    # the neural backend needs the grounders (none trained here): one line naming the file
+    assert main(["--data-dir", str(tiny_dataset), "--n", "4", "--tagger-ckpt", tag["checkpoint"], "--parser-ckpt",
+                 par["checkpoint"], "--ckpt-dir", str(root / "none"), "--backend", "neural"]) == 2
+    assert "grounders.ckpt does not exist; train it first: python train.py stage=grounders" in capsys.readouterr().out
