@@ -5,6 +5,8 @@
     r.program   # scene filter_category[bowl] unique relate[left of] filter_color[cyan] ... grasp
     r.error     # None, or a message for the user ("empty query: ...")
 
+A typed word that is no word at all (not one the parser met, not in GloVe's vocabulary) is read as the
+nearest known word (:mod:`nsman.models.components.spelling`; ``ParseResult.corrections`` lists them).
 Program arguments are the bound words themselves (a held-out synonym stays what the user wrote; a
 plural category phrase is put back in its singular lexicon form, see :func:`singular`);
 the backend grounds them: the SymbolicBackend through the vocabulary, the NeuralBackend through
@@ -43,6 +45,8 @@ class ParseResult:
     error: str | None = None
     # with n_best > 1: the other programs of the beam that bind and build, most probable first
     alternatives: list[Program] = field(default_factory=list)
+    # typed words read as another (word index -> (typed, read as)); see nsman.models.components.spelling
+    corrections: dict[int, tuple[str, str]] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -99,11 +103,13 @@ def query_error(words: list[str], known: frozenset[str] | set[str]) -> str | Non
 class Parser:
     """Tagger + seq2seq + binder. ``tagger`` may be None when gold tags are always given."""
 
-    def __init__(self, tagger, parser, singularise: bool = True):
+    def __init__(self, tagger, parser, singularise: bool = True, spelling: bool = True):
         self.tagger = tagger
         self.parser = parser
         self.singularise = singularise
+        self.spelling = spelling  # typed text: correct non-words to the nearest known word
         self._known: frozenset[str] | None = None
+        self._speller = None
 
     @classmethod
     def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
@@ -131,6 +137,14 @@ class Parser:
             for t in texts
         ]
         known = self.known_words()
+        if self.spelling and any(isinstance(t, str) for t in texts):
+            if self._speller is None:
+                from nsman.models.components.spelling import SpellingCorrector
+
+                self._speller = SpellingCorrector(known)
+            for r, t in zip(results, texts):
+                if isinstance(t, str):  # typed text; pre-split word lists (dataset records) are taken as they are
+                    r.words, r.corrections = self._speller.correct(r.words, known)
         for r in results:
             r.error = query_error(r.words, known)
         live = [r for r in results if r.error is None]
