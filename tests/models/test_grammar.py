@@ -129,3 +129,65 @@ def test_beam_search_width_one_is_greedy_and_beams_are_sorted_well_typed_program
             logits = logits.masked_fill(~gold_masks(TOKENS, [q], torch.tensor([row])), float("-inf"))
             lp = logits.log_softmax(-1)[0, torch.arange(len(row)), torch.tensor(row)].sum()
         assert float(lp) == pytest.approx(float(scores[i, 0]), abs=1e-4)
+
+
+def test_finished_rows_are_skipped_without_changing_any_decoding(monkeypatch):
+    """Greedy and beam decode only the rows still running; the result equals decoding every row each step."""
+    torch.manual_seed(1)
+    qs = [_query("what color is the mug ?", "O O O O B-CAT O"), _query("how many red bowls are there ?",
+                                                                       "O O B-COL B-CAT O O O"),
+          _query("are there more mugs than red bowls ?", "O O O B-CAT O B-COL B-CAT O")]
+    net = Seq2Seq(12, len(TOKENS), hidden=16, embed=8).eval()
+    src = torch.tensor([[4, 5, 6, 7, 8, 9, 0, 0], [4, 5, 10, 7, 8, 9, 0, 0], [4, 5, 6, 7, 8, 10, 11, 9]])
+    lengths = torch.tensor([6, 6, 8])
+    k = 3
+
+    def run():
+        g = net.greedy(src, lengths, 30, DecodeConstraint(TOKENS, qs))
+        b = net.beam(src, lengths, k, 30, DecodeConstraint(TOKENS, [q for q in qs for _ in range(k)]))
+        return g, b
+
+    calls = []
+    step = net._step
+    monkeypatch.setattr(net, "_step", lambda enc, *a: calls.append(len(enc)) or step(enc, *a))
+    (g_ids, g_alpha), (b_ids, b_scores, b_alpha) = run()
+    assert min(calls) < max(calls)  # rows dropped out as they finished
+
+    def every_row(enc, mask, tok, state, done):
+        logits, alpha, state = step(enc, mask, tok, state)
+        return logits.squeeze(1), alpha, state
+
+    monkeypatch.setattr(net, "_live_step", every_row)
+    (g2, ga2), (b2, bs2, ba2) = run()
+    assert torch.equal(g_ids, g2) and torch.equal(b_ids, b2) and torch.equal(b_scores, bs2)
+    live = g_ids != PAD  # attention of a finished row is not defined by either; compare where decoding ran
+    assert torch.allclose(g_alpha[live], ga2[live])
+
+
+def test_completable_states_are_those_of_a_search_per_answer_type():
+    """One state graph serves every answer-type restriction (the fixpoint computed per restriction agrees)."""
+    from nsman.dsl.primitives import Type
+    from nsman.models.components import grammar as g
+
+    sigs = sorted({(i, o, g._TAG_KIND[t] if t >= 0 else -1) for i, o, t in g._SIGS}, key=str)
+    for answers in (None, frozenset({Type.INT}), frozenset({Type.BOOL, Type.OBJ}), frozenset({Type.ACTION})):
+        succ: dict = {}
+        todo = [((), tuple(m >> i & 1 for i in range(4))) for m in range(16)]
+        while todo:
+            st = todo.pop()
+            if st in succ:
+                continue
+            nxt = []
+            for sig in sigs:
+                after = g._step(st[0], st[1], sig, 3, answers)  # the grammar with the restriction built in
+                if after is not None:
+                    nxt += [after] + ([(after[0], st[1])] if sig[2] >= 0 and sig[1] not in g.TERMINAL else [])
+            succ[st] = nxt
+            todo += [n for n in nxt if n not in succ]
+        good = {st for st in succ if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
+        changed = True
+        while changed:
+            new = {st for st, nxt in succ.items() if st not in good and any(n in good for n in nxt)}
+            good |= new
+            changed = bool(new)
+        assert g._completable_states(3, answers) == frozenset(good)

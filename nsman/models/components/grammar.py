@@ -78,13 +78,12 @@ def _flags(left: tuple[int, ...]) -> tuple[int, ...]:
     return tuple(out)
 
 
-@lru_cache(maxsize=64)
-def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) -> frozenset:
-    """Every abstract state (type stack, which slot kinds still have unbound phrases) from which a
-    one-value, all-bound program (whose value is one of ``answers``, None: any type) can be reached:
-    a backward fixpoint over the finite state graph.
-    A step is :func:`_step` on the kind flags; a slot kind with phrases left may, after one more slot
-    step, have some left (the flag stays) or none (``_step``'s decrement)."""
+@lru_cache(maxsize=8)
+def _state_graph(max_depth: int) -> tuple[frozenset, dict]:
+    """(every abstract state, predecessors per state) of the grammar over (type stack, which slot kinds
+    still have unbound phrases), for any answer type. A step is :func:`_step` on the kind flags; a slot
+    kind with phrases left may, after one more slot step, have some left (the flag stays) or none
+    (``_step``'s decrement)."""
     sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS}, key=str)
     succ: dict = {}
     todo = [((), tuple(m >> i & 1 for i in range(4))) for m in range(16)]
@@ -95,7 +94,7 @@ def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) 
         stack, flags = st
         nxt = []
         for sig in sigs:
-            after = _step(stack, flags, sig, max_depth, answers)
+            after = _step(stack, flags, sig, max_depth)
             if after is None:
                 continue
             nxt.append(after)
@@ -107,7 +106,18 @@ def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) 
     for st, nxt in succ.items():
         for n in nxt:
             pred.setdefault(n, []).append(st)
-    good = {st for st in succ if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
+    return frozenset(succ), pred
+
+
+@lru_cache(maxsize=64)
+def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) -> frozenset:
+    """Every abstract state from which a one-value, all-bound program (whose value is one of
+    ``answers``, None: any type) can be reached: a backward search over :func:`_state_graph` from
+    those final states. (One graph serves every ``answers``: a step that ends in a terminal type
+    outside ``answers`` leads to a final state that is not one of them, and nothing follows a
+    terminal value, so leaving such steps in the graph changes no state's answer.)"""
+    states, pred = _state_graph(max_depth)
+    good = {st for st in states if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
     queue = list(good)
     while queue:
         for p in pred.get(queue.pop(), ()):

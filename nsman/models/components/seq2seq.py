@@ -92,6 +92,24 @@ class Seq2Seq(nn.Module):
         logits = self.out(self.drop(torch.cat([dec, ctx], dim=-1)))
         return logits, alpha, state
 
+    def _live_step(self, enc, mask, tok, state, done):
+        """One decoding step of the rows not ``done`` only (a finished beam's row costs nothing):
+        (logits [N, V], attention [N, 1, S], state); finished rows get -inf logits, zero attention and
+        their state unchanged (every decoding ignores them: they continue with PAD)."""
+        live = (~done).nonzero().squeeze(1)
+        if len(live) == len(done):
+            logits, alpha, state = self._step(enc, mask, tok, state)
+            return logits.squeeze(1), alpha, state
+        n, s = len(done), enc.shape[1]
+        out_logits = torch.full((n, self.out.out_features), float("-inf"), device=enc.device, dtype=enc.dtype)
+        out_alpha = torch.zeros((n, 1, s), device=enc.device, dtype=enc.dtype)
+        state = state.clone()
+        if len(live):
+            lg, al, st = self._step(enc[live], mask[live], tok[live], state[:, live].contiguous())
+            out_logits[live], out_alpha[live] = lg.squeeze(1), al
+            state[:, live] = st
+        return out_logits, out_alpha, state
+
     def forward(self, src: torch.Tensor, lengths: torch.Tensor, tgt_in: torch.Tensor):
         """Teacher forcing: (logits [B, T, V], attention [B, T, S])."""
         enc, state = self.encode(src, lengths)
@@ -113,7 +131,8 @@ class Seq2Seq(nn.Module):
         ids, alphas = [], []
         done = torch.zeros(b, dtype=torch.bool, device=src.device)
         for _ in range(max_len):
-            logits, alpha, state = self._step(enc, mask, tok, state)
+            logits, alpha, state = self._live_step(enc, mask, tok, state, done)
+            logits = logits.unsqueeze(1)
             logits[:, :, PAD] = float("-inf")
             logits[:, :, START] = float("-inf")
             if constraint is not None:
@@ -149,8 +168,7 @@ class Seq2Seq(nn.Module):
         ids = torch.zeros((b * k, 0), dtype=torch.long, device=src.device)
         alphas = torch.zeros((b * k, 0, s), device=src.device)
         for _ in range(max_len):
-            logits, alpha, state = self._step(enc, mask, tok, state)
-            logits = logits.squeeze(1)
+            logits, alpha, state = self._live_step(enc, mask, tok, state, done)
             logits[:, PAD] = float("-inf")
             logits[:, START] = float("-inf")
             if constraint is not None:
