@@ -44,6 +44,7 @@ DATA = "mini"
 ENCODER = "efficientnet_lite0"
 SEGMENTATION = "depth"
 SPLITS = ("train", "val", "gen_test")
+HOLDOUT = "nsman/questions/freeform/holdout.jsonl"  # the free-form hold-out set (docs/freeform.md)
 
 
 @dataclass
@@ -126,6 +127,9 @@ def steps(data: str, gen_test: bool, seed: int = 0) -> list[Step]:
              [ck / "parser_manip.ckpt"], ["manip pairs", "reinforce"]),
         Step("eval freeform", py + ["eval.py", "task=freeform", f"data={data}", *seeded,
                                     f"task.out_json={res / 'eval_freeform.json'}"], [], ["parser_manip"], show=True),
+        # the hold-out set: written by someone who had not seen the templates or the dev set; never tuned on
+        Step("eval holdout", py + ["eval.py", "task=freeform", f"data={data}", *seeded, f"task.dev_set={HOLDOUT}",
+                                   f"task.out_json={res / 'eval_holdout.json'}"], [], ["parser_manip"], show=True),
     ]
     return out
 

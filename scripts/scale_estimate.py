@@ -45,7 +45,7 @@ sys.path.insert(0, str(ROOT))
 from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # noqa: E402
 
 SPLITS = ("train", "val", "gen_test")
-FIXED = ("manip pairs", "parser_manip", "eval freeform")
+FIXED = ("manip pairs", "parser_manip", "eval freeform", "eval holdout")
 DRIVERS = {  # step -> (what scales it, which splits' scenes or questions)
     "generate": ("scenes", SPLITS),
     "features": ("scenes", SPLITS),

@@ -7,7 +7,8 @@ prints per seed and as mean / sample standard deviation / min / max:
 - val: Table 2 (full pipeline) by column, and Overall with GT perception;
 - gen_test: Table 2 Overall and Table 4 by held-out kind (full pipeline, GT perception, GT perception +
   GT tags);
-- the free-form dev set (``eval_freeform.json``): Overall with GT perception and full pipeline;
+- the free-form dev set (``eval_freeform.json``): Overall with GT perception and full pipeline, and the
+  same for the hold-out set (``eval_holdout.json``) where the seed's demo wrote it;
 - the tagger's entity F1 per split, as the evaluation decoded (``tagger_f1`` of ``eval_<split>.json``; for
   an older file without it, the ``final metrics`` line of the seed's ``tagger.log``).
 
@@ -67,8 +68,18 @@ def tagger_f1(seed: int, root: Path = ROOT) -> dict[str, float]:
     return out
 
 
+def _optional(p: Path) -> dict | None:
+    """An evaluation file older demo runs did not write (the free-form hold-out set): None when absent."""
+    if not p.is_file():
+        return None
+    try:
+        return json.loads(p.read_text())
+    except json.JSONDecodeError as e:
+        raise MissingInput(f"{p}: not JSON ({e.msg} at line {e.lineno}); rerun its demo step") from None
+
+
 def metrics(val: dict | None, gen: dict | None, free: dict | None = None,
-            tagger: dict[str, float] | None = None) -> dict[str, float | None]:
+            tagger: dict[str, float] | None = None, holdout: dict | None = None) -> dict[str, float | None]:
     """The numbers one seed contributes, by row label."""
     out: dict[str, float | None] = dict(tagger or {})
     for split, numbers in (("val", val), ("gen_test", gen)):
@@ -88,6 +99,9 @@ def metrics(val: dict | None, gen: dict | None, free: dict | None = None,
     if free is not None:
         out["free-form Overall, GT perception"] = free["overall"].get("gt_perception")
         out["free-form Overall, full pipeline"] = free["overall"].get("full_pipeline")
+    if holdout is not None:
+        out["free-form hold-out Overall, GT perception"] = holdout["overall"].get("gt_perception")
+        out["free-form hold-out Overall, full pipeline"] = holdout["overall"].get("full_pipeline")
     return {k: (None if v is None or (isinstance(v, float) and math.isnan(v)) else float(v)) for k, v in out.items()}
 
 
@@ -141,7 +155,8 @@ def run(argv: list[str], root: Path = ROOT) -> dict:
                 raise ConfigError(f"{p}: numbers of data={d.get('data')}, not data={data}")
             loaded[split] = d
         if any(v is not None for v in loaded.values()):
-            per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root))
+            per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root),
+                                  _optional(result_path(s, "holdout", root)))
     if not per_seed:
         raise MissingInput(f"no seed's evaluation found; run python scripts/demo.py --seed N first ({'; '.join(missing)})")
     rows = summarise(per_seed)

@@ -38,6 +38,7 @@ def test_mean_and_spread_over_the_seeds_found(tmp_path):
     _write(tmp_path, 1, "val", _val(92.0, 99.0))
     _write(tmp_path, 1, "gen_test", {**_gen(60.0, 50.0), "tagger_f1": 91.5})
     _write(tmp_path, 0, "freeform", {"overall": {"gt_perception": 40.0, "full_pipeline": 50.0}})
+    _write(tmp_path, 1, "holdout", {"overall": {"gt_perception": 45.0, "full_pipeline": 55.0}})  # optional file
     (tmp_path / "outputs" / "demo" / "tagger.log").write_text(
         "noise\nfinal metrics: gen_test/f1=0.9455, train/loss=0.07, val/f1=0.9962\n")
     rows = seed_summary.run(["data=mini", "seeds=0,1,2"], root=tmp_path)
@@ -45,6 +46,7 @@ def test_mean_and_spread_over_the_seeds_found(tmp_path):
     assert rows["tagger F1 gen_test"]["per_seed"] == {0: pytest.approx(94.55), 1: 91.5}
     assert rows["tagger F1 val"]["per_seed"] == {0: pytest.approx(99.62), 1: None}
     assert rows["free-form Overall, full pipeline"]["per_seed"] == {0: 50.0, 1: None}
+    assert rows["free-form hold-out Overall, full pipeline"]["per_seed"] == {0: None, 1: 55.0}
     assert rows["val Overall"]["mean"] == pytest.approx(93.0)
     assert rows["val Overall"]["std"] == pytest.approx(2 ** 0.5)  # sample std of 94, 92
     assert rows["gen_test Color"]["min"] == 40.0 and rows["gen_test Color"]["max"] == 50.0
