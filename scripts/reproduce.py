@@ -39,7 +39,10 @@ the table can be computed (the lines above it say what is missing and which opti
   the feature cache's match). Missing checkpoints are trained as for Tables 2 / 4. Not computable here,
   and said so in the output: the OCID-VLG columns (``ocid_vlg_root=<OCID_VLG/OCID_Grasp>``; no OCID-VLG
   model trained on it in nsman yet), gpt-4o, CLIP + SAM and SoM-GPT + SAM (external models).
-  Options: ``retrain``, ``n_questions``, ``models`` (Table 7: nsvqa, nsman), ``ocid_vlg_root``.
+  Options: ``retrain``, ``n_questions``, ``models`` (Table 7: nsvqa, nsman), ``ocid_vlg_root``; Table 8 also
+  ``clip_weights=<local open_clip weights>`` [``clip_model=ViT-B-32``, ``clip_config=<model JSON>``]: the rows
+  "- / CLIP" (parser-free, :mod:`nsman.eval.parser_free`) and "NS-MAN / CLIP" (``eval.py task=parser
+  grounder=clip``) on the ground-truth instance masks in place of SAM's.
 
 ``table=3 data=hots_sim`` (few-shot transfer of the visual grounders, on the HOTS-like stand-in domain of
   ``python scripts/generate_data.py data=hots_sim``): :mod:`nsman.pipelines.table3` fine-tunes the SynHOTS
@@ -138,7 +141,8 @@ ROBOT_OPTIONS = {"trials": "20", "seed": "0", "oracle": "none", "grasp": "cleara
 OPTIONS = {  # per table: its options and their defaults (besides COMMON)
     "2": VQA_OPTIONS, "4": VQA_OPTIONS, "3": {"hots_root": "", "ckpt_dir": "checkpoints/mini", "epochs": "30", "seed": "0",
                                                         "encoder": "efficientnet_lite0", "segmentation": "gt", "n_questions": "", "retrain": "false"}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
-    "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": ""},
+    "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": "",
+          "clip_weights": "", "clip_model": "ViT-B-32", "clip_config": ""},
     "9": {"ocid_vlg_root": ""},
 }
 TABLE_MODELS = {"2": MODELS, "4": MODELS, "7": ("nsvqa", "nsman")}
@@ -474,14 +478,19 @@ def ocid_vlg_notes(root: str) -> list[str]:
             "trained on it (the paper trains NS-MAN / NS-VQA from scratch on OCID-VLG): not computed"]
 
 
-def ref_notes(table: int) -> list[str]:
+def ref_notes(table: int, clip_weights: str = "") -> list[str]:
     if table == 7:
         return ["gpt-4o (8-shot parser): needs an OpenAI-compatible endpoint (network access and a key; neither is "
                 "here); the parser is there: python eval.py task=parser parser=llm parser.base_url=... "
                 "parser.model=gpt-4o parser.k=8 (nsman/models/llm_parser.py)"]
-    return ["CLIP + SAM (alone or as NS-MAN's grounder): needs CLIP weights and SAM's masks (neither downloadable "
-            "here); the grounder is there: python eval.py task=parser grounder=clip grounder.weights=/path/ViT-B-32.pt "
-            "(nsman/models/clip_grounder.py; CLIPBackend.ground for the parser-free row, whose REF loop is not written yet)",
+    clip = ([f"CLIP rows: computed with clip_weights={clip_weights} on the ground-truth instance masks (mask.png) in "
+             "place of SAM's (no SAM weights here): they measure the referring, not the segmentation; the + SAM rows "
+             "need SAM's masks"] if clip_weights else
+            ["CLIP + SAM (alone or as NS-MAN's grounder): needs CLIP weights and SAM's masks (neither downloadable "
+             "here); give local open_clip weights with clip_weights=/path/ViT-B-32.pt [clip_model=ViT-B-32] and the two "
+             "CLIP rows are computed on the ground-truth masks (nsman/eval/parser_free.py for the parser-free row, "
+             "eval.py task=parser grounder=clip for NS-MAN / CLIP)"])
+    return [*clip,
             "SoM-GPT + SAM (alone or as NS-MAN's grounder): needs the gpt-4o API (network and a key) and SAM's masks; "
             "the grounder is there: grounder=som grounder.base_url=... grounder.model=gpt-4o (nsman/models/set_of_marks.py)"]
 
@@ -522,9 +531,36 @@ def ref_rows(table: int, args: dict, times: dict) -> tuple[list[dict], dict[str,
                                             + ("" if table == 7 else f" + {cfg.task.grounders_ckpt}"),
                                             "train_seconds": times.get("nsman", {}).get("wall_seconds"), "values": {}})
             row["values"][split] = clean((out["gt_perception"] if table == 7 else out)["table2"]["REF"])
+    if table == 8 and args.get("clip_weights"):
+        clip_rows(args, rows)
     for r in rows.values():
         r["checkpoint"] = r["checkpoint"].replace(str(ROOT) + "/", "")
     return list(rows.values()), n_ref
+
+
+def clip_rows(args: dict, rows: dict) -> None:
+    """Table 8's CLIP rows on the ground-truth masks: the parser-free CLIP (the crop that best matches the
+    whole question, :mod:`nsman.eval.parser_free`) and NS-MAN's parser with the CLIP grounder
+    (``eval.py task=parser grounder=clip``)."""
+    from nsman.eval.parser import run as run_parser
+    from nsman.eval.parser_free import ref_accuracy
+    from nsman.models.clip_grounder import CLIPBackend
+    from nsman.scene.dataset import load_questions, load_scenes
+
+    data, nq = args["data"], args["n_questions"]
+    w, model, mcfg = args["clip_weights"], args["clip_model"], args["clip_config"] or None
+    backend = CLIPBackend(w, model, model_config=mcfg, dataset_dir=ROOT / "data" / data)
+    alone = rows.setdefault("clip", {"name": "- / CLIP (GT masks)", "checkpoint": w, "train_seconds": None, "values": {}})
+    with_parser = rows.setdefault("nsman_clip", {"name": "NS-MAN / CLIP (GT masks)", "checkpoint": w,
+                                                 "train_seconds": None, "values": {}})
+    for split in ("val", "gen_test"):
+        records = load_questions(ROOT / "data" / data, split)[: int(nq) if nq else None]
+        scenes = load_scenes(ROOT / "data" / data, split, {r["scene_id"] for r in records})
+        alone["values"][split] = clean(ref_accuracy(backend, records, scenes, progress=True)["accuracy"])
+        extra = [f"task.n_questions={nq}"] if nq else []
+        over = [f"grounder.weights={w}", f"grounder.model_name={model}"] + ([f"grounder.model_config={mcfg}"] if mcfg else [])
+        out = run_parser(eval_config(data, split, "task=parser", "grounder=clip", *over, *extra))
+        with_parser["values"][split] = clean(out["table2"]["REF"])
 
 
 def clean(v):
@@ -547,8 +583,10 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
                      f"{NOT_COMPUTED} | {NOT_COMPUTED} | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
     others = (("gpt-4o (8-shot)",) if table == 7 else
               ("- / CLIP + SAM", "- / SoM-GPT + SAM", "NS-MAN / CLIP + SAM", "NS-MAN / SoM-GPT + SAM"))
+    computed = {r["name"].replace(" (GT masks)", " + SAM") for r in rows}
     for name in others:
-        lines.append(f"| {name} | " + " | ".join([NOT_COMPUTED] * 4) + " | - | - |")
+        if name not in computed:
+            lines.append(f"| {name} | " + " | ".join([NOT_COMPUTED] * 4) + " | - | - |")
     lines += ["", f"{NOT_COMPUTED}: not computed here, for want of:", ""] + [f"- {n}" for n in notes]
     paper = PAPER_TABLE7 if table == 7 else PAPER_TABLE8
     lines += ["", f"Paper (Table {table}; reference only, not measured here):", "",
@@ -559,7 +597,7 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
 
 def run_ref_table(table: int, args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
-    notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table)
+    notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table, args.get("clip_weights", ""))
     print_notes(f"Table {table}: not computable here (their cells read {NOT_COMPUTED}):", notes)
     for split in ("val", "gen_test"):
         q = ROOT / "data" / data / "questions" / f"{split}.jsonl"

@@ -248,3 +248,48 @@ def test_table3_on_a_hots_like_dataset_trains_and_scores_seven_rows(curriculum, 
     assert "| GT | - | 100.0 |" in out
     reproduce.main(argv)  # the runs are keyed by their settings: a rerun trains nothing
     assert "$ train.py" not in capsys.readouterr().out
+
+
+def test_table8_clip_rows_on_the_ground_truth_masks(curriculum, tmp_path, monkeypatch, capsys):  # noqa: F811
+    """With clip_weights, Table 8 computes '- / CLIP' (parser-free) and 'NS-MAN / CLIP' on GT masks."""
+    import numpy as np
+    from PIL import Image
+
+    from nsman.data.scene_images import split_of
+    from nsman.scene.dataset import load_scenes, scene_dir
+    from tests.models.test_clip_grounder import MODEL, TINY  # the tiny random open_clip model's config
+
+    open_clip = pytest.importorskip("open_clip", reason="the CLIP grounder needs open_clip_torch")
+    import torch
+
+    cfg = tmp_path / f"{MODEL}.json"
+    cfg.write_text(json.dumps(TINY))
+    open_clip.add_model_config(cfg)
+    torch.manual_seed(0)
+    weights = tmp_path / "tiny_clip.pt"
+    torch.save(open_clip.create_model(MODEL, pretrained=None, pretrained_text=False).state_dict(), weights)
+    root, data, _ = curriculum
+    if not (root / "data" / "mini").exists():
+        (root / "data" / "mini").symlink_to(data, target_is_directory=True)
+    for split in ("val", "gen_test"):  # the tiny dataset has features only: paint an image and its masks
+        for sid, scene in load_scenes(data, split).items():
+            rgb = np.full((48, 16 * max(len(scene), 1), 3), 128, np.uint8)
+            mask = np.zeros(rgb.shape[:2], np.uint8)
+            for k, o in enumerate(scene.objects):
+                rgb[8:40, 16 * k + 2: 16 * k + 14] = (37 * o.id % 255, 91 * o.id % 255, 53 * o.id % 255)
+                mask[8:40, 16 * k + 2: 16 * k + 14] = o.id
+            d = scene_dir(data, split_of(sid), sid)  # where the grounder's image reader looks
+            d.mkdir(parents=True, exist_ok=True)
+            Image.fromarray(rgb).save(d / "rgb.png")
+            Image.fromarray(mask).save(d / "mask.png")
+    monkeypatch.setattr(reproduce, "ROOT", root)
+    reproduce.main(["table=8", f"clip_weights={weights}", f"clip_model={MODEL}", f"clip_config={cfg}", "n_questions=60"])
+    text = capsys.readouterr().out
+    js = json.loads((root / "outputs" / "tables" / "table8_mini.json").read_text())
+    names = [r["name"] for r in js["rows"]]
+    assert names == ["NS-MAN (full pipeline)", "- / CLIP (GT masks)", "NS-MAN / CLIP (GT masks)"]
+    for r in js["rows"]:
+        assert set(r["values"]) == {"val", "gen_test"} and all(v is None or 0.0 <= v <= 100.0 for v in r["values"].values())
+    md = (root / "outputs" / "tables" / "table8_mini.md").read_text().split("Paper (Table 8")[0]  # ours, not the paper's
+    assert "| - / CLIP (GT masks) |" in md and "| - / CLIP + SAM |" not in md and "| - / SoM-GPT + SAM | n/c" in md
+    assert "ground-truth instance masks" in text
