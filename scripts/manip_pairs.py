@@ -1,7 +1,7 @@
 """Manipulation instruction-program pairs on novel robot scenes, for ``python train.py stage=parser_manip``.
 
 ``python scripts/manip_pairs.py data=mini [scenes=50] [per_scene=10] [held_out=20] [seed=1000]
-[held_out_seed=2000] [out_dir=data/<data>/manip] [paraphrase=0.4]``
+[held_out_seed=2000] [out_dir=data/<data>/manip] [paraphrase=0.4] [variety=true]``
 
 Each scene is a fresh layout of the robot trials' sampler (:func:`nsman.robot.env.robot_layout`,
 scattered and crowded alternately, its own seed range, disjoint from the trials'), settled and
@@ -13,6 +13,8 @@ synthetic scenes"). Written:
 - ``<out_dir>/train.jsonl``: the pairs of ``scenes`` scenes (the stage trains on them), ``paraphrase`` of
   them rephrased into everyday frames (:mod:`nsman.questions.paraphrase`; the held-out pairs never are);
 - ``<out_dir>/held_out.jsonl``: the pairs of ``held_out`` further scenes (the stage's ``manip/acc``);
+  with ``variety`` (default) both use the wider phrasings of :func:`~nsman.questions.manipulation.manipulation_records`
+  (objects named by a location, plural heads, where the things go, sorts by relation and unions);
 - ``<out_dir>/meta.json``: the arguments and counts.
 
 Deterministic for the same arguments.
@@ -34,10 +36,11 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 from nsman.checkpoint import ConfigError, exit_on_input_error  # noqa: E402
 
 DEFAULTS = {"data": "mini", "scenes": "50", "per_scene": "10", "held_out": "20", "seed": "1000",
-            "held_out_seed": "2000", "out_dir": None, "paraphrase": "0.4"}
+            "held_out_seed": "2000", "out_dir": None, "paraphrase": "0.4",
+            "variety": "true"}
 
 
-def make_pairs(n_scenes: int, per_scene: int, seed: int, world=None, prefix: str = "manip") -> list[dict]:
+def make_pairs(n_scenes: int, per_scene: int, seed: int, world=None, prefix: str = "manip", variety: bool = False) -> list[dict]:
     """Tagged pick_and_place / sort records on ``n_scenes`` fresh robot layouts (settled and measured);
     a layout with an object off the table is skipped."""
     import numpy as np
@@ -55,7 +58,7 @@ def make_pairs(n_scenes: int, per_scene: int, seed: int, world=None, prefix: str
         gt = w.render(robot_layout(rng, mode, w, f"ft_{seed}_{k:04d}"))
         if not on_table(gt.scene, w.workspace):
             continue
-        recs = manipulation_records(gt.scene, random.Random(int(rng.integers(1 << 31))), per_scene)
+        recs = manipulation_records(gt.scene, random.Random(int(rng.integers(1 << 31))), per_scene, variety=variety)
         out.extend({"id": f"{prefix}_{gt.scene.scene_id}_{j}", **r, "scene_mode": mode} for j, r in enumerate(recs))
     return out
 
@@ -78,6 +81,8 @@ def parse_args(argv: list[str]) -> dict:
         if not args[k].isdigit() or (k in ("scenes", "per_scene") and int(args[k]) < 1):
             kind = "a positive" if k in ("scenes", "per_scene") else "a non-negative"
             raise ConfigError(f"manip_pairs: {k}={args[k]!r}: expected {kind} integer")
+    if args["variety"] not in ("true", "false"):
+        raise ConfigError(f"manip_pairs: variety={args['variety']!r}: expected true or false")
     try:
         share = float(args["paraphrase"])
     except ValueError:
@@ -96,11 +101,12 @@ def main(argv: list[str] | None = None) -> int:
     from nsman.robot.world import RobotConfig, RobotWorld
 
     w = RobotWorld(RobotConfig(shadows=False))
-    train = make_pairs(int(args["scenes"]), int(args["per_scene"]), int(args["seed"]), w, "manip_train")
+    variety = args["variety"] == "true"
+    train = make_pairs(int(args["scenes"]), int(args["per_scene"]), int(args["seed"]), w, "manip_train", variety)
     from nsman.questions.paraphrase import paraphrase_records, stream
 
     train = paraphrase_records(train, float(args["paraphrase"]), stream(int(args["seed"]), "manip_train"))
-    held = make_pairs(int(args["held_out"]), int(args["per_scene"]), int(args["held_out_seed"]), w, "manip_held_out")
+    held = make_pairs(int(args["held_out"]), int(args["per_scene"]), int(args["held_out_seed"]), w, "manip_held_out", variety)
     _write_jsonl(out / "train.jsonl", train)
     _write_jsonl(out / "held_out.jsonl", held)
     meta = {"command": "python scripts/manip_pairs.py " + " ".join(f"{k}={v}" for k, v in args.items() if v is not None),

@@ -159,7 +159,27 @@ def describe_relational(scene: SceneGraph, oid: int, rng: random.Random) -> Expr
     return None
 
 
-def _ref(scene, oid, query, rng):
+def describe_location(scene: SceneGraph, oid: int, rng: random.Random) -> Expr | None:
+    """``oid`` named by a location over the whole scene ("the leftmost object", "the biggest thing"), if one
+    names it: ``scene locate[L]``."""
+    from nsman.domain.spatial import LOCATIONS
+
+    locs = list(LOCATIONS)
+    rng.shuffle(locs)
+    for loc in locs:
+        steps = ["scene", f"locate[{loc}]"]
+        r = execute(" ".join(steps), scene, trace=False)
+        if r.ok and r.answer == oid:
+            head = ("object", "thing", "item")[rng.randrange(3)]
+            return Expr(steps, Expr.concept("location", loc, 1, rng) + Expr.words(head))
+    return None
+
+
+def _ref(scene, oid, query, rng, variety: bool = False):
+    if variety and query == "simple" and rng.random() < 0.3:
+        by_location = describe_location(scene, oid, rng)
+        if by_location is not None:
+            return by_location
     return describe_unique(scene, oid, rng) if query == "simple" else describe_relational(scene, oid, rng)
 
 
@@ -173,8 +193,11 @@ SORT_COMPLEX = (("put away everything of the same {attr} as the", ""),
                 ("clear away every object that has the same {attr} as the", ""))
 
 
-def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str, feasible=None) -> Instruction | None:
-    """``feasible(a_id, b_id, rel) -> bool``: the trial's check that a free spot exists (on GT boxes)."""
+def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str, feasible=None,
+                               variety: bool = False) -> Instruction | None:
+    """``feasible(a_id, b_id, rel) -> bool``: the trial's check that a free spot exists (on GT boxes).
+    ``variety`` (training pairs only; the trials' instructions stay as they were): either object may also be
+    named by a location ("move the smallest thing behind the biggest object")."""
     objs = [o for o in scene.objects if graspable(o)]
     rng.shuffle(objs)
     for a in objs:
@@ -188,7 +211,7 @@ def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str
                     continue  # already true: nothing to do
                 if feasible is not None and not feasible(a.id, b.id, rel):
                     continue
-                ra, rb = _ref(scene, a.id, query, rng), describe_unique(scene, b.id, rng)
+                ra, rb = _ref(scene, a.id, query, rng, variety), _ref(scene, b.id, "simple", rng, variety)
                 if ra is None or rb is None:
                     continue
                 steps = ra.steps + rb.steps + [f"pick_and_place[{rel}]"]
@@ -207,16 +230,100 @@ def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str
     return None
 
 
-def sort_instruction(scene: SceneGraph, rng: random.Random, query: str, max_set: int = 3) -> Instruction | None:
-    """Sets of 2..max_set objects first, else a single one."""
-    for min_set in (2, 1):
-        ins = _sort_instruction(scene, rng, query, min_set, max_set)
+# training-pair phrasings of a sort (``variety``): plural heads, where the things go, relations, unions
+SORT_PLURAL = ("put away the", "gather up the", "collect all the", "clear away the", "tidy up the", "pack away the")
+SORT_INTO = ("into the container", "in the container", "into the box", "in the bin", "into the basket")
+SORT_RELATIONAL = (("put away everything", ""), ("clear away all the things", ""), ("tidy up the objects", ""),
+                   ("collect every object", ""))
+
+
+def sort_instruction(scene: SceneGraph, rng: random.Random, query: str, max_set: int = 3,
+                     variety: bool = False) -> Instruction | None:
+    """Sets of 2..max_set objects first, else a single one. ``variety`` (training pairs only; the trials'
+    instructions stay as they were): plural category heads ("gather up the mugs"), where the things go
+    ("... into the box"), and, for complex queries, also every object in a relation to an anchor ("put away
+    everything left of the mug") or the union of two categories ("put away the pens and the markers")."""
+    if variety and query == "complex" and rng.random() < 0.5:
+        ins = _sort_relational(scene, rng, max_set) if rng.random() < 0.6 else _sort_union(scene, rng, max_set)
         if ins is not None:
-            return ins
+            return _sort_into(ins, rng)
+    for min_set in (2, 1):
+        ins = _sort_instruction(scene, rng, query, min_set, max_set, variety)
+        if ins is not None:
+            return _sort_into(ins, rng) if variety else ins
     return None
 
 
-def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set: int, max_set: int) -> Instruction | None:
+def _sort_into(ins: Instruction, rng: random.Random) -> Instruction:
+    """The instruction with, sometimes, where the things go ("... into the container"; all O words)."""
+    if rng.random() >= 0.3:
+        return ins
+    rec = dict(ins.record)
+    extra = SORT_INTO[rng.randrange(len(SORT_INTO))].split()
+    words, tags = rec["words"][:-1] + extra + ["."], rec["tags"][:-1] + ["O"] * len(extra) + ["O"]
+    text = " ".join(words[:-1])
+    rec.update(words=words, tags=tags, question=text[0].upper() + text[1:] + ".")
+    return Instruction(rec["question"], ins.program, ins.action, ins.query, ins.family, rec)
+
+
+def _sort_members_ok(members, max_set: int) -> bool:
+    return 1 <= len(members) <= max_set and all(graspable(o) for o in members)
+
+
+def _sort_relational(scene: SceneGraph, rng: random.Random, max_set: int) -> Instruction | None:
+    """Every object in a relation to a uniquely named anchor: ``<anchor> relate[R] sort``."""
+    anchors = list(scene.objects)
+    rng.shuffle(anchors)
+    rels = list(PLACE_RELATIONS)
+    for anchor in anchors:
+        rb = describe_unique(scene, anchor.id, rng)
+        if rb is None:
+            continue
+        rng.shuffle(rels)
+        for rel in rels:
+            steps = rb.steps + [f"relate[{rel}]", "sort"]
+            r = execute(" ".join(steps), scene, trace=False)
+            if not r.ok:
+                continue
+            want = r.answer_json()
+            members = [o for o in scene.objects if o.id in set(want.get("targets") or ())]
+            if not _sort_members_ok(members, max_set):
+                continue
+            pre, post = SORT_RELATIONAL[rng.randrange(len(SORT_RELATIONAL))]
+            toks = (Expr.words(pre) + Expr.concept("relation", rel, len(rb.steps), rng) + Expr.words("the")
+                    + rb.toks + (Expr.words(post) if post else []))
+            rec = record_of(steps, toks, "sort")
+            return Instruction(rec["question"], rec["program"], want, query_kind(rec["program"]), "sort", rec)
+    return None
+
+
+def _sort_union(scene: SceneGraph, rng: random.Random, max_set: int) -> Instruction | None:
+    """The objects of two categories: ``scene filter_category[A] scene filter_category[B] or sort``."""
+    from nsman.questions.text import pluralise
+
+    cats = sorted({o.category for o in scene.objects})
+    rng.shuffle(cats)
+    for i, a in enumerate(cats):
+        for b in cats[i + 1:]:
+            members = [o for o in scene.objects if o.category in (a, b)]
+            if not 2 <= len(members) <= max_set or not all(graspable(o) for o in members):
+                continue
+            steps = ["scene", f"filter_category[{a}]", "scene", f"filter_category[{b}]", "or", "sort"]
+            want = _run(" ".join(steps), scene)
+            if want is None:
+                continue
+            ta, tb = Expr.concept("category", a, 1, rng), Expr.concept("category", b, 3, rng)
+            ta[-1] = (pluralise(ta[-1][0]), *ta[-1][1:])
+            tb[-1] = (pluralise(tb[-1][0]), *tb[-1][1:])
+            pre = SORT_PLURAL[rng.randrange(len(SORT_PLURAL))]
+            toks = Expr.words(pre) + ta + Expr.words("and the") + tb
+            rec = record_of(steps, toks, "sort")
+            return Instruction(rec["question"], rec["program"], want, query_kind(rec["program"]), "sort", rec)
+    return None
+
+
+def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set: int, max_set: int,
+                      variety: bool = False) -> Instruction | None:
     order = list(scene.objects)
     rng.shuffle(order)
     for attr in rng.sample(["color", "material", "category"], 3):
@@ -229,10 +336,18 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
             if query == "simple":
                 steps = ["scene", f"filter_{attr}[{ref.attribute(attr)}]", "sort"]
                 pre, post = SORT_SIMPLE[rng.randrange(len(SORT_SIMPLE))]
-                if attr == "category":  # "put away every mug"
+                plural = variety and attr == "category" and rng.random() < 0.6
+                if plural:  # "gather up the mugs"
+                    pre, post = SORT_PLURAL[rng.randrange(len(SORT_PLURAL))], ""
+                elif attr == "category":  # "put away every mug"
                     pre = " ".join(pre.split()[:2]) + " every"
                     post = ""
-                toks = Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng) + (Expr.words(post) if post else [])
+                phrase = Expr.concept(attr, ref.attribute(attr), 1, rng)
+                if plural:
+                    from nsman.questions.text import pluralise
+
+                    phrase[-1] = (pluralise(phrase[-1][0]), *phrase[-1][1:])
+                toks = Expr.words(pre) + phrase + (Expr.words(post) if post else [])
             else:
                 rb = describe_unique(scene, ref.id, rng)
                 if rb is None:
@@ -279,9 +394,10 @@ class _NoBalance:
 MANIPULATION_TASKS = ("pick_and_place", "sort")
 
 
-def manipulation_records(scene: SceneGraph, rng: random.Random, per_scene: int) -> list[dict]:
+def manipulation_records(scene: SceneGraph, rng: random.Random, per_scene: int, variety: bool = False) -> list[dict]:
     """Up to ``per_scene`` distinct tagged pick_and_place / sort records on one settled scene,
-    alternating task and query kind (simple, complex); each has ``scene_id`` and ``query``."""
+    alternating task and query kind (simple, complex); each has ``scene_id`` and ``query``. ``variety``:
+    the training pairs' wider phrasings (:func:`pick_and_place_instruction`, :func:`sort_instruction`)."""
     out: list[dict] = []
     seen: set[str] = set()
     for j in range(per_scene * 3):
@@ -289,7 +405,7 @@ def manipulation_records(scene: SceneGraph, rng: random.Random, per_scene: int) 
             break
         task, query = MANIPULATION_TASKS[j % 2], ("simple", "complex")[(j // 2) % 2]
         make = pick_and_place_instruction if task == "pick_and_place" else sort_instruction
-        i = make(scene, rng, query)
+        i = make(scene, rng, query, variety=True) if variety else make(scene, rng, query)
         if i is None or i.text in seen:
             continue
         seen.add(i.text)

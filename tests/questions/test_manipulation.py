@@ -56,3 +56,32 @@ def test_ungraspable_objects_are_never_targets(monkeypatch):
     monkeypatch.setattr(ins, "graspable", lambda o: False)
     scene = next(iter(sampled_scenes(1, "train", seed=3)))
     assert ins.manipulation_records(scene, random.Random(0), 10) == []
+
+
+def test_variety_phrasings_are_tagged_consistently_and_leave_the_default_alone(scenes):
+    """Training pairs' wider phrasings: locations, plural heads, containers, relational and union sorts;
+    without ``variety`` the generators give exactly what they gave before (the robot trials' instructions)."""
+    from nsman.models.lit_parser import example_of
+
+    texts, programs = [], []
+    for scene in scenes:
+        for seed in range(4):
+            for query in ("simple", "complex"):
+                for make in (ins.pick_and_place_instruction, ins.sort_instruction):
+                    a, b = make(scene, random.Random(seed), query), make(scene, random.Random(seed), query)
+                    assert (a is None) == (b is None) and (a is None or a.record == b.record)  # deterministic
+                    i = make(scene, random.Random(seed), query, variety=True)
+                    if i is None:
+                        continue
+                    rec = i.record
+                    assert tuple(rec["program_abstract"]) == example_of(rec).target
+                    for s, _e, _kind, value, step in rec["args"]:
+                        assert rec["tags"][s].startswith("B-") and value in rec["program_tokens"][step]
+                    assert execute(i.program, scene, trace=False).answer_json() == i.action
+                    assert ins.query_kind(i.program) == i.query
+                    texts.append(i.text.lower())
+                    programs.append(i.program)
+    assert any("locate[" in p and "pick_and_place" in p for p in programs)  # "move the smallest thing ..."
+    assert any(" or sort" in p for p in programs) and any("relate[" in p and p.endswith("sort") for p in programs)
+    assert any(t.endswith(("container.", "box.", "bin.", "basket.")) for t in texts)
+    assert any(t.startswith(ins.SORT_PLURAL) for t in texts)
