@@ -25,6 +25,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     os.environ.setdefault("HF_HUB_OFFLINE", "1")  # the text encoder's weights ship in a package; nothing is downloaded
     os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")
+    os.environ.setdefault("MUJOCO_GL", "egl")  # the robot table renders off-screen
     import torch
 
     torch.set_num_threads(max(1, args.threads))

@@ -4,7 +4,10 @@ Left: a dataset scene (split + scene id) or an uploaded RGB + depth pair, and it
 the query (typed, or one of the dataset's questions about the scene), the "GT perception" toggle,
 then the answer or the explained failure (when the dialogue asks back, a reply box: its answer repairs
 the program, Fig. 11), the concept tags and the program. Below: one image per
-executed step with the objects it outputs masked and boxed (Fig. 12), and the full text trace.
+executed step with the objects it outputs masked and boxed (Fig. 12), and the full text trace. A third
+scene source is the robot's simulated table (a seed, scattered / crowded): an action asked there gets a
+"Run on the robot" button (``#robot-run``) that executes it and shows the trial video (``#robot-video``)
+and the outcome (``#robot-outcome``).
 
 Every handler returns what the page shows; a problem is a message in the page (``#answer``,
 ``#scene-message``), never a traceback (the console gets that). Element ids (``#query``, ``#run``,
@@ -20,7 +23,7 @@ os.environ.setdefault("GRADIO_ANALYTICS_ENABLED", "False")  # local only: no tel
 
 import gradio as gr  # noqa: E402
 
-from nsman.app.reasoning import Reasoner, Scene, View, _log, _say  # noqa: E402
+from nsman.app.reasoning import GT_BACKEND, ROBOT_MODES, Reasoner, Scene, View, _log, _say  # noqa: E402
 from nsman.eval.trace_figure import TAG_COLOURS  # noqa: E402
 
 TITLE = "NS-MAN: language-guided reasoning, step by step"
@@ -63,9 +66,11 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         except Exception as e:  # noqa: BLE001 - shown in the page
             if not isinstance(e, (OSError, ValueError)):
                 _log(e)
-            return None, None, f"⚠ {_say(e)}", gr.update(choices=[], value=None), None, gr.update(visible=False)
+            return (None, None, f"⚠ {_say(e)}", gr.update(choices=[], value=None), None, gr.update(visible=False),
+                    *no_robot)
         qs = reasoner.questions(split, sid)
-        return scene, scene.rgb, _scene_line(scene), gr.update(choices=qs, value=None), None, gr.update(visible=False)
+        return (scene, scene.rgb, _scene_line(scene), gr.update(choices=qs, value=None), None, gr.update(visible=False),
+                *no_robot)
 
     def load_upload(rgb_path: str | None, depth_path: str | None):
         try:
@@ -73,8 +78,24 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         except Exception as e:  # noqa: BLE001 - shown in the page
             if not isinstance(e, (OSError, ValueError)):
                 _log(e)
-            return gr.skip(), gr.skip(), f"⚠ the uploaded images: {_say(e)}", gr.skip(), gr.skip(), gr.skip()
-        return scene, scene.rgb, _scene_line(scene), gr.update(choices=[], value=None), None, gr.update(visible=False)
+            return (gr.skip(), gr.skip(), f"⚠ the uploaded images: {_say(e)}", *[gr.skip()] * 7)
+        return (scene, scene.rgb, _scene_line(scene), gr.update(choices=[], value=None), None, gr.update(visible=False),
+                *no_robot)
+
+    def load_robot(seed, mode: str | None):
+        try:
+            scene = reasoner.robot_scene(seed, mode or "scattered")
+        except Exception as e:  # noqa: BLE001 - shown in the page
+            if not isinstance(e, (OSError, ValueError)):
+                _log(e)
+            return (gr.skip(), gr.skip(), f"⚠ the robot table: {_say(e)}", *[gr.skip()] * 7)
+        line = _scene_line(scene) + " (the robot's camera; ids = its detections)"
+        return scene, scene.rgb, line, gr.update(choices=[], value=None), None, gr.update(visible=False), *no_robot
+
+    def run_robot(scene: Scene | None, pending):
+        action, text, prog = pending if pending else (None, "", "")
+        out = reasoner.run_on_robot(scene, action, text, prog)
+        return out.video, out.message + (f" ({out.frames} frames)" if out.video else "")
 
     def change_split(split: str | None):
         ids = reasoner.scene_ids(split) if split else []
@@ -84,14 +105,15 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         steps = [img for img, _ in view.steps]  # each image carries its step and value (a caption would cover them)
         if words is None:
             words = [(w + " ", TAG_NAMES.get(k, k) if k else None) for w, k in view.highlighted]
+        pending = (view.action, view.query, view.program) if view.action is not None else None
         return (_answer_markdown(view), words, view.program, steps, view.trace, view.dialogue,
-                gr.update(visible=view.dialogue is not None), "")
+                gr.update(visible=view.dialogue is not None), "", pending, gr.update(visible=pending is not None))
 
     def run(scene: Scene | None, text: str, gt: bool):
         return show(reasoner.ask(scene, text, gt))
 
     def answer_back(scene: Scene | None, dialogue, text: str, gt: bool):
-        backend = "GT perception (symbolic backend on scene.json)" if gt else "neural grounders"
+        backend = GT_BACKEND if gt else "neural grounders"
         return show(reasoner.reply(scene, dialogue, text, backend), words=gr.skip())
 
     with gr.Blocks(title="NS-MAN demo") as demo:
@@ -99,6 +121,7 @@ def build(reasoner: Reasoner) -> gr.Blocks:
         gr.Markdown(reasoner.status + (f"\n\n{no_data}" if no_data else ""), elem_id="status")
         scene_state = gr.State(None)
         dialogue_state = gr.State(None)  # the repair dialogue while it waits for the user's answer
+        action_state = gr.State(None)  # (ActionRequest, instruction, program) the robot can run
         with gr.Row():
             with gr.Column(scale=2):
                 with gr.Row():
@@ -113,6 +136,14 @@ def build(reasoner: Reasoner) -> gr.Blocks:
                         depth_file = gr.File(label="depth (16-bit PNG, mm)", file_types=[".png"], type="filepath",
                                              elem_id="depth-file")
                     use_upload = gr.Button("perceive these images", elem_id="use-upload")
+                with gr.Accordion("... or the robot's own simulated table (actions run there, with a video)", open=False):
+                    with gr.Row():
+                        robot_seed = gr.Number(value=0, precision=0, minimum=0, label="seed", elem_id="robot-seed")
+                        robot_mode = gr.Radio(list(ROBOT_MODES), value=ROBOT_MODES[0], label="table",
+                                              elem_id="robot-mode")
+                    use_robot = gr.Button("reset and perceive the robot table", elem_id="use-robot")
+                    gr.Markdown("GT perception there uses the simulator's ground-truth scene graph (ids are its "
+                                "objects'; an action's targets are mapped to the robot's detections).")
             with gr.Column(scale=3):
                 query = gr.Textbox(label="question or instruction", elem_id="query", lines=1, max_lines=3,
                                    placeholder="e.g. How many cups are to the left of the pepsi?  /  Pick up the red mug.")
@@ -130,18 +161,28 @@ def build(reasoner: Reasoner) -> gr.Blocks:
                 tags = gr.HighlightedText(label="concept tags (IOB tagger)", elem_id="tags", show_legend=True,
                                           color_map={TAG_NAMES[k]: v for k, v in TAG_COLOURS.items() if k})
                 program = gr.Textbox(label="program", elem_id="program", interactive=False, lines=2)
+                with gr.Column(visible=False) as robot_col:
+                    robot_go = gr.Button("Run on the robot", variant="secondary", elem_id="robot-run")
+                robot_outcome = gr.Markdown(elem_id="robot-outcome")
+                robot_video = gr.Image(label="the robot's trial (simulated)", type="filepath", interactive=False,
+                                       elem_id="robot-video", buttons=[])
         steps = gr.Gallery(label="executed steps: the objects each step outputs", elem_id="steps", columns=4,
                            object_fit="contain", height="auto", format="png", allow_preview=True)
         with gr.Accordion("full trace", open=False):
             trace = gr.Code(label="trace", elem_id="trace", language=None, interactive=False)
 
-        scene_out = [scene_state, image, scene_msg, examples, dialogue_state, reply_row]  # a new scene ends a dialogue
+        no_robot = (None, gr.update(visible=False), None, "")  # a new scene: no action pending, no video
+        # a new scene ends a dialogue and a pending action
+        scene_out = [scene_state, image, scene_msg, examples, dialogue_state, reply_row,
+                     action_state, robot_col, robot_video, robot_outcome]
         split.change(change_split, split, sid)
         sid.change(load_dataset_scene, [split, sid], scene_out)
         demo.load(load_dataset_scene, [split, sid], scene_out)
         use_upload.click(load_upload, [rgb_file, depth_file], scene_out)
+        use_robot.click(load_robot, [robot_seed, robot_mode], scene_out)
+        robot_go.click(run_robot, [scene_state, action_state], [robot_video, robot_outcome])
         examples.input(lambda q: q or gr.skip(), examples, query)
-        outputs = [answer, tags, program, steps, trace, dialogue_state, reply_row, reply]
+        outputs = [answer, tags, program, steps, trace, dialogue_state, reply_row, reply, action_state, robot_col]
         for event in (go.click, query.submit):
             event(run, [scene_state, query, gt], outputs)
         for event in (reply_go.click, reply.submit):

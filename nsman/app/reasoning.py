@@ -12,6 +12,14 @@ grounders -> :class:`~nsman.models.neural_backend.NeuralBackend`) into the one i
 - GT perception: the :class:`~nsman.dsl.SymbolicBackend` on the scene's ground-truth scene graph
   (``scene.json``), the same program executed on labels instead of grounders.
 
+A third source is the robot's own simulated table (:meth:`Reasoner.robot_scene`: a seed and scattered /
+crowded): one :class:`~nsman.robot.env.TabletopEnv` (created once, with the grounders' encoder config, as
+:func:`nsman.robot.trials.load_model` builds it) is reset and perceives its RGB-D through its SceneEncoder;
+queries run on that PerceivedScene (GT perception: on the simulator's ground-truth scene graph, an
+action's targets mapped to the matched detections). An action there is runnable:
+:meth:`Reasoner.run_on_robot` executes it with a :class:`~nsman.robot.video.VideoRecorder` on the
+controller's step hook and writes the trial video (GIF) to a temporary folder.
+
 A query gives a :class:`View`: the words and their concept tags, the program, one image per executed
 step with the objects it outputs drawn over the RGB image (masks and boxes, colour-coded as the
 paper's Fig. 12, :func:`nsman.eval.trace_figure.trace_panels`), and the answer or the explained failure
@@ -42,8 +50,11 @@ from nsman.scene.graph import SceneGraph, Workspace
 REPO = Path(__file__).resolve().parents[2]
 PARSERS = ("reinforce", "parser", "parser_manip")  # parser checkpoints, in the order the app prefers them
 STEP_WIDTH = 480  # step images are drawn at this width (the mini scenes are 320 x 240)
-ROBOT_NOTE = ("The robot carries actions out on its own simulated table: `python scripts/interact.py` runs an "
-              "instruction live and `python scripts/robot_trials.py` writes trial videos.")
+ROBOT_NOTE = ("The robot runs on robot-table scenes only: pick the **robot table** source (a seed, scattered / "
+              "crowded), ask there, and press \"Run on the robot\" for the trial video.")
+ROBOT_RUN_NOTE = "The robot can carry this out on its table: press \"Run on the robot\" for the trial video."
+ROBOT_MODES = ("scattered", "crowded")
+GT_BACKEND = "GT perception (symbolic backend on scene.json)"
 
 
 def _say(e: BaseException) -> str:
@@ -68,6 +79,7 @@ class Scene:
     neural_error: str | None = None  # why there is none
     camera: Any = None  # projects 3D boxes of detections without a mask
     workspace: Workspace = field(default_factory=Workspace)
+    robot: RobotTable | None = None  # a robot-table scene: what the robot perceived (and the simulator's ground truth)
 
     @property
     def names(self) -> dict[int, str]:
@@ -77,6 +89,28 @@ class Scene:
     def caption(self) -> str:
         n = len(self.gt) if self.gt is not None else len(self.neural) if self.neural is not None else 0
         return f"{self.key}: {n} objects"
+
+
+@dataclass
+class RobotTable:
+    """A robot-table scene's robot side: the detections the robot acts on and the simulator's ground truth."""
+
+    seed: int
+    mode: str  # scattered | crowded
+    perceived: Any  # the PerceivedScene (ids 1..N) that TabletopEnv.execute takes
+    gt_to_det: dict[int, int]  # ground-truth id -> matched detection id (mask IoU >= 0.3)
+    gt_view: Scene | None = None  # the same image with the ground-truth mask and scene graph (GT perception)
+
+
+@dataclass
+class RobotRun:
+    """What a run on the robot gave: the outcome line and the trial video."""
+
+    ok: bool
+    message: str
+    video: str | None = None  # path of the GIF
+    frames: int = 0
+    seconds: float = 0.0  # wall-clock
 
 
 @dataclass
@@ -94,6 +128,8 @@ class View:
     backend: str = ""
     note: str = ""  # e.g. what an action needs for a robot video
     dialogue: Any = None  # the repair Dialogue when the message is a question back (answer it with Reasoner.reply)
+    action: Any = None  # an ActionRequest in the robot's detection ids: runnable with Reasoner.run_on_robot
+    query: str = ""  # the instruction (the video's caption)
 
     @property
     def highlighted(self) -> list[tuple[str, str | None]]:
@@ -128,6 +164,9 @@ class Reasoner:
         self.feature_source: tuple[str, str] | None = None
         self._caches: dict[str, Any] = {}
         self._encoder = None
+        self._env = None  # the robot's TabletopEnv, created on the first robot-table scene
+        self._env_at: tuple[int, str] | None = None  # the (seed, mode) the env's table shows untouched, else None
+        self._robot_thread = None  # the env's one thread: its EGL context is current on the thread that made it
         self._load()
 
     # ------------------------------------------------------------------ loading
@@ -293,10 +332,141 @@ class Reasoner:
             scene.neural_error = "no object found on the table (depth segmentation found nothing)"
         return scene
 
+    # ------------------------------------------------------------------ the robot's table
+    def _on_robot_thread(self, fn, *args):
+        """``fn(*args)`` on the robot's own thread (the page's handlers run on a pool of threads, and MuJoCo's
+        EGL context works only on the thread that created it)."""
+        import threading
+
+        if self._robot_thread is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._robot_thread = ThreadPoolExecutor(1, thread_name_prefix="nsman-robot")
+        if threading.current_thread().name.startswith("nsman-robot"):
+            return fn(*args)
+        return self._robot_thread.submit(fn, *args).result()
+
+    def _robot_env(self):
+        """The one TabletopEnv, created on first use with the grounders' encoder config (as the robot's)."""
+        if self._env is None:
+            from nsman.robot.env import TabletopEnv
+            from nsman.robot.trials import ENCODER_CFG
+
+            enc, seg = self.feature_source or ("none", "depth")
+            if enc == "synthetic":  # synthetic features cannot be computed from pixels: geometry only
+                enc = "none"
+            cfg = {**ENCODER_CFG, "encoder": {"name": enc, "bf16": True},
+                   "segmentation": {"name": "depth" if seg == "gt" else seg}}
+            self._env = TabletopEnv(encoder_cfg=cfg)
+        return self._env
+
+    def _reset_table(self, seed: int, mode: str):
+        """Reset the robot's table to (seed, mode) and perceive it: (perceived, rgb, env)."""
+        env = self._robot_env()
+        env.reset(seed=seed, options={"scene": mode, "work_pose": False})
+        perceived, rgb, _ = env.perceive(scene_id=f"robot/{mode}_{seed}")
+        self._env_at = (seed, mode)
+        return perceived, rgb, env
+
+    def robot_scene(self, seed: int | float | str | None, mode: str = "scattered") -> Scene:
+        """The robot's table for ``seed`` / ``mode``, reset and perceived by the robot. Raises ValueError."""
+
+        try:
+            seed = int(seed)  # type: ignore[arg-type]
+        except (TypeError, ValueError):
+            raise ValueError(f"the robot table's seed must be a whole number, got {seed!r}") from None
+        if seed < 0:
+            raise ValueError(f"the robot table's seed must be >= 0, got {seed}")
+        if mode not in ROBOT_MODES:
+            raise ValueError(f"the robot table is {' or '.join(ROBOT_MODES)}, not {mode!r}")
+        return self._on_robot_thread(self._robot_scene, seed, mode)
+
+    def _robot_scene(self, seed: int, mode: str) -> Scene:
+        from nsman.robot.trials import detection_to_gt
+
+        perceived, rgb, env = self._reset_table(seed, mode)
+        labels = np.zeros(rgb.shape[:2], np.uint8)
+        for o, m in zip(perceived.objects, perceived.masks):
+            labels[m] = o.id
+        key = f"robot/{mode}_{seed}"
+        cam, ws = env.world.camera, env.world.workspace
+        gt = env.gt
+        d2g = detection_to_gt(perceived, gt.mask, gt.scene.ids)
+        robot = RobotTable(seed, mode, perceived, {g: d for d, g in d2g.items()},
+                           Scene(key, rgb, gt.mask, gt.scene, camera=cam, workspace=ws))
+        scene = Scene(key, rgb, labels, None, camera=cam, workspace=ws, robot=robot)
+        if self.model is None:
+            scene.neural_error = self.grounders_error or self.parser_error
+        elif self.feature_source[0] == "synthetic":
+            enc, seg = self.feature_source
+            scene.neural_error = (f"these grounders read synthetic features ({enc}-{seg}): the robot's camera image needs "
+                                  "grounders trained on a real encoder (make demo); GT perception works")
+        elif not len(perceived):
+            scene.neural_error = "the robot detected no object on its table"
+        else:
+            scene.neural = perceived
+        return scene
+
+    def run_on_robot(self, scene: Scene | None, action, text: str = "", program: str = "",
+                     out_dir: str | Path | None = None) -> RobotRun:
+        """Execute ``action`` (an ActionRequest in the robot's detection ids) on ``scene``'s robot table with a
+        VideoRecorder on the controller's step hook; the GIF goes to ``out_dir`` (a new temporary folder by
+        default). Never raises."""
+        try:
+            return self._on_robot_thread(self._run_on_robot, scene, action, text, program, out_dir)
+        except Exception as e:  # noqa: BLE001 - the page shows a message, the console the traceback
+            _log(e)
+            self._env_at = None
+            return RobotRun(False, f"⚠ internal error on the robot: {_say(e)}")
+
+    def _run_on_robot(self, scene, action, text, program, out_dir) -> RobotRun:
+        import tempfile
+        import time
+        from types import SimpleNamespace
+
+        from nsman.robot.video import VideoRecorder
+
+        if scene is None or scene.robot is None:
+            return RobotRun(False, "⚠ " + ROBOT_NOTE)
+        if action is None or getattr(action, "action", None) not in ("grasp", "pick_and_place", "sort"):
+            return RobotRun(False, "⚠ no action to run: ask for one first (pick up / put ... / sort ...)")
+        t0 = time.time()
+        rt = scene.robot
+        perceived, env = rt.perceived, self._robot_env()
+        if self._env_at != (rt.seed, rt.mode):  # the table was acted on or another one loaded: the same table again
+            again, _, env = self._reset_table(rt.seed, rt.mode)
+            if len(again) != len(perceived):
+                return RobotRun(False, f"⚠ the robot table {scene.key} perceived differently after a reset: load it again")
+            perceived = again
+            rt.perceived = again
+        self._env_at = None  # the run moves objects
+        rec = VideoRecorder()
+        caption = SimpleNamespace(text=text or str(action.to_json()))
+        rec.still(scene.rgb, caption.text, program, "the robot's view (perceived)", n=5)
+        env.controller.on_step = lambda: rec(env.world, env.skills, caption, program)
+        sim0 = env.controller.sim_time
+        try:
+            out = env.execute(action, perceived)
+        finally:
+            env.controller.on_step = None
+        ok = bool(out.ok)
+        end = f"done: {'success' if ok else 'failed at ' + out.stage}"
+        rec.still(env.world.frame(rec.camera), caption.text, program, end, n=8)
+        folder = Path(out_dir) if out_dir is not None else Path(tempfile.mkdtemp(prefix="nsman-app-robot-"))
+        path = rec.save(folder / f"{rt.mode}_{rt.seed}_{action.action}_{int(time.time() * 1000) % 10**8}.gif")
+        wall = time.time() - t0
+        sim = env.controller.sim_time - sim0
+        what = f"{action.action}({', '.join(str(t) for t in action.targets)}{', ' + action.relation if action.relation else ''})"
+        if ok:
+            msg = f"✓ success: {what} on {scene.key} ({sim:.1f} s simulated, {wall:.1f} s here)"
+        else:
+            msg = f"✗ the robot failed: {what} stopped at **{out.stage}**" + (f": {out.message}" if out.message else "")
+        return RobotRun(ok, msg, str(path), len(rec.frames), wall)
+
     # ------------------------------------------------------------------ answering
     def ask(self, scene: Scene | None, text: str, gt_perception: bool = False) -> View:
         """Parse and execute ``text`` on ``scene``; never raises."""
-        backend = "GT perception (symbolic backend on scene.json)" if gt_perception else "neural grounders"
+        backend = GT_BACKEND if gt_perception else "neural grounders"
         try:
             return self._ask(scene, text, gt_perception, backend)
         except Exception as e:  # noqa: BLE001 - the page shows a message, the console the traceback
@@ -312,6 +482,11 @@ class Reasoner:
             return message_view("⚠ pick a scene (or drop in RGB + depth PNGs) first", backend)
         if not (text or "").strip():
             return message_view("⚠ type a question or an instruction first", backend)
+        robot = scene.robot
+        if gt_perception and robot is not None:
+            if robot.gt_view is None:
+                return message_view("⚠ no ground-truth scene graph of this robot table", backend)
+            scene = robot.gt_view  # the simulator's ground truth: its mask draws the steps, its graph names objects
         if gt_perception:
             if scene.gt is None:
                 return message_view("⚠ GT perception needs a dataset scene (its scene.json); an uploaded image has "
@@ -332,7 +507,8 @@ class Reasoner:
         if r.ok:
             view.message = _answer_line(r, scene.names)
             if r.kind == "action":
-                view.note = ROBOT_NOTE
+                view.note, view.action = _robot_action(robot, r.action, gt_perception)
+                view.query = text.strip()
             return view
         # the explained failure: what the repair dialogue says back (Fig. 11)
         dialogue = Dialogue(model, where)
@@ -365,7 +541,9 @@ class Reasoner:
             if turn.kind == "question":
                 view.dialogue = dialogue
             if turn.kind == "done":
-                view.note = ROBOT_NOTE
+                robot = scene.robot if scene is not None else None
+                view.note, view.action = _robot_action(robot, turn.action, backend == GT_BACKEND)
+                view.query = text.strip() if view.action is None else _caption(dialogue, text)
             return view
         except Exception as e:  # noqa: BLE001 - the page shows a message, the console the traceback
             _log(e)
@@ -493,6 +671,29 @@ def _answer_line(r, names: dict[int, str]) -> str:
     return str(r.answer)
 
 
+def _robot_action(robot: RobotTable | None, action, gt: bool):
+    """(note, ActionRequest in detection ids or None): what the page says under an action, and what the robot runs."""
+    from nsman.dsl.executor import ActionRequest
+
+    if robot is None or action is None:
+        return ROBOT_NOTE, None
+    if gt:  # ground-truth ids: the robot acts on its detections of those objects
+        missing = [int(t) for t in action.targets if int(t) not in robot.gt_to_det]
+        if missing:
+            return (f"The robot did not detect ground-truth object{'s' if len(missing) > 1 else ''} "
+                    f"{', '.join(map(str, missing))}: it cannot act on {'them' if len(missing) > 1 else 'it'}."), None
+        mapped = tuple(robot.gt_to_det[int(t)] for t in action.targets)
+        return (ROBOT_RUN_NOTE + f" (ground-truth ids {', '.join(str(int(t)) for t in action.targets)} are the robot's "
+                f"detections {', '.join(map(str, mapped))})"), ActionRequest(action.action, mapped, action.relation)
+    return ROBOT_RUN_NOTE, ActionRequest(action.action, tuple(int(t) for t in action.targets), action.relation)
+
+
+def _caption(dialogue, reply: str) -> str:
+    """The instruction and the user's answer, for a repaired action's video caption."""
+    said = [t for who, t in getattr(dialogue, "history", []) if who == "user"]
+    return f"{said[0]} / {reply.strip()}" if said else reply.strip()
+
+
 def _eval_beam() -> int:
     """Eval's beam width (configs/task/vqa.yaml ``n_best``), 4 where the config is not at hand."""
     try:
@@ -503,4 +704,4 @@ def _eval_beam() -> int:
         return 4
 
 
-__all__ = ["Reasoner", "Scene", "View", "draw_objects", "message_view"]
+__all__ = ["ROBOT_MODES", "Reasoner", "RobotRun", "RobotTable", "Scene", "View", "draw_objects", "message_view"]
