@@ -144,7 +144,7 @@ class Parser:
                 self._speller = SpellingCorrector(known)
             for r, t in zip(results, texts):
                 if isinstance(t, str):  # typed text; pre-split word lists (dataset records) are taken as they are
-                    r.words, r.corrections = self._speller.correct(r.words, known)
+                    r.words, r.corrections = self._speller.correct(r.words)
         for r in results:
             r.error = query_error(r.words, known)
         live = [r for r in results if r.error is None]

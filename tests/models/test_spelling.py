@@ -18,7 +18,7 @@ def test_distance(a, b, d):
 def test_only_non_words_are_corrected():
     dictionary = {"cyan": 1, "magenta": 2, "teh": 3, "right": 4, "can": 5, "color": 6}  # stands in for GloVe
     c = SpellingCorrector(KNOWN, dictionary=dictionary)
-    words, fixes = c.correct("put the spoon to the rihgt of the bowl , plese".split(), frozenset(KNOWN))
+    words, fixes = c.correct("put the spoon to the rihgt of the bowl , plese".split())
     assert words[5] == "right" and words[-1] == "please" and fixes == {5: ("rihgt", "right"), 10: ("plese", "please")}
     assert c.suggest("cyan") is None  # a real word (one deletion from 'can'): never turned into another
     assert c.suggest("teh") is None  # shorter than 4 letters

@@ -38,7 +38,8 @@ class SpellingCorrector:
     """``correct(words) -> (words, {index: (typed, corrected)})`` against ``known`` words."""
 
     def __init__(self, known: Iterable[str], dictionary=None, min_len: int = 4):
-        self.known = sorted({w for w in known if w.isalpha() or "-" in w})
+        self.known = frozenset(known)  # left as typed
+        self.candidates = sorted(w for w in self.known if w.isalpha() or "-" in w)  # what a typo may become
         self._dictionary = dictionary
         self.min_len = min_len
 
@@ -52,8 +53,8 @@ class SpellingCorrector:
         return self._dictionary
 
     def _rank(self, w: str) -> int:
-        r = self.dictionary.get(w) if hasattr(self.dictionary, "get") else None
-        return r if isinstance(r, int) else len(self.dictionary)
+        """GloVe's frequency rank of ``w`` (its row), after every word it has when it has none."""
+        return self.dictionary.get(w, len(self.dictionary))
 
     def suggest(self, word: str) -> str | None:
         """The known word a typo stands for, or None (a word, too short, or nothing close)."""
@@ -61,20 +62,20 @@ class SpellingCorrector:
             return None
         limit = 2 if len(word) >= 7 else 1
         best, best_d = [], limit + 1
-        for k in self.known:
+        for k in self.candidates:
             d = damerau_levenshtein(word, k, limit)
             if d < best_d:
                 best, best_d = [k], d
             elif d == best_d and d <= limit:
                 best.append(k)
-        if not best or best_d > limit:
+        if not best:
             return None
         return min(best, key=lambda k: (self._rank(k), k))
 
-    def correct(self, words: list[str], known: frozenset[str] | set[str]) -> tuple[list[str], dict[int, tuple[str, str]]]:
+    def correct(self, words: list[str]) -> tuple[list[str], dict[int, tuple[str, str]]]:
         out, fixes = list(words), {}
         for i, w in enumerate(words):
-            if w in known:
+            if w in self.known:
                 continue
             s = self.suggest(w)
             if s is not None:
