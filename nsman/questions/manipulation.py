@@ -28,6 +28,7 @@ from dataclasses import dataclass
 from itertools import combinations
 
 from nsman.dsl.executor import execute
+from nsman.questions.text import pluralise
 from nsman.scene.graph import SceneGraph
 
 ATTR_ORDER = ("color", "material", "category")  # the order of filters in a program (as the templates)
@@ -83,8 +84,11 @@ class Expr:
         return [(w, "O", None, None, None) for w in text.split()]
 
     @staticmethod
-    def concept(kind: str, value: str, step: int, rng: random.Random) -> list[tuple]:
+    def concept(kind: str, value: str, step: int, rng: random.Random, plural: bool = False) -> list[tuple]:
+        """A concept's tagged phrase (``plural``: its last word inflected, "juice boxes")."""
         ws = _word(kind, value, rng).split()
+        if plural:
+            ws[-1] = pluralise(ws[-1])
         t = TAG[kind]
         return [(ws[0], f"B-{t}", step, kind, value)] + [(w, f"I-{t}", None, None, None) for w in ws[1:]]
 
@@ -233,8 +237,7 @@ def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str
 # training-pair phrasings of a sort (``variety``): plural heads, where the things go, relations, unions
 SORT_PLURAL = ("put away the", "gather up the", "collect all the", "clear away the", "tidy up the", "pack away the")
 SORT_INTO = ("into the container", "in the container", "into the box", "in the bin", "into the basket")
-SORT_RELATIONAL = (("put away everything", ""), ("clear away all the things", ""), ("tidy up the objects", ""),
-                   ("collect every object", ""))
+SORT_RELATIONAL = ("put away everything", "clear away all the things", "tidy up the objects", "collect every object")
 
 
 def sort_instruction(scene: SceneGraph, rng: random.Random, query: str, max_set: int = 3,
@@ -266,8 +269,9 @@ def _sort_into(ins: Instruction, rng: random.Random) -> Instruction:
     return Instruction(rec["question"], ins.program, ins.action, ins.query, ins.family, rec)
 
 
-def _sort_members_ok(members, max_set: int) -> bool:
-    return 1 <= len(members) <= max_set and all(graspable(o) for o in members)
+def _sort_members_ok(members, min_set: int, max_set: int) -> bool:
+    """A sort's target set: ``min_set`` to ``max_set`` objects, every one graspable."""
+    return min_set <= len(members) <= max_set and all(graspable(o) for o in members)
 
 
 def _sort_relational(scene: SceneGraph, rng: random.Random, max_set: int) -> Instruction | None:
@@ -286,12 +290,12 @@ def _sort_relational(scene: SceneGraph, rng: random.Random, max_set: int) -> Ins
             if not r.ok:
                 continue
             want = r.answer_json()
-            members = [o for o in scene.objects if o.id in set(want.get("targets") or ())]
-            if not _sort_members_ok(members, max_set):
+            targets = set(want.get("targets") or ())
+            if not _sort_members_ok([o for o in scene.objects if o.id in targets], 1, max_set):
                 continue
-            pre, post = SORT_RELATIONAL[rng.randrange(len(SORT_RELATIONAL))]
+            pre = SORT_RELATIONAL[rng.randrange(len(SORT_RELATIONAL))]
             toks = (Expr.words(pre) + Expr.concept("relation", rel, len(rb.steps), rng) + Expr.words("the")
-                    + rb.toks + (Expr.words(post) if post else []))
+                    + rb.toks)
             rec = record_of(steps, toks, "sort")
             return Instruction(rec["question"], rec["program"], want, query_kind(rec["program"]), "sort", rec)
     return None
@@ -299,22 +303,17 @@ def _sort_relational(scene: SceneGraph, rng: random.Random, max_set: int) -> Ins
 
 def _sort_union(scene: SceneGraph, rng: random.Random, max_set: int) -> Instruction | None:
     """The objects of two categories: ``scene filter_category[A] scene filter_category[B] or sort``."""
-    from nsman.questions.text import pluralise
-
     cats = sorted({o.category for o in scene.objects})
     rng.shuffle(cats)
     for i, a in enumerate(cats):
         for b in cats[i + 1:]:
-            members = [o for o in scene.objects if o.category in (a, b)]
-            if not 2 <= len(members) <= max_set or not all(graspable(o) for o in members):
+            if not _sort_members_ok([o for o in scene.objects if o.category in (a, b)], 2, max_set):
                 continue
             steps = ["scene", f"filter_category[{a}]", "scene", f"filter_category[{b}]", "or", "sort"]
             want = _run(" ".join(steps), scene)
             if want is None:
                 continue
-            ta, tb = Expr.concept("category", a, 1, rng), Expr.concept("category", b, 3, rng)
-            ta[-1] = (pluralise(ta[-1][0]), *ta[-1][1:])
-            tb[-1] = (pluralise(tb[-1][0]), *tb[-1][1:])
+            ta, tb = Expr.concept("category", a, 1, rng, plural=True), Expr.concept("category", b, 3, rng, plural=True)
             pre = SORT_PLURAL[rng.randrange(len(SORT_PLURAL))]
             toks = Expr.words(pre) + ta + Expr.words("and the") + tb
             rec = record_of(steps, toks, "sort")
@@ -331,7 +330,7 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
             members = [o for o in scene.objects if o.attribute(attr) == ref.attribute(attr)]
             if query == "complex":
                 members = [o for o in members if o.id != ref.id]
-            if not min_set <= len(members) <= max_set or not all(graspable(o) for o in members):
+            if not _sort_members_ok(members, min_set, max_set):
                 continue
             if query == "simple":
                 steps = ["scene", f"filter_{attr}[{ref.attribute(attr)}]", "sort"]
@@ -342,12 +341,8 @@ def _sort_instruction(scene: SceneGraph, rng: random.Random, query: str, min_set
                 elif attr == "category":  # "put away every mug"
                     pre = " ".join(pre.split()[:2]) + " every"
                     post = ""
-                phrase = Expr.concept(attr, ref.attribute(attr), 1, rng)
-                if plural:
-                    from nsman.questions.text import pluralise
-
-                    phrase[-1] = (pluralise(phrase[-1][0]), *phrase[-1][1:])
-                toks = Expr.words(pre) + phrase + (Expr.words(post) if post else [])
+                toks = (Expr.words(pre) + Expr.concept(attr, ref.attribute(attr), 1, rng, plural=plural)
+                        + (Expr.words(post) if post else []))
             else:
                 rb = describe_unique(scene, ref.id, rng)
                 if rb is None:
