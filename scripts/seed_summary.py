@@ -68,14 +68,19 @@ def tagger_f1(seed: int, root: Path = ROOT) -> dict[str, float]:
     return out
 
 
-def _optional(p: Path) -> dict | None:
-    """An evaluation file older demo runs did not write (the free-form hold-out set): None when absent."""
+def read_result(seed: int, split: str, data: str, root: Path = ROOT) -> dict | None:
+    """A seed's ``eval_<split>.json``, None when absent; not JSON, or another dataset's: an error naming it."""
+    p = result_path(seed, split, root)
     if not p.is_file():
         return None
     try:
-        return json.loads(p.read_text())
+        d = json.loads(p.read_text())
     except json.JSONDecodeError as e:
-        raise MissingInput(f"{p}: not JSON ({e.msg} at line {e.lineno}); rerun its demo step") from None
+        raise MissingInput(f"{p}: not JSON ({e.msg} at line {e.lineno}); rerun: python scripts/demo.py "
+                           f"--seed {seed} --rerun 'eval {split}'") from None
+    if d.get("data") not in (None, data):
+        raise ConfigError(f"{p}: numbers of data={d.get('data')}, not data={data}")
+    return d
 
 
 def metrics(val: dict | None, gen: dict | None, free: dict | None = None,
@@ -141,22 +146,12 @@ def run(argv: list[str], root: Path = ROOT) -> dict:
     for s in seeds:
         loaded = {}
         for split in ("val", "gen_test", "freeform"):
-            p = result_path(s, split, root)
-            if not p.is_file():
-                missing.append(f"{p.relative_to(root)} (python scripts/demo.py --seed {s})")
-                loaded[split] = None
-                continue
-            try:
-                d = json.loads(p.read_text())
-            except json.JSONDecodeError as e:
-                raise MissingInput(f"{p}: not JSON ({e.msg} at line {e.lineno}); rerun: python scripts/demo.py "
-                                   f"--seed {s} --rerun 'eval {split}'") from None
-            if d.get("data") not in (None, data):
-                raise ConfigError(f"{p}: numbers of data={d.get('data')}, not data={data}")
-            loaded[split] = d
+            loaded[split] = read_result(s, split, data, root)
+            if loaded[split] is None:
+                missing.append(f"{result_path(s, split, root).relative_to(root)} (python scripts/demo.py --seed {s})")
         if any(v is not None for v in loaded.values()):
             per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root),
-                                  _optional(result_path(s, "holdout", root)))
+                                  read_result(s, "holdout", data, root))  # optional: older demo runs lack it
     if not per_seed:
         raise MissingInput(f"no seed's evaluation found; run python scripts/demo.py --seed N first ({'; '.join(missing)})")
     rows = summarise(per_seed)
