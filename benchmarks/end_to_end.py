@@ -84,9 +84,8 @@ def main(argv: list[str]) -> int:
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
-    from omegaconf import OmegaConf
-
     from nsman.dsl.answers import answers_match
+    from nsman.eval.vqa import eval_beam
     from nsman.perception.matching import gt_masks, match
     from nsman.perception.scene_encoder import SceneEncoder
     from nsman.robot.trials import load_model
@@ -103,8 +102,7 @@ def main(argv: list[str]) -> int:
     root = Path(args.data_dir or Path("data") / args.data)
     ck = Path(args.ckpt_dir or Path("checkpoints") / args.data)
     parser_ckpt = Path(args.parser_ckpt or ck / "reinforce.ckpt")
-    repo = Path(__file__).resolve().parents[1]
-    n_best = args.n_best or int(OmegaConf.load(repo / "configs" / "task" / "vqa.yaml").task.n_best)
+    n_best = args.n_best or eval_beam()
     try:
         model, enc_cfg, _ = load_model(ck, n_best=n_best, parser=parser_ckpt)
         meta = load_meta(root)

@@ -23,7 +23,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from nsman.checkpoint import MissingInput
 from nsman.dsl.backends.symbolic import SymbolicBackend
+from nsman.eval.vqa import neural_model
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions, load_scenes
@@ -32,25 +34,6 @@ from nsman.scene.dataset import load_questions, load_scenes
 def _percentiles(lat: list[float]) -> tuple[float, float]:
     a = np.asarray(lat) * 1e3
     return float(np.percentile(a, 50)), float(np.percentile(a, 95))
-
-
-def _neural(parser, ck: Path, root: Path, split: str, n_best: int):
-    """NSMAN over the NeuralBackend and the split's feature cache (as ``eval.py`` builds it), or an error."""
-    from nsman.checkpoint import load_module
-    from nsman.data.features import feature_cache_path, load_feature_cache
-    from nsman.models.lit_grounders import LitGrounders
-    from nsman.models.neural_backend import NeuralBackend
-
-    g = ck / "grounders.ckpt"
-    if not g.is_file():
-        return None, f"{g} does not exist; train it first: python train.py stage=grounders"
-    grounders = load_module(g, expect=LitGrounders)
-    enc, seg = grounders.feature_source()
-    path = feature_cache_path(root, enc, seg, split)
-    if not Path(path).is_file():
-        return None, f"{path} does not exist; extract it first: python scripts/extract_features.py encoder={enc} segmentation={seg}"
-    cache = load_feature_cache(path)
-    return NSMAN(parser, NeuralBackend(grounders.model, cache.scenes), cache.scenes, n_best=n_best), f"{enc}-{seg}"
 
 
 def main(argv: list[str]) -> int:
@@ -91,9 +74,10 @@ def main(argv: list[str]) -> int:
         models.append(("symbolic (GT scene graphs)", NSMAN(parser, SymbolicBackend(), n_best=args.n_best),
                        [scenes[r["scene_id"]] for r in records]))
     if args.backend in ("both", "neural"):
-        model, name = _neural(parser, ck, root, args.split, args.n_best)
-        if model is None:
-            print(f"error: {name}")
+        try:  # the NeuralBackend over the split's cached detections, as eval.py builds it
+            model, name = neural_model(ck / "grounders.ckpt", root, args.split, args.data, lambda: parser, n_best=args.n_best)
+        except MissingInput as e:
+            print(f"error: {e}")
             return 2
         models.append((f"neural ({name} detections)", model, [r["scene_id"] for r in records]))
     texts = [r["question"] for r in records]

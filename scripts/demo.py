@@ -228,33 +228,28 @@ def show_trace(data: str, seed: int = 0) -> None:
     import torch
 
     torch.set_num_threads(1)
-    from nsman.checkpoint import load_module
-    from nsman.data.features import feature_cache_path, load_feature_cache
-    from nsman.models.neural_backend import NeuralBackend
+    from nsman.eval.vqa import eval_beam, neural_model
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
     from nsman.scene.dataset import load_questions, load_scenes
 
     ds, ck = ROOT / "data" / data, ckpt_dir(data, seed)
-    grounders = load_module(ck / "grounders.ckpt")  # its features: the encoder / segmentation it was trained on
-    enc, seg = grounders.feature_source()
-    cache = load_feature_cache(feature_cache_path(ds, enc, seg, "val"))
-    from omegaconf import OmegaConf
-
-    n_best = int(OmegaConf.load(ROOT / "configs" / "task" / "vqa.yaml").task.n_best)  # as eval.py decodes
-    model = NSMAN(Parser.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt"),
-                  NeuralBackend(grounders.model, cache.scenes), cache.scenes, n_best=n_best)
+    # the grounders on the features they were trained on, eval's beam: the model eval.py scores
+    model, feats_name = neural_model(ck / "grounders.ckpt", ds, "val", data,
+                                     lambda: Parser.from_checkpoints(ck / "tagger.ckpt", ck / "reinforce.ckpt"),
+                                     n_best=eval_beam())
+    feats = model.features
     records = load_questions(ds, "val")
-    rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in cache.scenes), records[0])
-    result = model.answer(cache[rec["scene_id"]], rec["question"])
+    rec = next((r for r in records if r["task"] == "ref" and r["scene_id"] in feats), records[0])
+    result = model.answer(feats[rec["scene_id"]], rec["question"])
     # name the (matched) objects by their ground-truth instance in the trace
     result.scene = load_scenes(ds, "val", [rec["scene_id"]])[rec["scene_id"]]
-    print(f"## One question, end to end (scene {rec['scene_id']}, detections {enc}-{seg})\n")
+    print(f"## One question, end to end (scene {rec['scene_id']}, detections {feats_name})\n")
     print(result.format())
     print(f"gold answer: {rec['answer']}; {'correct' if NSMAN.correct(result, rec['answer']) else 'wrong'}")
     print("\nA query the model cannot carry out is answered with a message, not a traceback:")
     for q in ("", "florp zindle?"):
-        print(f"  {q!r:<18} -> {model.answer(cache[rec['scene_id']], q).message}")
+        print(f"  {q!r:<18} -> {model.answer(feats[rec['scene_id']], q).message}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -47,7 +47,6 @@ from nsman.checkpoint import InputError, MissingInput
 from nsman.eval.trace_figure import FAIL_COLOUR, MASK_COLOUR, overlay, trace_panels
 from nsman.scene.graph import SceneGraph, Workspace
 
-REPO = Path(__file__).resolve().parents[2]
 PARSERS = ("reinforce", "parser", "parser_manip")  # parser checkpoints, in the order the app prefers them
 STEP_WIDTH = 480  # step images are drawn at this width (the mini scenes are 320 x 240)
 ROBOT_NOTE = ("The robot runs on robot-table scenes only: pick the **robot table** source (a seed, scattered / "
@@ -157,7 +156,9 @@ class Reasoner:
         self.parser_ckpt = Path(parser) if parser else next(
             (self.ckpt_dir / f"{k}.ckpt" for k in PARSERS if (self.ckpt_dir / f"{k}.ckpt").is_file()),
             self.ckpt_dir / "reinforce.ckpt")
-        self.n_best = int(n_best) if n_best else _eval_beam()
+        from nsman.eval.vqa import eval_beam  # torch and the models: loaded with the model, not at import
+
+        self.n_best = int(n_best) if n_best else eval_beam(default=4)  # eval's; 4 in a package without configs
         self.model = None  # NSMAN over the NeuralBackend (or over the SymbolicBackend when the grounders are missing)
         self.symbolic = None  # the same parser over the SymbolicBackend (GT perception)
         self.parser_error = self.grounders_error = None
@@ -692,16 +693,6 @@ def _caption(dialogue, reply: str) -> str:
     """The instruction and the user's answer, for a repaired action's video caption."""
     said = [t for who, t in getattr(dialogue, "history", []) if who == "user"]
     return f"{said[0]} / {reply.strip()}" if said else reply.strip()
-
-
-def _eval_beam() -> int:
-    """Eval's beam width (configs/task/vqa.yaml ``n_best``), 4 where the config is not at hand."""
-    try:
-        from omegaconf import OmegaConf
-
-        return int(OmegaConf.load(REPO / "configs" / "task" / "vqa.yaml").task.n_best)
-    except Exception:  # noqa: BLE001 - an installed package without the repo's configs
-        return 4
 
 
 __all__ = ["ROBOT_MODES", "Reasoner", "RobotRun", "RobotTable", "Scene", "View", "draw_objects", "message_view"]

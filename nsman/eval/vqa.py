@@ -28,7 +28,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
-from nsman.checkpoint import load_module, require_file
+from nsman.checkpoint import MissingInput, load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, make_parser, parser_name, run_parsed, score
@@ -39,6 +39,8 @@ from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
 from nsman.scene.dataset import load_questions, load_scenes
+
+VQA_CONFIG = Path(__file__).resolve().parents[2] / "configs" / "task" / "vqa.yaml"
 
 TRAIN_HINT = {
     "tagger_ckpt": "python train.py stage=tagger",
@@ -51,22 +53,45 @@ def need(path: str, key: str, data_name: str) -> str:
     return require_file(path, key, f"train it first: {TRAIN_HINT[key]} data={data_name}")
 
 
+def eval_beam(default: int | None = None) -> int:
+    """The beam width ``eval.py`` decodes with (``configs/task/vqa.yaml``'s ``task.n_best``); ``default`` where
+    the repository's configs are not at hand (an installed package), else that is a MissingInput."""
+    if not VQA_CONFIG.is_file():
+        if default is None:
+            raise MissingInput(f"{VQA_CONFIG} does not exist; run from a checkout of the repository")
+        return int(default)
+    from omegaconf import OmegaConf
+
+    return int(OmegaConf.load(VQA_CONFIG).task.n_best)
+
+
+def neural_model(grounders_ckpt, dataset_dir, split: str, data_name: str, make_parser, n_best: int = 1,
+                 encoder: str | None = None, segmentation: str | None = None, use_floor: bool = True,
+                 relax_unique: bool = True) -> tuple[NSMAN, str]:
+    """(NSMAN over the NeuralBackend on ``split``'s feature cache, the cache's name ``<encoder>-<segmentation>``):
+    the grounders of ``grounders_ckpt`` on the features they were trained on (unless ``encoder`` /
+    ``segmentation``), the parser ``make_parser()`` builds (called once both files are found). A missing file
+    is a MissingInput naming it and the command that makes it."""
+    grounders = load_module(need(grounders_ckpt, "grounders_ckpt", data_name), expect=LitGrounders,
+                            make=f"task.grounders_ckpt names the grounders stage's checkpoint ({TRAIN_HINT['grounders_ckpt']})")
+    encoder, segmentation = grounders.feature_source(encoder, segmentation)
+    path = feature_cache_path(dataset_dir, encoder, segmentation, split)
+    require_file(path, None, f"extract it first: python scripts/extract_features.py "
+                 f"data={data_name} encoder={encoder} segmentation={segmentation}")
+    cache = load_feature_cache(path)
+    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=use_floor, relax_unique=relax_unique)
+    return NSMAN(make_parser(), backend, cache.scenes, n_best=n_best), f"{encoder}-{segmentation}"
+
+
 def build_model(cfg: DictConfig, split: str):
     """(NSMAN over the split's feature cache, the cache's name) from the checkpoints named in ``task``."""
-
     t, data = cfg.task, cfg.data.name
-    grounders = load_module(need(t.grounders_ckpt, "grounders_ckpt", data), expect=LitGrounders,
-                            make=f"task.grounders_ckpt names the grounders stage's checkpoint ({TRAIN_HINT['grounders_ckpt']})")
-    encoder, segmentation = grounders.feature_source(t.get("encoder"), t.get("segmentation"))
-    path = feature_cache_path(cfg.paths.dataset_dir, encoder, segmentation, split)
-    require_file(path, None, f"extract it first: python scripts/extract_features.py "
-                 f"data={data} encoder={encoder} segmentation={segmentation}")
-    cache = load_feature_cache(path)
-    parser = make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
-                                                              need(t.parser_ckpt, "parser_ckpt", data)))
-    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=bool(t.get("use_floor", True)),
-                            relax_unique=bool(t.get("relax_unique", True)))
-    return NSMAN(parser, backend, cache.scenes, n_best=int(t.get("n_best", 1))), f"{encoder}-{segmentation}"
+    return neural_model(
+        t.grounders_ckpt, cfg.paths.dataset_dir, split, data,
+        lambda: make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
+                                                                 need(t.parser_ckpt, "parser_ckpt", data))),
+        n_best=int(t.get("n_best", 1)), encoder=t.get("encoder"), segmentation=t.get("segmentation"),
+        use_floor=bool(t.get("use_floor", True)), relax_unique=bool(t.get("relax_unique", True)))
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:
