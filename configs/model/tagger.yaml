@@ -14,6 +14,7 @@ seed: ${seed}
 augment_unseen: 0.4        # probability per category / colour / material / location phrase of swapping in a random English word (same tag)
 augment_unseen_o: 0.1      # probability per word outside the phrases of swapping in a random English word (tagged O)
 augment_unseen_part: 0.0   # probability per multi-word open-class phrase of swapping all its words but one for random words (same tags)
+augment_compound: 0.0      # probability per category phrase of extending it with random words before / after it into a compound name (same tag)
 forbid_repeat: true        # decoding: no phrase directly after another phrase of the same type
 type_prior: true           # decoding: words outside the training questions get the meaning prior over the training concept words per type
 type_weight: 3.0           # weight of that prior's z-scores (log-probability units); 0: off

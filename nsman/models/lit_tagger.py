@@ -13,7 +13,10 @@ that probability, a category / colour / material / location phrase by one random
 frequent words, not a training concept word) with the phrase's tag, so the tagger learns to type a
 word it never saw from its context ("the ___ object" is a colour or a material); ``augment_unseen_o``
 replaces, with that probability, a word outside the phrases by a random word tagged ``O``, so that a
-word being unknown is no evidence of a concept by itself ("how many objects sit in front of ...").
+word being unknown is no evidence of a concept by itself ("how many objects sit in front of ...");
+``augment_compound`` extends, with that probability, a category phrase into a compound name with random
+words before or after it, all tagged as the phrase ("tall cup", "juice package": instance names are
+noun compounds whose modifier is no colour or material).
 
 Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside every training question
 (``seen_words``, written into the checkpoint's config at setup) gets the meaning prior of
@@ -67,6 +70,7 @@ class LitTagger(NSManModule):
         augment_unseen: float = 0.0,
         augment_unseen_o: float = 0.0,
         augment_unseen_part: float = 0.0,
+        augment_compound: float = 0.0,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -89,6 +93,7 @@ class LitTagger(NSManModule):
         self._prior = None  # ConceptTypePrior, built on first use
         self._seen = frozenset(seen_words or ())
         self._random_words: list[str] | None = None  # augment_unseen's pool
+        self._compound_words: list[str] | None = None  # augment_compound's pool
 
     def setup(self, stage: str | None = None) -> None:
         """Record what the decoding's unseen-word prior needs: the training split's words and the training
@@ -180,6 +185,24 @@ class LitTagger(NSManModule):
             self._random_words = [w for w in list(load_glove().index)[1000:20000] if w.isalpha() and w not in concept]
         return self._random_words
 
+    def _compound_pool(self) -> list[str]:
+        """``augment_compound``'s words: ``augment_unseen``'s pool without the words the colour-name lexicon
+        knows (a colour word before a category is a colour, not part of its name)."""
+        if self._compound_words is None:
+            from nsman.domain.colour_names import colour_rgb
+
+            self._compound_words = [w for w in self._unseen_pool() if colour_rgb(w) is None]
+        return self._compound_words
+
+    def _compound(self, phrase: list[str]) -> list[str]:
+        """``phrase`` with one or two random words before it (a modifier: "tall cup", "sherlock holmes book")
+        or one after it (a head: "juice package", "soda product")."""
+        pool = self._compound_pool()
+        if self._rng.random() < 0.5:
+            return phrase + [self._rng.choice(pool)]
+        n = 2 if self._rng.random() < 0.25 else 1
+        return [self._rng.choice(pool) for _ in range(n)] + phrase
+
     def _augment(self, record: dict) -> tuple[list[str], list[str]]:
         """``record``'s words and tags with some concept phrases replaced by training phrases of the same tag
         (``augment``) or by a random word (``augment_unseen``)."""
@@ -187,7 +210,8 @@ class LitTagger(NSManModule):
         p, q = self.hparams.get("augment", 0.0), self.hparams.get("augment_unseen", 0.0)
         o = self.hparams.get("augment_unseen_o", 0.0)
         part = self.hparams.get("augment_unseen_part", 0.0)
-        if not p and not q and not o and not part:
+        comp = self.hparams.get("augment_compound", 0.0)
+        if not p and not q and not o and not part and not comp:
             return words, tags
         if o:  # random words outside the phrases too, tagged O: an unknown word alone is no sign of a concept
             for i, (w, t) in enumerate(zip(words, tags)):
@@ -204,6 +228,8 @@ class LitTagger(NSManModule):
             elif part and t in UNSEEN_AUGMENT and e - s > 1 and self._rng.random() < part:
                 keep = self._rng.randrange(e - s)  # one word of the phrase stays, the others become random words
                 new = [w if j == keep else self._rng.choice(self._unseen_pool()) for j, w in enumerate(words[s:e])]
+            if comp and t == "CAT" and self._rng.random() < comp:  # a compound name around the category phrase
+                new = self._compound(new if new is not None else words[s:e])
             if new is not None:
                 words[s:e] = new
                 tags[s:e] = [f"B-{t}"] + [f"I-{t}"] * (len(new) - 1)

@@ -247,3 +247,33 @@ def test_augment_unseen_part_keeps_one_word_of_a_multi_word_phrase():
     assert out_tags == tags
     assert sum(w in m._random_words for w in out[2:4]) == 1 and {"soda", "drink"} & set(out[2:4])
     assert out[:2] + out[4:] == words[:2] + words[4:]  # one-word phrases, relations and O words are kept
+
+
+def test_augment_compound_extends_category_phrases_into_compound_names():
+    m = LitTagger(arch="gru", augment_compound=1.0, seed=0)
+    m._random_words = ["zebra", "quartz", "violin"]
+    m._compound_words = ["zebra", "quartz"]  # the pool without colour-lexicon words
+    words = ["how", "many", "soda", "drink", "are", "left", "of", "the", "red", "cup", "?"]
+    tags = ["O", "O", "B-CAT", "I-CAT", "O", "B-REL", "I-REL", "O", "B-COL", "B-CAT", "O"]
+    shapes = set()
+    for _ in range(40):
+        out, out_tags = m._augment({"words": words, "tags": tags})
+        assert len(out) == len(out_tags)
+        spans = spans_of(out_tags)
+        assert [t for _, _, t in spans] == ["CAT", "REL", "COL", "CAT"]  # same phrases, same order
+        (s1, e1, _), _, (s3, e3, _), (s4, e4, _) = spans
+        first, last = out[s1:e1], out[s4:e4]
+        for phrase, core in ((first, ["soda", "drink"]), (last, ["cup"])):
+            k = next(i for i in range(len(phrase)) if phrase[i:i + len(core)] == core)
+            extra = phrase[:k] + phrase[k + len(core):]
+            assert 1 <= len(extra) <= 2 and set(extra) <= {"zebra", "quartz"}
+            shapes.add(("before" if k else "after", len(extra)))
+        assert out[s3:e3] == ["red"] and out[:2] == ["how", "many"]  # colours, relations and O words are kept
+    assert shapes == {("before", 1), ("before", 2), ("after", 1)}
+    assert LitTagger(arch="gru", seed=0)._augment({"words": words, "tags": tags}) == (words, tags)  # off by default
+
+
+def test_compound_pool_leaves_out_colour_names():
+    m = LitTagger(arch="gru", seed=0)
+    m._random_words = ["zebra", "cyan", "quartz", "magenta"]
+    assert m._compound_pool() == ["zebra", "quartz"]
