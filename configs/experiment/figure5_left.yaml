@@ -5,7 +5,7 @@
 #
 # The sweep with its table and plot (nsman/pipelines/figure5.py; every run in
 # checkpoints/<data>/sweeps/<stage>-<hash of its overrides>/, a finished run is never redone):
-#   python scripts/reproduce.py figure=5 data=mini panels=left [budget=quick|full] [seeds=0,1,2]
+#   python scripts/reproduce.py figure=5 data=mini panels=left [budget=quick|standard|full] [seeds=0,1,2]
 # The same training as a Hydra multirun (hydra.sweeper.params below; one job per point x tagger x seed, each in
 # multirun/figure5_left/<data>/<its overrides>/checkpoints/, so a rerun skips the finished jobs):
 #   python train.py -m experiment=figure5_left 'paths.ckpt_dir=${paths.output_dir}/checkpoints' hydra/launcher=joblib hydra.launcher.n_jobs=2
@@ -29,6 +29,7 @@ figure5:
   budgets:
     full: {points: [50, 100, 200, 500, 1000, 2000], seeds: [0, 1, 2], overrides: []}
     quick: {points: [50, 200, 500], seeds: [0], overrides: []}
+    standard: {points: [50, 200, 500], seeds: [0, 1, 2], overrides: []}   # quick's points, three seeds (error bars)
 
 hydra:
   sweeper:

@@ -4,7 +4,7 @@
 # tagger are the demo's (checkpoints/<data>/grounders.ckpt, tagger.ckpt); only the parser and REINFORCE vary.
 #
 # The sweep with its table and plot (nsman/pipelines/figure5.py; parser runs are shared by every curve):
-#   python scripts/reproduce.py figure=5 data=mini panels=middle [budget=quick|full] [seeds=0,1,2]
+#   python scripts/reproduce.py figure=5 data=mini panels=middle [budget=quick|standard|full] [seeds=0,1,2]
 # The same training as a Hydra multirun (one job = parser + REINFORCE of one point x curve x seed, in
 # multirun/figure5_middle/<data>/<its overrides>/checkpoints/; evaluate a job with
 # python eval.py task=vqa task.parser_ckpt=<that folder>/reinforce.ckpt):
@@ -32,6 +32,8 @@ figure5:
     full: {points: [60, 120, 180, 300, 500], curves: [2000, 10000, null], seeds: [0, 1, 2], eval_questions: null,
            parser: [], reinforce: []}
     quick: {points: [60, 120, 300], curves: [500, 2000], seeds: [0], eval_questions: 1000, parser: [], reinforce: []}
+    standard: {points: [60, 120, 300], curves: [500, 2000], seeds: [0, 1, 2], eval_questions: null, parser: [],
+               reinforce: []}   # quick's runs, three seeds, the whole val split
 
 hydra:
   sweeper:

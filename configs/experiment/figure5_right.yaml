@@ -7,7 +7,7 @@
 #
 # The sweep with its table and plot (nsman/pipelines/figure5.py; the plot reads whatever runs exist and names
 # the missing ones):
-#   python scripts/reproduce.py figure=5 data=mini panels=right [budget=quick|full] [seeds=0,1,2]
+#   python scripts/reproduce.py figure=5 data=mini panels=right [budget=quick|standard|full] [seeds=0,1,2]
 # The same training as a Hydra multirun (one job = every model of one amount x seed, in
 # multirun/figure5_right/<data>/<its overrides>/checkpoints/):
 #   python train.py -m experiment=figure5_right 'paths.ckpt_dir=${paths.output_dir}/checkpoints' hydra/launcher=joblib hydra.launcher.n_jobs=2
@@ -53,6 +53,16 @@ figure5:
       seeds: [0]
       eval_questions: 1000
       overrides:              # stage: settings of that model's runs at this budget
+        nsvqa_reinforce: [trainer.max_epochs=8]
+        san: [trainer.max_epochs=5]
+        rn: [trainer.max_epochs=5]
+        film: [trainer.max_epochs=5]
+    standard:                 # quick's runs, three seeds, the whole val split
+      points: [500, 2000]
+      programs: 300
+      seeds: [0, 1, 2]
+      eval_questions: null
+      overrides:
         nsvqa_reinforce: [trainer.max_epochs=8]
         san: [trainer.max_epochs=5]
         rn: [trainer.max_epochs=5]

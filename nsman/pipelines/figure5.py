@@ -1,6 +1,6 @@
 """Fig. 5 of the paper, the three sample-efficiency panels, as a re-runnable experiment.
 
-``python scripts/reproduce.py figure=5 data=mini [budget=quick|full] [seeds=0,1,2] [panels=left,middle,right]
+``python scripts/reproduce.py figure=5 data=mini [budget=quick|standard|full] [seeds=0,1,2] [panels=left,middle,right]
 [retrain=false]`` (or ``python -m nsman.pipelines.figure5 <the same key=value>``) calls :func:`run`:
 
 - **left**: the concept tagger's entity F1 on val and gen_test vs the number of tagged training questions, per
@@ -50,13 +50,13 @@ from nsman.checkpoint import ConfigError, MissingInput
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG_DIR = ROOT / "configs"
 PANELS = ("left", "middle", "right")
-BUDGETS = ("quick", "full")
+BUDGETS = ("quick", "standard", "full")
 DEFAULTS = {"data": "mini", "budget": "quick", "seeds": "", "panels": ",".join(PANELS), "retrain": "false",
             "jobs": "2", "train": "true", "points": "", "curves": ""}
 ALLOWED = {
     "data": "a dataset config of configs/data/ (mini, small, scale2k, synhots)",
-    "budget": "quick | full",
-    "seeds": "a comma list of non-negative integers (default: the budget's, quick 0, full 0,1,2)",
+    "budget": "quick | standard | full",
+    "seeds": "a comma list of non-negative integers (default: the budget's, quick 0, standard and full 0,1,2)",
     "panels": "a comma list of left, middle, right",
     "retrain": "true | false",
     "jobs": "a positive integer: runs side by side (default 2)",
@@ -124,7 +124,7 @@ def parse_options(options: dict[str, str]) -> Options:
     seeds = _ints("seeds", o["seeds"], 0) if o["seeds"].strip() else None
     if seeds is not None and o["budget"] == "quick" and len(seeds) > 1:
         raise ConfigError(f"figure=5: seeds={o['seeds']!r}: budget=quick runs one seed; "
-                          "budget=full runs several (default 0,1,2)")
+                          "budget=standard (quick's points) and budget=full run several (default 0,1,2)")
     jobs = _ints("jobs", o["jobs"], 1)
     if len(jobs) != 1:
         raise ConfigError(f"figure=5: jobs={o['jobs']!r}: expected {ALLOWED['jobs']}")
@@ -427,6 +427,16 @@ def fingerprint(path: Path) -> list[int] | None:
     return [st.st_size, st.st_mtime_ns]
 
 
+def dataset_id(ctx: Context) -> str | None:
+    """The dataset's identity: the sha256 of its ``manifest.json`` (which holds the sha256 of every scene and
+    question file), so a regenerated dataset with other questions retrains every run and re-evaluates every
+    point, and a byte-identical regeneration reuses them (None: no manifest)."""
+    try:
+        return hashlib.sha256((ctx.dataset / "manifest.json").read_bytes()).hexdigest()
+    except FileNotFoundError:
+        return None
+
+
 def _input_refs(run: Run) -> list[str]:
     return sorted(v for o in run.overrides for v in [o.split("=", 1)[1]] if v.startswith(ROOT_CKPT))
 
@@ -486,6 +496,8 @@ def why_train(run: Run, ctx: Context, settings: dict[str, Any]) -> str | None:
         return "run.json names other overrides"
     if info.get("checkpoint") != fingerprint(d / f"{run.stage}.ckpt"):
         return "the checkpoint changed after run.json was written"
+    if info.get("dataset") != dataset_id(ctx):
+        return f"the dataset changed ({ctx.dataset / 'manifest.json'})"
     if info.get("inputs") != inputs_of(run, ctx):
         return "an input checkpoint changed"
     changed = settings_changed(settings, info.get("settings") or {})
@@ -518,7 +530,7 @@ def record_run(run: Run, ctx: Context, log: Path, seconds: float, settings: dict
         raise MissingInput(f"the run wrote no {ckpt}")
     info = {"stage": run.stage, "overrides": list(run.overrides), "what": run.what,
             "command": f"python train.py stage={run.stage} {' '.join(run.overrides)} paths.ckpt_dir={d}",
-            "settings": settings, "checkpoint": fingerprint(ckpt),
+            "settings": settings, "checkpoint": fingerprint(ckpt), "dataset": dataset_id(ctx),
             "inputs": inputs_of(run, ctx), "metrics": final_metrics(log), "train_seconds": round(seconds, 1)}
     atomic_write_text(d / "run.json", json.dumps(info, indent=2, default=str) + "\n")
     return info
@@ -530,7 +542,7 @@ def eval_valid(ev: Eval, ctx: Context) -> dict | None:
         cached = json.loads(ev.path(ctx).read_text())
     except (OSError, ValueError):
         return None
-    ok = (cached.get("settings") == ev.settings()
+    ok = (cached.get("settings") == ev.settings() and cached.get("dataset") == dataset_id(ctx)
           and cached.get("checkpoint") == fingerprint(ev.run.dir(ctx) / f"{ev.run.stage}.ckpt")
           and cached.get("inputs") == {k: fingerprint(ctx.resolve(k)) for k in _eval_refs(ev)})
     return cached if ok else None
@@ -590,7 +602,7 @@ def evaluate(spec: dict[str, Any]) -> dict[str, Any]:
     num = [(table2.get(c), k) for c, k in closed]
     overall_closed = (sum(v * k for v, k in num) / sum(k for _, k in num)
                       if num and all(v is not None and not math.isnan(v) for v, _ in num) else None)
-    res = {"settings": spec["settings"], "checkpoint": spec["checkpoint"], "inputs": spec["inputs"],
+    res = {"settings": spec["settings"], "checkpoint": spec["checkpoint"], "dataset": spec.get("dataset"), "inputs": spec["inputs"],
            "overrides": spec["overrides"], "overall": _clean(table2.get("Overall")), "overall_closed": overall_closed,
            "table2": {k: _clean(v) for k, v in table2.items()}, "n": len(records), "eval_seconds": round(seconds, 1)}
     atomic_write_text(spec["out"], json.dumps(res, indent=2) + "\n")
@@ -676,6 +688,7 @@ def _eval_spec(job: Job, evals: dict[str, Eval], ctx: Context) -> None:
     spec = json.loads(job.argv[-1])
     ev = evals[spec["out"]]
     spec.update({"settings": ev.settings(), "checkpoint": fingerprint(ev.run.dir(ctx) / f"{ev.run.stage}.ckpt"),
+                 "dataset": dataset_id(ctx),
                  "inputs": {k: fingerprint(ctx.resolve(k)) for k in _eval_refs(ev)},
                  "overrides": eval_overrides(ev, ctx)})
     job.argv[-1] = json.dumps(spec)

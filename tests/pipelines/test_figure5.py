@@ -38,7 +38,7 @@ def test_a_bad_option_is_one_config_error_naming_it(options, key):
     msg = str(e.value)
     assert key in msg and "\n" not in msg
     if key == "budget":
-        assert "quick | full" in msg
+        assert "quick | standard | full" in msg
     if key == "panels":
         assert "left, middle, right" in msg
     if key == "tabel":
@@ -48,6 +48,7 @@ def test_a_bad_option_is_one_config_error_naming_it(options, key):
 def test_options_default_to_the_quick_budget_and_every_panel():
     o = figure5.parse_options({"data": "mini"})
     assert (o.budget, o.panels, o.seeds, o.retrain, o.train) == ("quick", ["left", "middle", "right"], None, False, True)
+    assert figure5.parse_options({"budget": "standard", "seeds": "0,1"}).seeds == [0, 1]
     o = figure5.parse_options({"budget": "full", "seeds": "2,0,1", "panels": "right,left", "retrain": "true"})
     assert o.seeds == [2, 0, 1] and o.panels == ["left", "right"] and o.retrain
 
@@ -57,6 +58,10 @@ def test_every_panel_has_both_budgets_within_their_limits():
         spec = figure5.panel_spec(panel)
         quick, full = spec["budgets"]["quick"], spec["budgets"]["full"]
         assert len(quick["seeds"]) == 1 and len(quick["points"]) <= 3
+        standard = spec["budgets"]["standard"]  # quick's points and settings with three seeds
+        assert standard["seeds"] == [0, 1, 2]
+        assert {k: v for k, v in standard.items() if k not in ("seeds", "eval_questions")} == \
+            {k: v for k, v in quick.items() if k not in ("seeds", "eval_questions")}
         assert len(full["seeds"]) >= 3 and len(full["points"]) > len(quick["points"]) - 1
     assert figure5.panel_spec("left")["budgets"]["full"]["points"] == [50, 100, 200, 500, 1000, 2000]
     middle = figure5.panel_spec("middle")["budgets"]["full"]
@@ -284,3 +289,24 @@ def test_plot_only_keeps_the_other_panels_of_the_last_call(tmp_path, capsys):
     md = (tables / "figure5_mini.md").read_text()
     assert "missing (2): GloVe GRU (gen_test) at 20 (seed 0); GloVe GRU (val) at 20 (seed 0)" in md
     assert (tmp_path / "outputs" / "figures" / "figure5_middle_mini.png").is_file()
+
+
+def test_a_run_or_evaluation_of_another_dataset_is_redone(tmp_path):
+    """The dataset's manifest is part of a run's identity: regenerating the dataset with other questions makes
+    every run train again and every cached evaluation stale; the same manifest bytes reuse them."""
+    ctx = figure5.Context(tmp_path, "mini", "quick")
+    ctx.dataset.mkdir(parents=True)
+    (ctx.dataset / "manifest.json").write_text('{"sha256": {"questions/train.jsonl": "aa"}}\n')
+    run = figure5.Run("tagger", ("data=mini", "seed=0"), what="a tagger")
+    run.dir(ctx).mkdir(parents=True)
+    (run.dir(ctx) / "tagger.ckpt").write_bytes(b"weights")
+    log = tmp_path / "run.log"
+    log.write_text("final metrics: val/f1=0.5\n")
+    settings = {"module": {"arch": "gru"}, "datamodule": {"n_samples": 20}, "trainer": {"max_epochs": 1}, "seed": 0}
+    figure5.record_run(run, ctx, log, 1.0, settings)
+    assert figure5.why_train(run, ctx, settings) is None
+    (ctx.dataset / "manifest.json").write_text('{"sha256": {"questions/train.jsonl": "aa"}}\n')  # same bytes
+    assert figure5.why_train(run, ctx, settings) is None
+    (ctx.dataset / "manifest.json").write_text('{"sha256": {"questions/train.jsonl": "bb"}}\n')  # new questions
+    assert "the dataset changed" in figure5.why_train(run, ctx, settings)
+    assert "manifest.json" in figure5.why_train(run, ctx, settings)
