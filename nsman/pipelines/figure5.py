@@ -428,13 +428,11 @@ def fingerprint(path: Path) -> list[int] | None:
 
 
 def dataset_id(ctx: Context) -> str | None:
-    """The dataset's identity: the sha256 of its ``manifest.json`` (which holds the sha256 of every scene and
-    question file), so a regenerated dataset with other questions retrains every run and re-evaluates every
-    point, and a byte-identical regeneration reuses them (None: no manifest)."""
-    try:
-        return hashlib.sha256((ctx.dataset / "manifest.json").read_bytes()).hexdigest()
-    except FileNotFoundError:
-        return None
+    """The dataset's identity (:func:`nsman.world.dataset.dataset_id`): a run or evaluation of a dataset
+    regenerated with other questions is redone, one of a byte-identical regeneration reused."""
+    from nsman.world.dataset import dataset_id as identity
+
+    return identity(ctx.dataset)
 
 
 def _input_refs(run: Run) -> list[str]:

@@ -11,8 +11,10 @@ An experiment (``python train.py experiment=<row>``, ``configs/experiment/``) se
 names in order, each with the values it sets over that stage's config. :func:`run` composes
 ``train.yaml`` once per stage (``stage=<name>`` + the run's command line), merges those values, and
 trains it as above. A stage is skipped when its checkpoint exists and was trained with the same
-settings (model, datamodule, trainer, seed; paths aside), unless ``rerun=true`` or it reads the
-checkpoint of a stage this run trained; a checkpoint trained with other settings stops the run.
+settings (model, datamodule, trainer, seed; paths aside) on the same dataset (its ``manifest.json``'s
+sha256, stored in the checkpoint's config; a checkpoint from before that is taken as is), unless
+``rerun=true`` or it reads the checkpoint of a stage this run trained; a checkpoint trained with other
+settings stops the run, one trained on a regenerated dataset trains again.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ log = logging.getLogger(__name__)
 
 CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"  # where train.py's @hydra.main reads them
 COMPARED = ("module", "datamodule", "trainer", "seed")  # the settings a checkpoint must share to be reused
+DATASET_KEY = "dataset_sha256"  # the stored config's dataset identity (nsman.world.dataset.dataset_id)
 
 
 def _instantiate_group(cfg: DictConfig | None) -> list:
@@ -57,6 +60,11 @@ def saved_config(cfg: DictConfig) -> dict[str, Any]:
     :func:`nsman.checkpoint.load_module` instantiates (and the name every checkpoint has used)."""
     resolved = OmegaConf.to_container(cfg, resolve=True)
     resolved["module"] = resolved.pop("model")
+    dataset_dir = (resolved.get("paths") or {}).get("dataset_dir")
+    if dataset_dir:  # the data it trains on (train.py's experiments redo a stage when it changed)
+        from nsman.world.dataset import dataset_id
+
+        resolved[DATASET_KEY] = dataset_id(dataset_dir)
     return resolved
 
 
@@ -232,7 +240,10 @@ def _reason_to_train(stage_cfg: DictConfig, ckpt: Path, trained: set[str], rerun
         return f"it reads {', '.join(reads)}, trained above"
     from nsman.checkpoint import CONFIG_KEY, InputError, read_checkpoint
 
-    changed = settings_changed(saved_config(stage_cfg), read_checkpoint(ckpt).get(CONFIG_KEY) or {})
+    current, stored = saved_config(stage_cfg), read_checkpoint(ckpt).get(CONFIG_KEY) or {}
+    if stored.get(DATASET_KEY) and stored.get(DATASET_KEY) != current.get(DATASET_KEY):
+        return f"the dataset changed since it was trained ({Path(stage_cfg.paths.dataset_dir) / 'manifest.json'})"
+    changed = settings_changed(current, stored)
     if changed:
         raise InputError(f"{ckpt} was trained with other settings ({'; '.join(changed[:6])}"
                          f"{'; ...' if len(changed) > 6 else ''}): rerun=true retrains it (or move it away)")

@@ -548,6 +548,17 @@ def dataset_files(root: Path) -> list[Path]:
     return sorted(p for p in files if not any(part.startswith(".") for part in p.relative_to(root).parts))
 
 
+def dataset_id(root: str | Path) -> str | None:
+    """A dataset's identity: the sha256 of its ``manifest.json`` (which holds the sha256 of every scene and
+    question file), None when it has none. A regeneration with other questions changes it; a byte-identical
+    one does not. Stored with what was trained on the dataset, so a stale run is redone (train.py's
+    experiments, Fig. 5's sweeps)."""
+    try:
+        return hashlib.sha256((Path(root) / MANIFEST).read_bytes()).hexdigest()
+    except (FileNotFoundError, NotADirectoryError):
+        return None
+
+
 def write_manifest(root: Path) -> Path:
     """``<root>/manifest.json``: the sha256 of every :func:`dataset_files` file, what validate checks."""
     path = root / MANIFEST

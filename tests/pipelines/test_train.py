@@ -185,3 +185,19 @@ def test_joblib_multirun_of_two_seeds_trains_each_job_in_its_own_folder(tmp_path
         assert cfg["seed"] == job and cfg["paths"]["output_dir"] == str(tmp_path / "multirun" / str(job))
         assert (tmp_path / "multirun" / str(job) / "csv").is_dir()
     assert not (tmp_path / "checkpoints").exists()
+
+
+def test_experiment_retrains_a_stage_when_its_dataset_was_regenerated(tmp_path, capsys):
+    cfg = compose_config("train", tmp_path, f"hydra.searchpath=[file://{HERE / 'configs'}]", "experiment=toy_curriculum")
+    data = Path(cfg.paths.dataset_dir)
+    data.mkdir(parents=True, exist_ok=True)
+    (data / "manifest.json").write_text('{"sha256": {"questions/train.jsonl": "aa"}}\n')
+    run_experiment(tmp_path)
+    stored = read_checkpoint(tmp_path / "checkpoints" / "mini" / "toy.ckpt")[CONFIG_KEY]
+    assert len(stored["dataset_sha256"]) == 64
+    capsys.readouterr()
+    assert all(r.get("skipped") for r in run_experiment(tmp_path)["stages"].values())  # same dataset
+    (data / "manifest.json").write_text('{"sha256": {"questions/train.jsonl": "bb"}}\n')  # other questions
+    again = run_experiment(tmp_path)["stages"]
+    assert not again["toy"].get("skipped") and not again["toy_tuned"].get("skipped")
+    assert f"the dataset changed since it was trained ({data / 'manifest.json'})" in capsys.readouterr().out
