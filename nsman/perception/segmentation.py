@@ -77,6 +77,15 @@ class DepthSegmenter:
     line_gap: float = 0.03  # m: closest 3D points of the two pieces
     link: float = 0.015  # m: a component's core is its largest cluster of 3D points linked within this
     assign: str = "3d"  # pixels outside the components join the nearest one: '3d' (world points) | 'image'
+    # sensor noise (a real RGB-D camera; SynHOTS renders exact depth): the table's height noise is estimated
+    # (1.4826 x the median absolute height of the pixels within noise_band of the plane); above noise_floor the
+    # depth is median-filtered (smooth x smooth px, no-return pixels left out) before the height test, and the
+    # height threshold grows to noise_k x the filtered noise. Below it nothing changes (exact depth).
+    denoise: bool = True
+    noise_floor: float = 0.0008  # m
+    noise_band: float = 0.01  # m
+    smooth: int = 5  # px (3 or 5)
+    noise_k: float = 4.0
     workspace: Workspace = field(default_factory=Workspace)
 
     def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None) -> Segmentation:
@@ -87,9 +96,17 @@ class DepthSegmenter:
         pts, valid = world_points(depth_m, camera)
         plane = fit_table_plane(pts, valid, camera)
         h = heights_above(pts, plane)
+        min_height = self.min_height
+        noise = self.table_noise(h, valid) if self.denoise else 0.0
+        if noise > self.noise_floor:  # a noisy sensor: filter the depth, raise the height threshold to the noise
+            depth_m = self._smoothed(depth_m, valid)
+            pts, valid = world_points(depth_m, camera)
+            plane = fit_table_plane(pts, valid, camera)
+            h = heights_above(pts, plane)
+            min_height = max(min_height, self.noise_k * self.table_noise(h, valid))
         ws, m = self.workspace, self.margin
         inside = (np.abs(pts[..., 0]) <= ws.width / 2 + m) & (pts[..., 1] >= -m) & (pts[..., 1] <= ws.depth + m)
-        fg = valid & inside & (h > self.min_height)
+        fg = valid & inside & (h > min_height)
         # depth discontinuities (either neighbour direction) separate touching objects
         d = depth_m
         thr = np.maximum(self.jump, self.jump_rel * d)
@@ -116,8 +133,28 @@ class DepthSegmenter:
         ok = area >= self.min_area
         masks = masks[ok]
         # score: share of the component's pixels that stand clearly above the table
-        scores = np.array([float((h[mk] > 2 * self.min_height).mean()) for mk in masks])
+        scores = np.array([float((h[mk] > 2 * min_height).mean()) for mk in masks])
         return Segmentation(masks, scores)
+
+    def table_noise(self, h: np.ndarray, valid: np.ndarray) -> float:
+        """Robust standard deviation (m) of the heights of the valid pixels within ``noise_band`` of the table
+        plane: 1.4826 x their median absolute height (objects, far above, do not count)."""
+        near = np.abs(h[valid]) < self.noise_band
+        return float(1.4826 * np.median(np.abs(h[valid][near]))) if near.any() else 0.0
+
+    def _smoothed(self, depth_m: np.ndarray, valid: np.ndarray) -> np.ndarray:
+        """``depth_m`` median-filtered over ``smooth`` x ``smooth`` pixels; a no-return pixel stays 0 and is
+        filled, for its neighbours' medians, with the median of its valid neighbours (3 x 3, then 0)."""
+        import cv2
+
+        if self.smooth not in (3, 5):
+            raise ValueError(f"DepthSegmenter.smooth={self.smooth}: 3 or 5 (cv2.medianBlur on float32 images)")
+        d = depth_m.astype(np.float32)
+        if not valid.all():  # holes: the neighbours' median, so they do not pull the filtered depth to 0
+            filled = cv2.medianBlur(np.where(valid, d, np.nan_to_num(np.median(d[valid]))).astype(np.float32), 3)
+            d = np.where(valid, d, filled).astype(np.float32)
+        out = cv2.medianBlur(d, self.smooth)
+        return np.where(valid, out, 0.0).astype(np.float32)
 
     def _merge_enclosed(self, lab: np.ndarray, n: int, fg: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Merge pieces of one object split by depth jumps (a cup's or mug's inside, seen through its opening,
