@@ -201,3 +201,20 @@ def test_experiment_retrains_a_stage_when_its_dataset_was_regenerated(tmp_path, 
     again = run_experiment(tmp_path)["stages"]
     assert not again["toy"].get("skipped") and not again["toy_tuned"].get("skipped")
     assert f"the dataset changed since it was trained ({data / 'manifest.json'})" in capsys.readouterr().out
+
+
+def test_a_tagger_checkpoint_is_reused_with_what_it_stored_at_setup(tmp_path):
+    """The tagger writes its type_words / seen_words into the checkpoint's config at setup: those filled values
+    are what the module added, not other settings (train.py experiment=table2_nsman stopped on its own
+    tagger.ckpt when configs/model/tagger.yaml listed them as null)."""
+    import copy
+
+    from nsman.pipelines.train import saved_config
+
+    cfg = compose_config("train", tmp_path, "stage=tagger", "data=mini")
+    new = saved_config(cfg)
+    stored = copy.deepcopy(new)
+    stored["module"].update(type_words={"CAT": ["apple"], "COL": ["red"]}, seen_words=["how", "many"])
+    assert settings_changed(new, stored) == []
+    stored["module"]["augment"] = 0.9  # a setting the run asks otherwise still counts
+    assert settings_changed(new, stored) == [f"model.augment: 0.9 -> {new['module']['augment']}"]
