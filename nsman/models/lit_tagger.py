@@ -211,7 +211,7 @@ class LitTagger(NSManModule):
         o = self.hparams.get("augment_unseen_o", 0.0)
         part = self.hparams.get("augment_unseen_part", 0.0)
         comp = self.hparams.get("augment_compound", 0.0)
-        if not p and not q and not o and not part and not comp:
+        if not any((p, q, o, part, comp)):
             return words, tags
         if o:  # random words outside the phrases too, tagged O: an unknown word alone is no sign of a concept
             for i, (w, t) in enumerate(zip(words, tags)):

@@ -151,8 +151,8 @@ class DepthSegmenter:
             raise ValueError(f"DepthSegmenter.smooth={self.smooth}: 3 or 5 (cv2.medianBlur on float32 images)")
         d = depth_m.astype(np.float32)
         if not valid.all():  # holes: the neighbours' median, so they do not pull the filtered depth to 0
-            filled = cv2.medianBlur(np.where(valid, d, np.nan_to_num(np.median(d[valid]))).astype(np.float32), 3)
-            d = np.where(valid, d, filled).astype(np.float32)
+            d = np.where(valid, d, np.median(d[valid])).astype(np.float32)  # (the plane fit needs valid pixels)
+            d = np.where(valid, d, cv2.medianBlur(d, 3))
         out = cv2.medianBlur(d, self.smooth)
         return np.where(valid, out, 0.0).astype(np.float32)
 
