@@ -24,7 +24,11 @@ Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside eve
 type (``type_words``: the vocabulary's non-held-out words, also stored), weighted by ``type_weight``,
 in the Viterbi decoding, plus ``type_colour_lexicon`` z units of colour for a word the colour-name
 lexicon knows (a decoding setting: a checkpoint trained before it gets it too); ``forbid_repeat``
-forbids two adjacent phrases of one type.
+forbids two adjacent phrases of one type. Two more decoding settings (``DECODING_DEFAULTS``: a checkpoint
+without them runs with them): ``compound_gate`` joins unseen words into the category phrase they touch unless
+the prior backs the type the tagger gave them (:func:`nsman.models.components.tagger.join_compounds`: "tall cup",
+"juice package"), ``lexicon_types`` keeps a one-word training concept word to its vocabulary types and "one(s)"
+to ``O`` (:func:`nsman.models.components.tagger.lexicon_mask`).
 """
 
 from __future__ import annotations
@@ -37,14 +41,19 @@ import torch
 from torch import nn
 
 from nsman.models.base import NSManModule
-from nsman.models.components.tagger import TAGGERS, decode
+from nsman.models.components.tagger import COMPOUND_GATE, TAGGERS, decode, join_compounds, lexicon_mask, word_types
 from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of, tag_ids
 
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
+LEXICON_TYPES = True  # decoding: a one-word training concept word keeps its vocabulary types (lexicon_mask)
 UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
 class LitTagger(NSManModule):
+    # decoding settings added after taggers were trained, with the value a checkpoint without them runs with
+    # (train.py's reuse check counts such a checkpoint as trained with them)
+    DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": LEXICON_TYPES}
+
     def __init__(
         self,
         arch: str = "transformer",
@@ -71,6 +80,8 @@ class LitTagger(NSManModule):
         augment_unseen_o: float = 0.0,
         augment_unseen_part: float = 0.0,
         augment_compound: float = 0.0,
+        compound_gate: float = COMPOUND_GATE,
+        lexicon_types: bool = True,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -94,6 +105,7 @@ class LitTagger(NSManModule):
         self._seen = frozenset(seen_words or ())
         self._random_words: list[str] | None = None  # augment_unseen's pool
         self._compound_words: list[str] | None = None  # augment_compound's pool
+        self._word_types: dict[str, set[str]] | None = None  # lexicon_types: the one-word concept words' types
 
     def setup(self, stage: str | None = None) -> None:
         """Record what the decoding's unseen-word prior needs: the training split's words and the training
@@ -112,11 +124,12 @@ class LitTagger(NSManModule):
             self.run_config = {**self.run_config,
                                "module": {**self.run_config["module"], "seen_words": seen, "type_words": words}}
 
-    def type_bonus(self, words: list[list[str]]) -> torch.Tensor | None:
-        """``[B, W, 6]``: ``type_weight`` x the prior's z-scores for each word outside the training questions
-        (with a letter in it), 0 elsewhere; None when the prior is off or the checkpoint predates it."""
+    def _prior_z(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor] | None:
+        """``([B, W, 6] z-scores, [B, W] bool)``: the prior's z-scores for each word outside the training questions
+        (with a letter in it; 0 elsewhere) and which words those are; None when the prior is off or the checkpoint
+        predates it."""
         h = self.hparams
-        if not h.get("type_prior") or not h.get("type_words") or not self._seen or not h.get("type_weight"):
+        if not h.get("type_prior") or not h.get("type_words") or not self._seen:
             return None
         if self._prior is None:
             from nsman.models.components.concept_types import ConceptTypePrior
@@ -125,14 +138,26 @@ class LitTagger(NSManModule):
                                            colour_lexicon=float(h.get("type_colour_lexicon", 3.0)))
         n = max(len(w) for w in words)
         out = torch.zeros(len(words), n, len(CONCEPT_TAGS))
+        unseen = torch.zeros(len(words), n, dtype=torch.bool)
         cells = [(b, i, w) for b, ws in enumerate(words) for i, w in enumerate(ws)
                  if w not in self._seen and any(c.isalpha() for c in w)]
         if cells:
             z = self._prior.z([w for _, _, w in cells])
-            weight = float(h.type_weight)
             for (b, i, _), row in zip(cells, z):
-                out[b, i] = torch.where(torch.isinf(row), row, weight * row)
-        return out
+                out[b, i] = row
+                unseen[b, i] = True
+        return out, unseen
+
+    def type_bonus(self, words: list[list[str]], prior: tuple[torch.Tensor, torch.Tensor] | None = None
+                   ) -> torch.Tensor | None:
+        """``[B, W, 6]``: ``type_weight`` x the prior's z-scores for each word outside the training questions
+        (with a letter in it), 0 elsewhere; None when the prior is off or the checkpoint predates it."""
+        weight = float(self.hparams.get("type_weight") or 0.0)
+        prior = prior if prior is not None else (self._prior_z(words) if weight else None)
+        if prior is None or not weight:
+            return None
+        z = prior[0]
+        return torch.where(torch.isinf(z), z, weight * z)
 
     def _autocast(self):
         """bf16 autocast around the transformer when ``precision="bf16"`` (a no-op for the GRU)."""
@@ -156,8 +181,18 @@ class LitTagger(NSManModule):
             chunk = [list(words[i]) for i in idx]
             with self._autocast():
                 logits, valid = self.net(chunk)
-            tags = decode(logits.float(), valid, [len(w) for w in chunk], self.type_bonus(chunk),
-                          forbid_repeat=bool(self.hparams.get("forbid_repeat", True)))
+            prior = self._prior_z(chunk)
+            allowed = None
+            if self.hparams.get("lexicon_types", LEXICON_TYPES) and self.hparams.get("type_words"):
+                if self._word_types is None:
+                    self._word_types = word_types(dict(self.hparams.type_words))
+                allowed = lexicon_mask(chunk, self._word_types, logits.shape[1])
+            tags = decode(logits.float(), valid, [len(w) for w in chunk], self.type_bonus(chunk, prior),
+                          forbid_repeat=bool(self.hparams.get("forbid_repeat", True)), allowed=allowed)
+            gate = float(self.hparams.get("compound_gate", COMPOUND_GATE))
+            if prior is not None and gate:
+                tags = [join_compounds(w, t, prior[0][j], prior[1][j].tolist(), gate)
+                        for j, (w, t) in enumerate(zip(chunk, tags))]
             for i, t in zip(idx, tags):
                 out[i] = t
         return out

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import lightning.pytorch as pl
-from hydra.utils import instantiate
+from hydra.utils import get_class, instantiate
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 log = logging.getLogger(__name__)
@@ -262,17 +262,32 @@ def _is_path(key: str) -> bool:
     return key.endswith(("_dir", "_ckpt")) or key == "init_from"
 
 
+def _added_later(target: str | None) -> dict[str, Any]:
+    """The module class's ``DECODING_DEFAULTS``: decoding settings added after some checkpoints were trained, with
+    the value such a checkpoint runs with when it lacks them (empty when the class has none or does not import)."""
+    if not target:
+        return {}
+    try:
+        return dict(getattr(get_class(target), "DECODING_DEFAULTS", {}))
+    except Exception:  # noqa: BLE001 (an unknown target is the instantiation's error to report, not this one's)
+        return {}
+
+
 def settings_changed(new: dict[str, Any], old: dict[str, Any]) -> list[str]:
     """``model.lr: 0.002 -> 0.001`` for every setting of ``new`` (a :func:`saved_config`) that a
     checkpoint's stored config ``old`` lacks or holds otherwise; paths aside, keys only ``old`` has
-    (what a module adds when it trains, e.g. its vocabulary) too."""
+    (what a module adds when it trains, e.g. its vocabulary) too. A decoding setting the module class lists in
+    ``DECODING_DEFAULTS`` that ``old`` lacks counts as unchanged when ``new`` asks for the value such a
+    checkpoint runs with (``model.compound_gate`` of the tagger)."""
     out: list[str] = []
+    later = _added_later((new.get("module") or {}).get("_target_"))
 
     def walk(a: Any, b: Any, path: str) -> None:
         if isinstance(a, dict) and isinstance(b, dict):
             for k, v in a.items():
-                if not _is_path(str(k)):
-                    walk(v, b.get(k, "(absent)"), f"{path}.{k}")
+                if _is_path(str(k)) or (path == "model" and k not in b and k in later and later[k] == v):
+                    continue
+                walk(v, b.get(k, "(absent)"), f"{path}.{k}")
         elif a != b or (type(a) is not type(b) and not {type(a), type(b)} <= {int, float}):
             out.append(f"{path}: {b!r} -> {a!r}")
 

@@ -277,3 +277,103 @@ def test_compound_pool_leaves_out_colour_names():
     m = LitTagger(arch="gru", seed=0)
     m._random_words = ["zebra", "cyan", "quartz", "magenta"]
     assert m._compound_pool() == ["zebra", "quartz"]
+
+
+def _compound_case(words: str, tags: str, unseen: tuple[str, ...], z: dict[str, dict[str, float]] | None = None):
+    """(words, tags, z [W, 6], unseen flags) for :func:`join_compounds`; ``z`` by word and type (default 0)."""
+    from nsman.models.components.tags import CONCEPT_TAGS
+
+    w, t = words.split(), tags.split()
+    assert len(w) == len(t)
+    zt = torch.zeros(len(w), len(CONCEPT_TAGS))
+    for i, word in enumerate(w):
+        for kind, v in (z or {}).get(word, {}).items():
+            zt[i, CONCEPT_TAGS.index(kind)] = v
+    return w, t, zt, [x in unseen for x in w]
+
+
+@pytest.mark.parametrize("words, tags, unseen, z, want", [
+    # an unseen modifier typed as an attribute without the prior's backing joins the name after it
+    ("the tall cup ?", "O B-COL B-CAT O", ("tall",), {"tall": {"COL": 1.7}}, "O B-CAT I-CAT O"),
+    ("the hexagonal cup .", "O B-MAT B-CAT O", ("hexagonal",), {}, "O B-CAT I-CAT O"),
+    ("the tall cup ?", "O B-LOC B-CAT O", ("tall",), {"tall": {"LOC": 1.8}}, "O B-CAT I-CAT O"),
+    # ... but a colour the prior knows stays a colour, and seen words never move
+    ("the cyan cup ?", "O B-COL B-CAT O", ("cyan",), {"cyan": {"COL": 3.7}}, "O B-COL B-CAT O"),
+    ("the red cup ?", "O B-COL B-CAT O", (), {}, "O B-COL B-CAT O"),
+    # an O word after a determiner, leaning to the object types
+    ("the sherlock holmes book ?", "O O B-CAT I-CAT O", ("sherlock", "holmes"), {"sherlock": {"CAT": 0.7, "REL": -6, "LOC": -4, "HREL": -5}},
+     "O B-CAT I-CAT I-CAT O"),
+    # the head noun after a category: an attribute the prior does not back, or an O noun before the phrase's end
+    ("the juice package that", "O B-CAT B-MAT O", ("package",), {"package": {"MAT": 2.1}}, "O B-CAT I-CAT O"),
+    ("the soda product ?", "O B-CAT O O", ("product",), {"product": {"CAT": 3.2, "MAT": 3.8, "REL": 0.6}},
+     "O B-CAT I-CAT O"),
+    ("is the mug metallic ?", "O O B-CAT B-MAT O", ("metallic",), {"metallic": {"MAT": 10.2}}, "O O B-CAT B-MAT O"),
+    # an attribute between two category phrases is part of one name, whatever the prior says
+    ("the sour cream pringles .", "O B-CAT B-COL B-CAT O", ("sour", "cream"), {"cream": {"COL": 6.5}},
+     "O B-CAT I-CAT I-CAT O"),
+    ("the sour cream pringles .", "O B-COL B-CAT I-CAT O", ("sour", "cream"), {"sour": {"COL": 1.3}},
+     "O B-CAT I-CAT I-CAT O"),
+    # adverbs / verbs after a noun lean to the spatial types: they stay O
+    ("is there a banana anywhere ?", "O O O B-CAT O O", ("anywhere",), {"anywhere": {"REL": 3.1}}, "O O O B-CAT O O"),
+    ("put the mugs away .", "O O B-CAT O O", ("away",), {"away": {"CAT": 1.0, "REL": 5.4}}, "O O B-CAT O O"),
+    # an O noun followed by a preposition is no head: "do the mug and the bowl match in colour"
+    ("the bowl match in colour", "O B-CAT O O O", ("match",), {"match": {"CAT": 3.7}}, "O B-CAT O O O"),
+])
+def test_join_compounds(words, tags, unseen, z, want):
+    from nsman.models.components.tagger import join_compounds
+
+    w, t, zt, un = _compound_case(words, tags, unseen, z)
+    assert join_compounds(w, t, zt, un, gate=3.0) == want.split()
+
+
+def test_compound_gate_zero_and_seen_words_keep_the_viterbi_tags():
+    from nsman.models.components.tagger import join_compounds
+
+    w, t, zt, un = _compound_case("the tall cup ?", "O B-COL B-CAT O", (), {})
+    assert join_compounds(w, t, zt, un, gate=3.0) == t  # nothing unseen: never moved
+    m = LitTagger(arch="gru", type_words={"COL": ["blue"], "CAT": ["cup"]}, seen_words=["the", "cup", "?"],
+                  compound_gate=0.0, type_weight=0.0)
+    m.eval()
+    logits = torch.full((1, 4, len(TAGS)), -5.0)
+    for i, tag in enumerate(t):
+        logits[0, i, TAGS.index(tag)] = 5.0
+
+    class FixedNet(torch.nn.Module):  # the tagger's scores: the Viterbi path is t
+        def forward(self, words):
+            return logits, torch.ones(1, 4, dtype=torch.bool)
+
+    m.net = FixedNet()
+    _, _, z, _ = _compound_case("the tall cup ?", "O B-COL B-CAT O", (), {"tall": {"COL": 1.7}})
+    m._prior_z = lambda words: (z[None], torch.tensor([[False, True, False, False]]))
+    assert m.predict_tags([w]) == [t]  # gate 0: the Viterbi's tags
+    m.hparams.compound_gate = 3.0
+    assert m.predict_tags([w]) == [["O", "B-CAT", "I-CAT", "O"]]
+
+
+def test_lexicon_mask_keeps_one_word_concept_words_to_their_types_and_pro_forms_o():
+    from nsman.models.components.tagger import decode, lexicon_mask, word_types
+
+    type_words = {"CAT": ["mug", "orange", "juice box"], "COL": ["orange", "blue"], "MAT": ["glass"],
+                  "LOC": ["closest"], "REL": ["closer to"]}
+    words = [["the", "closest", "glass", "mug", "one", "box", "orange"]]
+    types = word_types(type_words)
+    mask = lexicon_mask(words, types, 8)
+    assert mask.shape == (1, 8, len(TAGS))
+    allowed = {w: {t for t, ok in zip(TAGS, mask[0, i].tolist()) if ok} for i, w in enumerate(words[0])}
+    assert allowed["closest"] == {"O", "B-LOC", "I-LOC"}
+    assert allowed["glass"] == {"O", "B-MAT", "I-MAT"}
+    assert allowed["one"] == {"O"}
+    assert allowed["orange"] == {"O", "B-CAT", "I-CAT", "B-COL", "I-COL"}
+    assert allowed["the"] == allowed["box"] == set(TAGS)  # no one-word concept word ("juice box" is two)
+    assert lexicon_mask([["the", "red", "cup"]], types, 3) is None
+    # decoding: the tagger's best tag for "closest" is REL and for "one" CAT; the mask leaves LOC and O
+    logits = torch.full((1, 8, len(TAGS)), -4.0)
+    for i, tag in enumerate(["O", "B-REL", "B-CAT", "B-CAT", "B-CAT", "O", "B-COL", "O"]):
+        logits[0, i, TAGS.index(tag)] = 4.0
+    logits[0, 1, TAGS.index("B-LOC")] = 1.0
+    logits[0, 2, TAGS.index("O")] = logits[0, 4, TAGS.index("O")] = 0.0  # the best allowed tags: O
+    valid = torch.ones(1, 8, dtype=torch.bool)
+    plain = decode(logits, valid, [7], forbid_repeat=False)[0]
+    assert plain[1] == "B-REL" and plain[4] == "B-CAT"
+    masked = decode(logits, valid, [7], forbid_repeat=False, allowed=mask)[0]
+    assert masked[1] == "B-LOC" and masked[2] == "O" and masked[4] == "O" and masked[6] == "B-COL"

@@ -218,3 +218,21 @@ def test_a_tagger_checkpoint_is_reused_with_what_it_stored_at_setup(tmp_path):
     assert settings_changed(new, stored) == []
     stored["module"]["augment"] = 0.9  # a setting the run asks otherwise still counts
     assert settings_changed(new, stored) == [f"model.augment: 0.9 -> {new['module']['augment']}"]
+
+
+def test_a_tagger_checkpoint_from_before_a_decoding_setting_is_reused_at_its_default(tmp_path):
+    """``model.compound_gate`` (a decoding setting, LitTagger.DECODING_DEFAULTS) came after taggers were trained: a
+    checkpoint without it runs with the default, so it counts as trained with the default and with nothing else."""
+    import copy
+
+    from nsman.models.lit_tagger import LitTagger
+    from nsman.pipelines.train import saved_config
+
+    cfg = compose_config("train", tmp_path, "stage=tagger", "data=mini")
+    new = saved_config(cfg)
+    assert new["module"]["compound_gate"] == LitTagger.DECODING_DEFAULTS["compound_gate"]
+    stored = copy.deepcopy(new)
+    del stored["module"]["compound_gate"]
+    assert settings_changed(new, stored) == []
+    new["module"]["compound_gate"] = 0.0  # asking for another value than the one it runs with
+    assert settings_changed(new, stored) == ["model.compound_gate: '(absent)' -> 0.0"]

@@ -107,7 +107,7 @@ def repeat_transitions() -> torch.Tensor:
 
 
 def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_bonus: torch.Tensor | None = None,
-           forbid_repeat: bool = True) -> list[list[str]]:
+           forbid_repeat: bool = True, allowed: torch.Tensor | None = None) -> list[list[str]]:
     """The most probable *well-formed* IOB tag sequence per query (Viterbi over the per-word
     log-softmax with the IOB transitions: no ``I-X`` opens a span or follows another concept); an
     invalid (truncated) word is tagged ``O``.
@@ -119,7 +119,8 @@ def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_b
     ``B-``/``I-`` tags of each type, and the concept tags renormalised among themselves: the probability
     that a word is a concept at all (1 - P(O)) stays the tagger's, the type is shared with the bonus
     (:class:`nsman.models.components.concept_types.ConceptTypePrior`, for words outside the training
-    questions; zero rows change nothing)."""
+    questions; zero rows change nothing). ``allowed`` ``[B, W, K]`` bool (columns: ``TAGS``): the tags each word may
+    take (:func:`lexicon_mask`); ``O`` always may."""
     b, n, k = logits.shape
     if n == 0:
         return [[] for _ in lengths]
@@ -131,6 +132,10 @@ def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_b
     only_o = torch.full((k,), float("-inf"))
     only_o[0] = 0.0
     emit = torch.where(valid[..., None], emit, only_o)
+    if allowed is not None:
+        ok_tag = allowed.to(emit.device).clone()
+        ok_tag[..., 0] = True
+        emit = torch.where(ok_tag, emit, float("-inf"))
     ok = iob_transitions()
     if forbid_repeat:
         ok = ok & ~repeat_transitions()
@@ -156,3 +161,129 @@ def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_b
             path.append(j)
         out.append([TAGS[x] for x in reversed(path)])
     return out
+
+
+# Closed-class words that open a noun phrase: an unseen word tagged O right after one of them and right before a
+# category phrase is a modifier of that name ("the sherlock holmes book"), not a function word.
+DETERMINERS = frozenset({"the", "a", "an", "another", "any", "each", "every", "some", "this", "that", "these",
+                         "those", "other", "no", "all", "both", "my", "your", "its", "their"})
+# What may follow a noun phrase's last word (punctuation aside): an unseen word tagged O between a category
+# phrase and one of these is the name's head noun ("the soda product that is ...").
+PHRASE_ENDS = frozenset({"that", "which", "who", "than", "and", "or", "but", "is", "are", "has", "have"})
+OBJECT_TYPES, SPATIAL_TYPES = ("CAT", "COL", "MAT"), ("REL", "LOC", "HREL")
+THING_MARGIN = 1.0  # z units by which an unseen word tagged O must lean to the object types to join a name
+ATTRIBUTE_TYPES = ("COL", "MAT", "LOC")  # phrase types that may stand right before a noun
+COMPOUND_GATE = 3.0  # join_compounds' default gate (z units: 3 background standard deviations, as the colour lexicon)
+
+
+def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: list[bool], gate: float) -> list[str]:
+    """Noun compounds around a category phrase (decoding, after the Viterbi): instance names are compounds whose
+    other words are neither colours nor materials ("tall cup", "hexagonal cup", "juice package", "sour cream
+    pringles"), which the tagger's context alone reads as an attribute before the noun or leaves out.
+
+    With ``z`` ``[W, 6]`` the meaning prior's z-scores per word (columns ``CONCEPT_TAGS``) and ``unseen`` the
+    words outside the training questions, a phrase of unseen words joins the category phrase it touches when
+    the prior does not back the type the tagger gave it (its best word's z below ``gate``):
+
+    - an attribute phrase (colour / material / location) right before a category phrase ("tall:COL cup:CAT");
+    - an unseen word tagged O right before a category phrase, after a determiner ("the sherlock:O holmes book");
+    - an attribute phrase right after a category phrase (no colour or material follows a noun directly in
+      an English noun phrase: "juice:CAT package:MAT"), whatever the prior says when another category phrase
+      follows it ("sour:CAT cream:COL pringles:CAT");
+    - an unseen word tagged O between a category phrase and the noun phrase's end (punctuation, the sentence's
+      end, a tagged phrase, a word of ``PHRASE_ENDS``) that the prior puts nearer the object types (category,
+      colour, material) than the spatial ones by ``THING_MARGIN`` ("the soda product that ..." but not "the
+      banana anywhere", "the mugs away"); the same test for an O word after a determiner, before the phrase.
+
+    Seen words are never moved, so a query of training words keeps its tags exactly."""
+    from nsman.models.components.tags import CONCEPT_TAGS, spans_of
+
+    tags = list(tags)
+
+    def weak(s: int, e: int, kind: str) -> bool:
+        if not all(unseen[s:e]):
+            return False
+        if kind == "O":  # a noun, by the prior: closer to the object types' words than to the spatial ones
+            cols = [CONCEPT_TAGS.index(t) for t in OBJECT_TYPES], [CONCEPT_TAGS.index(t) for t in SPATIAL_TYPES]
+            return all(float(z[i, cols[0]].max()) - float(z[i, cols[1]].max()) >= THING_MARGIN for i in range(s, e))
+        return max(float(z[i, CONCEPT_TAGS.index(kind)]) for i in range(s, e)) < gate
+
+    def retag(s: int, e: int) -> None:
+        tags[s] = "B-CAT"
+        for i in range(s + 1, e):
+            tags[i] = "I-CAT"
+
+    changed = True
+    while changed:  # a join may make another one possible ("the sour:O cream:COL pringles:CAT")
+        changed = False
+        cats = [(s, e) for s, e, k in spans_of(tags) if k == "CAT"]
+        for s, e in cats:
+            before = s - 1
+            if before >= 0:
+                k = tags[before].partition("-")[2] or "O"
+                b0 = before
+                while b0 > 0 and tags[b0].startswith("I-"):
+                    b0 -= 1
+                if k in ATTRIBUTE_TYPES and weak(b0, s, k):
+                    retag(b0, e)
+                    changed = True
+                    break
+                if k == "O" and weak(before, s, "O") and before > 0 and tags[before - 1] == "O" \
+                        and words[before - 1] in DETERMINERS:
+                    retag(before, e)
+                    changed = True
+                    break
+            if e < len(tags):
+                k = tags[e].partition("-")[2] or "O"
+                e1 = e + 1
+                while e1 < len(tags) and tags[e1].startswith("I-"):
+                    e1 += 1
+                sandwiched = e1 < len(tags) and tags[e1] == "B-CAT"  # "sour:CAT cream:COL pringles:CAT"
+                if k in ("COL", "MAT") and all(unseen[e:e1]) and (sandwiched or weak(e, e1, k)):
+                    e2 = e1 + 1 if sandwiched else e1
+                    while sandwiched and e2 < len(tags) and tags[e2] == "I-CAT":
+                        e2 += 1
+                    retag(s, e2)
+                    changed = True
+                    break
+                nxt = words[e + 1] if e + 1 < len(words) else None
+                if k == "O" and weak(e, e + 1, "O") and (nxt is None or not any(c.isalnum() for c in nxt)
+                                                         or tags[e + 1].startswith("B-") or nxt in PHRASE_ENDS):
+                    retag(s, e + 1)
+                    changed = True
+                    break
+    return tags
+
+
+# Pro-forms: words that stand for a noun already named ("the blue ones", "the rightmost one"); never a concept.
+PRO_FORMS = frozenset({"one", "ones"})
+
+
+def word_types(type_words: dict[str, list[str]]) -> dict[str, set[str]]:
+    """The concept types of each one-word training concept word (``type_words``: words per concept tag)."""
+    types: dict[str, set[str]] = {}
+    for tag, ws in type_words.items():
+        for w in ws:
+            if " " not in w:
+                types.setdefault(w, set()).add(tag)
+    return types
+
+
+def lexicon_mask(words: list[list[str]], types: dict[str, set[str]], n: int) -> torch.Tensor | None:
+    """``[B, n, K]`` bool over ``TAGS``: a training concept word of one word may only carry the types the vocabulary
+    gives it (``types``: :func:`word_types`; "glass" a material, "closest" a location, "orange" a category or a
+    colour), a pro-form only ``O``; every other word any tag. In the mini questions' gold tags (train, val,
+    gen_test) no word breaks it. None when no word is constrained."""
+    from nsman.models.components.tags import TAGS
+
+    out = torch.ones(len(words), n, len(TAGS), dtype=torch.bool)
+    hit = False
+    for b, ws in enumerate(words):
+        for i, w in enumerate(ws):
+            if w in PRO_FORMS:
+                out[b, i, 1:] = False
+                hit = True
+            elif w in types:
+                out[b, i] = torch.tensor([t == "O" or t.partition("-")[2] in types[w] for t in TAGS])
+                hit = True
+    return out if hit else None
