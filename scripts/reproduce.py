@@ -52,9 +52,20 @@ the table can be computed (the lines above it say what is missing and which opti
   runs keyed by their settings under ``checkpoints/hots_sim/table3/``. Options: ``ckpt_dir``, ``epochs`` (30),
   ``seed``, ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``.
 
-``table=3 hots_root=<HOTS_v1>`` (real HOTS) and ``table=9`` (J@1 of the referred object's grasps on
-  OCID-VLG): nothing can be computed here; the output lists what is missing (``hots_root=<HOTS_v1>`` /
-  ``ocid_vlg_root=...``, their on-disk layout, and the pieces nsman lacks) and the run exits 2.
+``table=9`` (J@1 of the referred object's top-1 grasp): :mod:`nsman.eval.grasp_j1` on ``data/<data>``'s REF
+  questions of ``val`` and ``gen_test`` (the question set of Tables 7 / 8). Rows: NS-MAN (the full pipeline of
+  Table 8), NS-VQA (its predictor on the same detections) and "GT object" (the detection matched to the gold
+  object, whatever the model says: perception's grasp alone). The grasp is the feature cache's top-1 grasp of the
+  named detection (the SceneEncoder's analytic grasps at extraction); it counts when the model named the gold
+  object and the grasp matches the gold object's scene.json annotation (angle within 30 degrees mod 180, IoU > 0.25
+  of the table-plane rectangles, jaw ``nsman.eval.grasp_j1.JAW_M``). Questions whose gold object has no feasible
+  annotation are counted apart, not scored. Options: ``retrain`` (as Tables 7 / 8: only what is missing),
+  ``n_questions``, ``models`` (nsman, nsvqa; the GT object row always). The OCID-VLG columns, CROG and OWG are
+  n/c; with ``ocid_vlg_root=...`` nothing is computed: the output lists what the OCID-VLG run lacks, exit 2.
+
+``table=3 hots_root=<HOTS_v1>`` (real HOTS) and ``table=9 ocid_vlg_root=...`` (J@1 on OCID-VLG): nothing can be
+  computed here; the output lists what is missing (``hots_root=<HOTS_v1>`` / ``ocid_vlg_root=...``, their
+  on-disk layout, and the pieces nsman lacks) and the run exits 2.
 
 ``figure=5``: ``nsman.pipelines.figure5.run(options)`` with every other ``key=value`` as ``options``
   (e.g. ``figure=5 data=mini budget=quick``; that module documents its own options).
@@ -143,9 +154,9 @@ OPTIONS = {  # per table: its options and their defaults (besides COMMON)
                                                         "encoder": "efficientnet_lite0", "segmentation": "gt", "n_questions": "", "retrain": "false"}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
     "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": "",
           "clip_weights": "", "clip_model": "ViT-B-32", "clip_config": ""},
-    "9": {"ocid_vlg_root": ""},
+    "9": {"ocid_vlg_root": "", "retrain": "false", "n_questions": "", "models": ""},
 }
-TABLE_MODELS = {"2": MODELS, "4": MODELS, "7": ("nsvqa", "nsman")}
+TABLE_MODELS = {"2": MODELS, "4": MODELS, "7": ("nsvqa", "nsman"), "9": ("nsvqa", "nsman")}
 ROBOT_TASKS = {"5": ("grasp",), "6": ("pick_and_place", "sort")}
 USAGE = "usage: python scripts/reproduce.py table=2|3|4|5|6|7|8|9 | figure=5 [data=mini|small|scale2k|synhots] [key=value ...]"
 
@@ -646,12 +657,13 @@ def hots_notes(root: str) -> list[str]:
 
 def grasp_notes(root: str) -> list[str]:
     return [*ocid_vlg_notes(root),
-            "J@1 (the top-1 grasp rectangle has IoU > 0.25 with a ground-truth rectangle of the referred object, angle "
-            "within 30 degrees): not in nsman.eval; our grasps are top-down grasps in the robot frame, not OCID's 4-DoF "
-            "image rectangles",
+            "J@1 on OCID-VLG: nsman.eval.grasp_j1 scores top-down grasps as rectangles in the table plane; OCID's "
+            "grasps are 4-DoF image rectangles, so our grasps would have to be projected into its image (or its "
+            "rectangles onto its depth's table plane), and OCID's per-object rectangle lists read as the GT set",
             "CROG (its trained weights) and OWG (gpt-4o + SAM + GR-ConvNet): external models, not available offline",
-            "no SynHOTS stand-in: the paper's Table 9 is OCID-VLG only, and SynHOTS's grasp labels come from the same "
-            "analytic planner that proposes NS-MAN's grasps, so a J@1 on them would not measure what the paper's does"]
+            "the SynHOTS analogue is computed without ocid_vlg_root (python scripts/reproduce.py table=9 data=mini); "
+            "its grasp labels come from the same analytic planner that proposes NS-MAN's grasps (on the full simulated "
+            "surface vs the visible depth points), so it does not measure what the paper's OCID-VLG J@1 does"]
 
 
 def run_missing_table(table: int, args: dict) -> None:
@@ -670,6 +682,78 @@ def run_missing_table(table: int, args: dict) -> None:
         print(f"| {k} | " + " | ".join(str(v) for v in vals) + " |")
     sys.stdout.flush()
     raise MissingInput(f"table {table}: nothing can be computed here: it needs {need} (the lines above say what each is)")
+
+
+def run_grasp_table(args: dict) -> None:
+    """Table 9 on SynHOTS (data=<data>): J@1 of the referred object's top-1 grasp, :mod:`nsman.eval.grasp_j1`."""
+    from nsman.eval import grasp_j1
+
+    data, out_dir = args["data"], out_dir_of(args)
+    notes = [*grasp_notes("")[:3]]
+    print_notes(f"Table 9: not computable here (their cells read {NOT_COMPUTED}):", notes)
+    for split in ("val", "gen_test"):
+        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
+        if not q.is_file():
+            raise MissingInput(f"table 9: nothing computed: no {rel(q)} (generate it: python scripts/generate_data.py "
+                               f"data={data}); the OCID-VLG cells need the inputs above")
+    models = [m for m in ("nsman", "nsvqa") if not args["models"] or m in args["models"].split(",")]
+    stages = (list(NSMAN) if "nsman" in models else []) + (list(NSVQA) if "nsvqa" in models else [])
+    train_missing(stages, args)
+    t0 = time.perf_counter()
+    res = grasp_j1.run(lambda split, *o: eval_config(data, split, *o), ROOT / "data" / data,
+                       n_questions=int(args["n_questions"]) if args["n_questions"] else None, models=models,
+                       log=lambda m: print(m, flush=True))
+    res["wall_seconds"] = round(time.perf_counter() - t0, 1)
+    for sp in res["splits"].values():
+        for info in sp["models"].values():
+            info["checkpoint"] = info["checkpoint"].replace(str(ROOT) + "/", "")
+    given = [f"{k}={v}" for k, v in args.items() if k not in ("table", "data") and v != {**COMMON, **OPTIONS["9"]}[k]]
+    cmd = " ".join(["python scripts/reproduce.py table=9", f"data={data}", *given])
+    md = grasp_markdown(data, res, notes, cmd)
+    write_table(out_dir, 9, data, md, {"table": 9, "data": data, "command": cmd, **res, "not_computed": notes,
+                                       "paper": PAPER_TABLE9})
+
+
+def grasp_markdown(data: str, res: dict, notes: list[str], cmd: str) -> str:
+    from nsman.eval.grasp_j1 import JAW_M
+
+    v, t = res["splits"]["val"], res["splits"]["gen_test"]
+    lines = [f"## Table 9 on {data}: J@1 (%) of the referred object's top-1 grasp", "", f"`{cmd}` ({fmt_time(res['wall_seconds'])})", "",
+             f"SynHOTS-REF = data/{data}'s REF questions (ref + grasp; Tables 7 / 8's set) whose gold object has a feasible "
+             "scene.json grasp annotation (n). A question counts when the model names the detection matched to the gold "
+             "object and that detection's top-1 grasp (the feature cache's, analytic on its visible depth points) is "
+             f"within {res['angle_threshold_deg']:.0f} degrees (mod 180) of the gold object's annotated grasp with "
+             f"rectangle IoU > {res['iou_threshold']} (table-plane rectangles: opening width x {100 * JAW_M:.0f} cm jaw). "
+             "GT object: the gold object's detection whatever the model says (perception's grasp alone: the upper bound "
+             "of the rows above it). Caveat: the annotation is the same analytic planner on the object's full simulated "
+             "surface, one grasp per object, so this measures how far partial depth moves the planner's choice (a symmetric "
+             "object's equally good other grasps count as misses), not an independent grasp detector as on OCID-VLG.", "",
+             f"| Method | SynHOTS-REF val J@1 ({data}, n={v['n']}) | SynHOTS-REF test J@1 ({data} gen_test, n={t['n']}) | "
+             "OCID-VLG val | OCID-VLG test | grounding acc. val / test (all REF) | detections | checkpoint |",
+             "|---|---:|---:|---:|---:|---:|---|---|"]
+    label = {"NS-MAN": "NS-MAN (full pipeline)", "NS-VQA": "NS-VQA (full pipeline)", "GT object": "GT object (upper bound)"}
+    for name in v["rows"]:
+        mv, mt = v["models"][name], t["models"][name]
+        acc = "-" if name == "GT object" else f"{fmt(mv['grounding_acc'])} / {fmt(mt['grounding_acc'])}"
+        lines.append(f"| {label[name]} | {fmt(v['rows'][name]['j1'])} | {fmt(t['rows'][name]['j1'])} | {NOT_COMPUTED} | "
+                     f"{NOT_COMPUTED} | {acc} | {mv['features']} | {mv['checkpoint']} |")
+    for name in ("CROG", "OWG"):
+        lines.append(f"| {name} | " + " | ".join([NOT_COMPUTED] * 4) + " | - | - | - |")
+    lines += ["", "| split | REF questions | scored (n) | no feasible GT grasp (not scored) | gold object undetected "
+              "(of n) | gold detection's grasp infeasible (of n) | GT object J@1, jaw " + " / ".join(
+                  f"{100 * float(j):.0f} cm" for j in v["gt_object_jaw_sensitivity"]) + " |", "|---|---:|---:|---:|---:|---:|---:|"]
+    for split, r in res["splits"].items():
+        lines.append(f"| {split} | {r['n_ref']} | {r['n']} | {r['no_gt_grasp']} | {r['gold_undetected']} | "
+                     f"{r['perceived_infeasible']} | " + " / ".join(fmt(x) for x in r["gt_object_jaw_sensitivity"].values()) + " |")
+    for split, r in res["splits"].items():
+        for name, info in r["models"].items():
+            if info.get("note"):
+                lines.append(f"- {split} {name}: {info['note']}")
+    lines += ["", f"{NOT_COMPUTED}: not computed here, for want of:", ""] + [f"- {n}" for n in notes]
+    lines += ["", "Paper (Table 9, OCID-VLG; reference only, not measured here):", "",
+              "| Method | OCID-VLG val J@1 | OCID-VLG test J@1 |", "|---|---:|---:|"]
+    lines += [f"| {k} | " + " | ".join(str(x) for x in vals) + " |" for k, vals in PAPER_TABLE9.items()]
+    return "\n".join(lines) + "\n"
 
 
 def is_hots_like(data: str) -> bool:
@@ -846,6 +930,8 @@ def run(argv: list[str]) -> None:
         run_ref_table(int(table), args)
     elif table == "3" and not args["hots_root"] and is_hots_like(args["data"]):
         run_hots_sim_table(args)
+    elif table == "9" and not args["ocid_vlg_root"]:
+        run_grasp_table(args)
     else:
         run_missing_table(int(table), args)
 

@@ -132,10 +132,14 @@ def _ocid_root(tmp_path):
     return tmp_path
 
 
-def test_table9_names_what_is_missing(tmp_path, capsys):
-    out, err = _run_exit_2(["table=9"], capsys)
-    assert "table 9: nothing can be computed here" in err and "ocid_vlg_root=" in err
-    assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out and "J@1" in out and "| OWG | 75.8 | 72.6 |" in out
+def test_table9_names_what_is_missing(tmp_path, monkeypatch, capsys):
+    _, err = _run_exit_2(["table=9", "ocid_vlg_root=/nowhere"], capsys)
+    assert "ocid_vlg_root=/nowhere: no /nowhere/refer/novel-classes/train_expressions.json" in err
+    with monkeypatch.context() as m:  # data=mini (the default) without its dataset: the SynHOTS analogue's inputs
+        m.setattr(reproduce, "ROOT", tmp_path / "empty")
+        out, err = _run_exit_2(["table=9"], capsys)
+    assert "table 9: nothing computed: no data/mini/questions/val.jsonl" in err and "generate_data.py data=mini" in err
+    assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out and "J@1 on OCID-VLG" in out
     _, err = _run_exit_2(["table=9", f"ocid_vlg_root={tmp_path}"], capsys)
     assert f"no {tmp_path}/refer/novel-classes/train_expressions.json" in err
     out, _ = _run_exit_2(["table=9", f"ocid_vlg_root={_ocid_root(tmp_path)}"], capsys)
