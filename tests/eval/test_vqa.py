@@ -88,7 +88,9 @@ def test_reinforce_stage_writes_a_drop_in_parser_checkpoint(curriculum):
 
     root, _, out = curriculum
     m = out["reinforce"]["metrics"]
-    assert 0.0 <= m["val/acc"] <= 1.0 and "val/acc_before" in m and m["val/acc"] >= m["val/acc_before"]  # keep_best
+    assert 0.0 <= m["val/acc"] <= 1.0 and "val/acc_before" in m
+    # keep_best: the kept weights' accuracy is the best of the start and every epoch (val/acc is the last epoch's)
+    assert m["val/acc_kept"] >= max(m["val/acc_before"], m["val/acc"])
     ckpt = Path(out["reinforce"]["checkpoint"])
     assert ckpt == root / "checkpoints" / "mini" / "reinforce.ckpt"
     module = load_module(ckpt)  # rebuilt alone: the parser's config travels inside

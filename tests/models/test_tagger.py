@@ -313,6 +313,10 @@ def _compound_case(words: str, tags: str, unseen: tuple[str, ...], z: dict[str, 
      "O B-CAT I-CAT I-CAT O"),
     ("the sour cream pringles .", "O B-COL B-CAT I-CAT O", ("sour", "cream"), {"sour": {"COL": 1.3}},
      "O B-CAT I-CAT I-CAT O"),
+    # an ampersand inside a name joins its conjuncts, whatever their type
+    ("the hot & spicy pringles ?", "O B-COL O O B-CAT O", ("hot", "spicy"),
+     {"hot": {"COL": 3.1}, "spicy": {"CAT": 3.4, "REL": -3.9, "LOC": -2.9, "HREL": -3.7}}, "O B-CAT I-CAT I-CAT I-CAT O"),
+    ("the red & spicy pringles ?", "O B-COL O B-CAT I-CAT O", ("spicy",), {}, "O B-COL O B-CAT I-CAT O"),
     # adverbs / verbs after a noun lean to the spatial types: they stay O
     ("is there a banana anywhere ?", "O O O B-CAT O O", ("anywhere",), {"anywhere": {"REL": 3.1}}, "O O O B-CAT O O"),
     ("put the mugs away .", "O O B-CAT O O", ("away",), {"away": {"CAT": 1.0, "REL": 5.4}}, "O O B-CAT O O"),

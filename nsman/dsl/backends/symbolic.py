@@ -39,11 +39,26 @@ class SymbolicBackend:
         key = (kinds, word)
         hit = self._resolved.get(key)
         if hit is None:
-            hit = self.vocab.resolve(kinds, word)
+            hit = self.vocab.resolve(kinds, word) or self._colour_name(kinds, word)
             if hit is None:
                 raise UnknownConcept(word, kinds)
             self._resolved[key] = hit
         return hit
+
+    def _colour_name(self, kinds: tuple[str, ...], word: str) -> tuple[str, str] | None:
+        """A colour word outside the vocabulary ("grey", "navy", "light blue") names the colour concept the
+        colour-name lexicon puts nearest, from the concepts' training words: the NeuralBackend's rule
+        (``ConceptMemory.resolve``), so both backends read such a word alike. None for any other word."""
+        if "color" not in kinds:
+            return None
+        from nsman.domain.colour_names import colour_concept
+
+        concepts: dict[str, list[str]] = {}
+        for cw in self.vocab.words(heldout=False):
+            if cw.kind == "color":
+                concepts.setdefault(cw.concept, []).append(cw.word)
+        value = colour_concept(word, concepts)
+        return None if value is None else ("color", value)
 
     def bind(self, scene: SceneGraph, program: Program | None = None) -> SymbolicGrounding:
         return SymbolicGrounding(self, scene)

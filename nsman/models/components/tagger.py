@@ -172,6 +172,7 @@ DETERMINERS = frozenset({"the", "a", "an", "another", "any", "each", "every", "s
 PHRASE_ENDS = frozenset({"that", "which", "who", "than", "and", "or", "but", "is", "are", "has", "have"})
 OBJECT_TYPES, SPATIAL_TYPES = ("CAT", "COL", "MAT"), ("REL", "LOC", "HREL")
 THING_MARGIN = 1.0  # z units by which an unseen word tagged O must lean to the object types to join a name
+AMPERSANDS = frozenset({"&", "'n'"})  # joins two words inside one name ("hot & spicy pringles")
 ATTRIBUTE_TYPES = ("COL", "MAT", "LOC")  # phrase types that may stand right before a noun
 COMPOUND_GATE = 3.0  # join_compounds' default gate (z units: 3 background standard deviations, as the colour lexicon)
 
@@ -186,7 +187,9 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
     the prior does not back the type the tagger gave it (its best word's z below ``gate``):
 
     - an attribute phrase (colour / material / location) right before a category phrase ("tall:COL cup:CAT");
-    - an unseen word tagged O right before a category phrase, after a determiner ("the sherlock:O holmes book");
+    - an unseen word tagged O right before a category phrase, after a determiner or an ampersand ("the
+      sherlock:O holmes book");
+    - unseen words joined to a category phrase by an ampersand, whatever their type ("hot:COL & spicy pringles");
     - an attribute phrase right after a category phrase (no colour or material follows a noun directly in
       an English noun phrase: "juice:CAT package:MAT"), whatever the prior says when another category phrase
       follows it ("sour:CAT cream:COL pringles:CAT");
@@ -229,10 +232,18 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
                     changed = True
                     break
                 if k == "O" and weak(before, s, "O") and before > 0 and tags[before - 1] == "O" \
-                        and words[before - 1] in DETERMINERS:
+                        and words[before - 1] in DETERMINERS | AMPERSANDS:
                     retag(before, e)
                     changed = True
                     break
+                if k == "O" and words[before] in AMPERSANDS and before > 0 and unseen[before - 1]:
+                    a0 = before - 1  # "hot & spicy pringles": the conjunct before the "&" (its whole phrase)
+                    while a0 > 0 and tags[a0].startswith("I-"):
+                        a0 -= 1
+                    if all(unseen[a0:before]):
+                        retag(a0, e)
+                        changed = True
+                        break
             if e < len(tags):
                 k = tags[e].partition("-")[2] or "O"
                 e1 = e + 1
