@@ -606,15 +606,20 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
     return "\n".join(lines) + "\n"
 
 
+def require_ref_questions(table: int, data: str, what: str, rest: str) -> None:
+    """The val / gen_test question files of ``data/<data>`` that the SynHOTS-REF columns read, else a MissingInput."""
+    for split in ("val", "gen_test"):
+        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
+        if not q.is_file():
+            raise MissingInput(f"table {table}: nothing computed: no {rel(q)}{' ' + what if what else ''} (generate "
+                               f"it: python scripts/generate_data.py data={data}); {rest}")
+
+
 def run_ref_table(table: int, args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
     notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table, args.get("clip_weights", ""))
     print_notes(f"Table {table}: not computable here (their cells read {NOT_COMPUTED}):", notes)
-    for split in ("val", "gen_test"):
-        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
-        if not q.is_file():
-            raise MissingInput(f"table {table}: nothing computed: no {rel(q)} for the SynHOTS-REF columns (generate "
-                               f"it: python scripts/generate_data.py data={data}); the other cells need the inputs above")
+    require_ref_questions(table, data, "for the SynHOTS-REF columns", "the other cells need the inputs above")
     models = {m for m in args.get("models", "").split(",") if m}
     stages = (list(NSVQA) if table == 7 and (not models or "nsvqa" in models) else [])
     stages += list(NSMAN) if not models or "nsman" in models else []
@@ -691,11 +696,7 @@ def run_grasp_table(args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
     notes = [*grasp_notes("")[:3]]
     print_notes(f"Table 9: not computable here (their cells read {NOT_COMPUTED}):", notes)
-    for split in ("val", "gen_test"):
-        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
-        if not q.is_file():
-            raise MissingInput(f"table 9: nothing computed: no {rel(q)} (generate it: python scripts/generate_data.py "
-                               f"data={data}); the OCID-VLG cells need the inputs above")
+    require_ref_questions(9, data, "", "the OCID-VLG cells need the inputs above")
     models = [m for m in ("nsman", "nsvqa") if not args["models"] or m in args["models"].split(",")]
     stages = (list(NSMAN) if "nsman" in models else []) + (list(NSVQA) if "nsvqa" in models else [])
     train_missing(stages, args)
