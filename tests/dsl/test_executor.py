@@ -133,9 +133,10 @@ def test_failure_descriptions_name_a_relation_phrase_once(toy_scene, arg, phrase
 
 
 def test_unknown_concept_word_is_a_failure(toy_scene):
-    r = execute("scene filter_color[mauve] count", toy_scene)
+    r = execute("scene filter_color[zebra] count", toy_scene)
     assert not r.ok and r.failure.kind == "concept" and r.failure.step == 1
-    assert "'mauve'" in r.failure.reason
+    assert "'zebra'" in r.failure.reason
+    assert execute("scene filter_color[mauve] count", toy_scene).ok  # a colour name: read through the colour lexicon
     r = execute("scene unique relate[aboveish]", toy_scene)
     assert not r.ok
 

@@ -213,7 +213,8 @@ def test_filter_query_same_ground_the_true_concepts(tiny_clip, rule):
     # a word the vocabulary does not know is embedded as it is and competes with the colour values
     assert g.filter("color", everything, "crimson").tolist() == [False, False, True, False]
     assert execute("scene filter_color[crimson] unique query_category", scene, b).answer == "soda_can"
-    assert not execute("scene filter_color[crimson] unique", scene, sym).ok  # symbolic: unknown word
+    assert execute("scene filter_color[crimson] count", scene, sym).answer == 2  # symbolic: the colour lexicon's red
+    assert not execute("scene filter_color[zebra] unique", scene, sym).ok  # symbolic: an unknown word
 
 
 def test_text_and_image_encoders_run_once_per_word_and_per_scene(tiny_clip):
