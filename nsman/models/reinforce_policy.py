@@ -106,7 +106,7 @@ class KeepBestParser:
         best = getattr(self, "_best", None)
         if self.hparams.keep_best and best is not None:
             self.parser.load_state_dict(best[1])
-            if self._trainer is not None:  # what the stage reports: the kept weights' accuracy (val/acc: the last epoch's)
+            if getattr(self, "_trainer", None) is not None:  # what the stage reports: the kept weights' accuracy (val/acc: the last epoch's)
                 self.trainer.callback_metrics["val/acc_kept"] = torch.tensor(best[0])
             print(f"{self.LOG_NAME}: keeping the weights of the best {self.hparams.eval_split} accuracy "
                   f"{100 * best[0]:.1f}% (before fine-tuning {100 * self.acc_before:.1f}%)")
