@@ -41,18 +41,28 @@ import torch
 from torch import nn
 
 from nsman.models.base import NSManModule
-from nsman.models.components.tagger import COMPOUND_GATE, TAGGERS, decode, join_compounds, lexicon_mask, word_types
+from nsman.models.components.tagger import (
+    COMPOUND_GATE,
+    TAGGERS,
+    decode,
+    hyper_mask,
+    join_compounds,
+    lexicon_mask,
+    word_types,
+)
 from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of, tag_ids
 
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
 LEXICON_TYPES = True  # decoding: a one-word training concept word keeps its vocabulary types (lexicon_mask)
+HYPER_THAN = True  # decoding: a hyper-relation needs a free "than" after it (hyper_mask)
 UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
 class LitTagger(NSManModule):
     # decoding settings added after taggers were trained, with the value a checkpoint without them runs with
     # (train.py's reuse check counts such a checkpoint as trained with them)
-    DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": LEXICON_TYPES}
+    DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": LEXICON_TYPES,
+                         "hyper_than": HYPER_THAN}
 
     def __init__(
         self,
@@ -82,6 +92,7 @@ class LitTagger(NSManModule):
         augment_compound: float = 0.0,
         compound_gate: float = COMPOUND_GATE,
         lexicon_types: bool = True,
+        hyper_than: bool = True,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -106,6 +117,7 @@ class LitTagger(NSManModule):
         self._random_words: list[str] | None = None  # augment_unseen's pool
         self._compound_words: list[str] | None = None  # augment_compound's pool
         self._word_types: dict[str, set[str]] | None = None  # lexicon_types: the one-word concept words' types
+        self._comparatives: set[str] = set()  # hyper_than: "smaller" of the relation "smaller than"
 
     def setup(self, stage: str | None = None) -> None:
         """Record what the decoding's unseen-word prior needs: the training split's words and the training
@@ -182,11 +194,7 @@ class LitTagger(NSManModule):
             with self._autocast():
                 logits, valid = self.net(chunk)
             prior = self._prior_z(chunk)
-            allowed = None
-            if self.hparams.get("lexicon_types", LEXICON_TYPES) and self.hparams.get("type_words"):
-                if self._word_types is None:
-                    self._word_types = word_types(dict(self.hparams.type_words))
-                allowed = lexicon_mask(chunk, self._word_types, logits.shape[1])
+            allowed = self._allowed(chunk, logits.shape[1])
             tags = decode(logits.float(), valid, [len(w) for w in chunk], self.type_bonus(chunk, prior),
                           forbid_repeat=bool(self.hparams.get("forbid_repeat", True)), allowed=allowed)
             gate = float(self.hparams.get("compound_gate", COMPOUND_GATE))
@@ -196,6 +204,21 @@ class LitTagger(NSManModule):
             for i, t in zip(idx, tags):
                 out[i] = t
         return out
+
+    def _allowed(self, words: list[list[str]], n: int) -> torch.Tensor | None:
+        """The tags each word may take (``[B, n, K]`` bool) under ``lexicon_types`` and ``hyper_than``; None: all."""
+        h = self.hparams
+        if not h.get("type_words"):
+            return None
+        if self._word_types is None:
+            self._word_types = word_types(dict(h.type_words))
+            self._comparatives = {p.split()[0] for p in h.type_words.get("REL", ()) if p.endswith(" than")}
+        masks = [m for m in (lexicon_mask(words, self._word_types, n) if h.get("lexicon_types", LEXICON_TYPES) else None,
+                             hyper_mask(words, self._comparatives, n) if h.get("hyper_than", HYPER_THAN) else None)
+                 if m is not None]
+        if not masks:
+            return None
+        return masks[0] if len(masks) == 1 else masks[0] & masks[1]
 
     # ------------------------------------------------------------------ training
     def _training_phrases(self) -> dict[str, list[tuple[str, ...]]]:

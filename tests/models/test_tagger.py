@@ -381,3 +381,17 @@ def test_lexicon_mask_keeps_one_word_concept_words_to_their_types_and_pro_forms_
     assert plain[1] == "B-REL" and plain[4] == "B-CAT"
     masked = decode(logits, valid, [7], forbid_repeat=False, allowed=mask)[0]
     assert masked[1] == "B-LOC" and masked[2] == "O" and masked[4] == "O" and masked[6] == "B-COL"
+
+
+def test_hyper_mask_needs_a_free_than_after_a_hyper_relation():
+    from nsman.models.components.tagger import hyper_mask
+
+    hrel = [i for i, t in enumerate(TAGS) if t.endswith("-HREL")]
+    words = [["things", "closer", "to", "the", "mug", "than", "the", "cup", "?"],   # HREL possible before "than"
+             ["things", "closer", "to", "the", "mug", "smaller", "than", "the", "cup"],  # "smaller than": no free than
+             ["things", "closer", "to", "the", "mug", "?"]]
+    mask = hyper_mask(words, {"smaller", "bigger"}, 9)
+    assert mask[0, :5][:, hrel].all() and not mask[0, 6:][:, hrel].any()
+    assert not mask[1][:, hrel].any() and not mask[2, :6][:, hrel].any()  # (past a query's end: padding)
+    assert mask[..., [i for i in range(len(TAGS)) if i not in hrel]].all()  # only the hyper-relation tags are masked
+    assert hyper_mask([["than", "x"]], set(), 2)[0, 0, hrel].all()  # the free "than" itself is the last one allowed
