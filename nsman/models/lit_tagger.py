@@ -48,6 +48,7 @@ from nsman.models.components.tagger import (
     hyper_mask,
     join_compounds,
     lexicon_mask,
+    trim_articles,
     word_types,
 )
 from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of, tag_ids
@@ -55,6 +56,7 @@ from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of,
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
 LEXICON_TYPES = True  # decoding: a one-word training concept word keeps its vocabulary types (lexicon_mask)
 HYPER_THAN = True  # decoding: a hyper-relation needs a free "than" after it (hyper_mask)
+TRIM_ARTICLES = True  # decoding: no concept phrase ends in an article (trim_articles)
 UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
@@ -62,7 +64,7 @@ class LitTagger(NSManModule):
     # decoding settings added after taggers were trained, with the value a checkpoint without them runs with
     # (train.py's reuse check counts such a checkpoint as trained with them)
     DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": LEXICON_TYPES,
-                         "hyper_than": HYPER_THAN}
+                         "hyper_than": HYPER_THAN, "trim_articles": TRIM_ARTICLES}
 
     def __init__(
         self,
@@ -93,6 +95,7 @@ class LitTagger(NSManModule):
         compound_gate: float = COMPOUND_GATE,
         lexicon_types: bool = True,
         hyper_than: bool = True,
+        trim_articles: bool = True,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -201,6 +204,8 @@ class LitTagger(NSManModule):
             if prior is not None and gate:
                 tags = [join_compounds(w, t, prior[0][j], prior[1][j].tolist(), gate)
                         for j, (w, t) in enumerate(zip(chunk, tags))]
+            if self.hparams.get("trim_articles", TRIM_ARTICLES):
+                tags = [trim_articles(w, t) for w, t in zip(chunk, tags)]
             for i, t in zip(idx, tags):
                 out[i] = t
         return out

@@ -395,3 +395,14 @@ def test_hyper_mask_needs_a_free_than_after_a_hyper_relation():
     assert not mask[1][:, hrel].any() and not mask[2, :6][:, hrel].any()  # (past a query's end: padding)
     assert mask[..., [i for i in range(len(TAGS)) if i not in hrel]].all()  # only the hyper-relation tags are masked
     assert hyper_mask([["than", "x"]], set(), 2)[0, 0, hrel].all()  # the free "than" itself is the last one allowed
+
+
+def test_trim_articles_ends_no_phrase_in_an_article():
+    from nsman.models.components.tagger import trim_articles
+
+    words = "is anything behind the mug or on the right side of the bowl ?".split()
+    tags = "O O B-REL I-REL B-CAT O B-REL I-REL I-REL I-REL I-REL I-REL B-CAT O".split()
+    assert trim_articles(words, tags) == "O O B-REL O B-CAT O B-REL I-REL I-REL I-REL I-REL O B-CAT O".split()
+    inner = "O O B-REL I-REL I-REL I-REL O O O O O O O O".split()  # "behind the mug or": no article at its end
+    assert trim_articles(words, inner) == inner
+    assert trim_articles(["the"], ["B-CAT"]) == ["B-CAT"]  # a one-word phrase is left as it is

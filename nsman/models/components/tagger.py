@@ -318,3 +318,19 @@ def hyper_mask(words: list[list[str]], comparatives: set[str], n: int) -> torch.
             out[b, i, hyper] = False
             hit = True
     return out if hit else None
+
+
+ARTICLES = frozenset({"the", "a", "an"})
+
+
+def trim_articles(words: list[str], tags: list[str]) -> list[str]:
+    """No concept phrase ends in an article ("behind the" -> "behind", "on the right side of the" -> "on the right
+    side of"): the article opens the noun phrase that follows. In mini's gold tags no phrase ends in one."""
+    from nsman.models.components.tags import spans_of
+
+    tags = list(tags)
+    for s, e, _ in spans_of(tags):
+        while e - 1 > s and words[e - 1] in ARTICLES:
+            e -= 1
+            tags[e] = "O"
+    return tags
