@@ -24,16 +24,18 @@ Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside eve
 type (``type_words``: the vocabulary's non-held-out words, also stored), weighted by ``type_weight``,
 in the Viterbi decoding, plus ``type_colour_lexicon`` z units of colour for a word the colour-name
 lexicon knows (a decoding setting: a checkpoint trained before it gets it too); ``forbid_repeat``
-forbids two adjacent phrases of one type. Two more decoding settings (``DECODING_DEFAULTS``: a checkpoint
-without them runs with them): ``compound_gate`` joins unseen words into the category phrase they touch unless
-the prior backs the type the tagger gave them (:func:`nsman.models.components.tagger.join_compounds`: "tall cup",
-"juice package"), ``lexicon_types`` keeps a one-word training concept word to its vocabulary types and "one(s)"
-to ``O`` (:func:`nsman.models.components.tagger.lexicon_mask`).
+forbids two adjacent phrases of one type. Four more decoding settings (``DECODING_DEFAULTS``: a checkpoint
+without them runs with them; :mod:`nsman.models.components.tagger`): ``compound_gate`` joins unseen words into
+the category phrase they touch unless the prior backs the type the tagger gave them (``join_compounds``: "tall
+cup", "juice package"), ``lexicon_types`` keeps a one-word training concept word to its vocabulary types and
+"one(s)" to ``O`` (``lexicon_mask``), ``hyper_than`` lets a hyper-relation stand only before a free "than"
+(``hyper_mask``), ``trim_articles`` ends no phrase in an article (``trim_articles``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import random
 from collections import defaultdict
 
@@ -54,17 +56,16 @@ from nsman.models.components.tagger import (
 from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of, tag_ids
 
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
-LEXICON_TYPES = True  # decoding: a one-word training concept word keeps its vocabulary types (lexicon_mask)
-HYPER_THAN = True  # decoding: a hyper-relation needs a free "than" after it (hyper_mask)
-TRIM_ARTICLES = True  # decoding: no concept phrase ends in an article (trim_articles)
+# Decoding settings added after taggers were trained, with the value a checkpoint without them runs with (train.py's
+# reuse check counts such a checkpoint as trained with them): compound_gate (join_compounds), type_colour_lexicon,
+# lexicon_types (lexicon_mask), hyper_than (hyper_mask), trim_articles (trim_articles).
+DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": True,
+                     "hyper_than": True, "trim_articles": True}
 UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
 class LitTagger(NSManModule):
-    # decoding settings added after taggers were trained, with the value a checkpoint without them runs with
-    # (train.py's reuse check counts such a checkpoint as trained with them)
-    DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": LEXICON_TYPES,
-                         "hyper_than": HYPER_THAN, "trim_articles": TRIM_ARTICLES}
+    DECODING_DEFAULTS = DECODING_DEFAULTS
 
     def __init__(
         self,
@@ -85,17 +86,17 @@ class LitTagger(NSManModule):
         type_prior: bool = True,
         type_weight: float = 3.0,
         type_spaces: tuple[str, ...] | list[str] = ("minilm", "glove"),
-        type_colour_lexicon: float = 3.0,
+        type_colour_lexicon: float = DECODING_DEFAULTS["type_colour_lexicon"],
         type_words: dict[str, list[str]] | None = None,
         seen_words: list[str] | None = None,
         augment_unseen: float = 0.0,
         augment_unseen_o: float = 0.0,
         augment_unseen_part: float = 0.0,
         augment_compound: float = 0.0,
-        compound_gate: float = COMPOUND_GATE,
-        lexicon_types: bool = True,
-        hyper_than: bool = True,
-        trim_articles: bool = True,
+        compound_gate: float = DECODING_DEFAULTS["compound_gate"],
+        lexicon_types: bool = DECODING_DEFAULTS["lexicon_types"],
+        hyper_than: bool = DECODING_DEFAULTS["hyper_than"],
+        trim_articles: bool = DECODING_DEFAULTS["trim_articles"],
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -139,6 +140,10 @@ class LitTagger(NSManModule):
             self.run_config = {**self.run_config,
                                "module": {**self.run_config["module"], "seen_words": seen, "type_words": words}}
 
+    def _decoding(self, key: str):
+        """A decoding setting: the checkpoint's value, else the one a checkpoint from before it runs with."""
+        return self.hparams.get(key, DECODING_DEFAULTS[key])
+
     def _prior_z(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor] | None:
         """``([B, W, 6] z-scores, [B, W] bool)``: the prior's z-scores for each word outside the training questions
         (with a letter in it; 0 elsewhere) and which words those are; None when the prior is off or the checkpoint
@@ -150,7 +155,7 @@ class LitTagger(NSManModule):
             from nsman.models.components.concept_types import ConceptTypePrior
 
             self._prior = ConceptTypePrior(dict(h.type_words), tuple(h.get("type_spaces") or ("minilm", "glove")),
-                                           colour_lexicon=float(h.get("type_colour_lexicon", 3.0)))
+                                           colour_lexicon=float(self._decoding("type_colour_lexicon")))
         n = max(len(w) for w in words)
         out = torch.zeros(len(words), n, len(CONCEPT_TAGS))
         unseen = torch.zeros(len(words), n, dtype=torch.bool)
@@ -200,11 +205,11 @@ class LitTagger(NSManModule):
             allowed = self._allowed(chunk, logits.shape[1])
             tags = decode(logits.float(), valid, [len(w) for w in chunk], self.type_bonus(chunk, prior),
                           forbid_repeat=bool(self.hparams.get("forbid_repeat", True)), allowed=allowed)
-            gate = float(self.hparams.get("compound_gate", COMPOUND_GATE))
+            gate = float(self._decoding("compound_gate"))
             if prior is not None and gate:
                 tags = [join_compounds(w, t, prior[0][j], prior[1][j].tolist(), gate)
                         for j, (w, t) in enumerate(zip(chunk, tags))]
-            if self.hparams.get("trim_articles", TRIM_ARTICLES):
+            if self._decoding("trim_articles"):
                 tags = [trim_articles(w, t) for w, t in zip(chunk, tags)]
             for i, t in zip(idx, tags):
                 out[i] = t
@@ -218,12 +223,10 @@ class LitTagger(NSManModule):
         if self._word_types is None:
             self._word_types = word_types(dict(h.type_words))
             self._comparatives = {p.split()[0] for p in h.type_words.get("REL", ()) if p.endswith(" than")}
-        masks = [m for m in (lexicon_mask(words, self._word_types, n) if h.get("lexicon_types", LEXICON_TYPES) else None,
-                             hyper_mask(words, self._comparatives, n) if h.get("hyper_than", HYPER_THAN) else None)
-                 if m is not None]
-        if not masks:
-            return None
-        return masks[0] if len(masks) == 1 else masks[0] & masks[1]
+        masks = [lexicon_mask(words, self._word_types, n) if self._decoding("lexicon_types") else None,
+                 hyper_mask(words, self._comparatives, n) if self._decoding("hyper_than") else None]
+        masks = [m for m in masks if m is not None]
+        return functools.reduce(torch.logical_and, masks) if masks else None
 
     # ------------------------------------------------------------------ training
     def _training_phrases(self) -> dict[str, list[tuple[str, ...]]]:

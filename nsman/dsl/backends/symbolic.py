@@ -53,11 +53,7 @@ class SymbolicBackend:
             return None
         from nsman.domain.colour_names import colour_concept
 
-        concepts: dict[str, list[str]] = {}
-        for cw in self.vocab.words(heldout=False):
-            if cw.kind == "color":
-                concepts.setdefault(cw.concept, []).append(cw.word)
-        value = colour_concept(word, concepts)
+        value = colour_concept(word, {v: c.words for v, c in self.vocab.concepts("color").items() if c.words})
         return None if value is None else ("color", value)
 
     def bind(self, scene: SceneGraph, program: Program | None = None) -> SymbolicGrounding:

@@ -203,13 +203,19 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
 
     tags = list(tags)
 
+    objects, spatial = [CONCEPT_TAGS.index(t) for t in OBJECT_TYPES], [CONCEPT_TAGS.index(t) for t in SPATIAL_TYPES]
+
     def weak(s: int, e: int, kind: str) -> bool:
         if not all(unseen[s:e]):
             return False
         if kind == "O":  # a noun, by the prior: closer to the object types' words than to the spatial ones
-            cols = [CONCEPT_TAGS.index(t) for t in OBJECT_TYPES], [CONCEPT_TAGS.index(t) for t in SPATIAL_TYPES]
-            return all(float(z[i, cols[0]].max()) - float(z[i, cols[1]].max()) >= THING_MARGIN for i in range(s, e))
+            return all(float(z[i, objects].max()) - float(z[i, spatial].max()) >= THING_MARGIN for i in range(s, e))
         return max(float(z[i, CONCEPT_TAGS.index(kind)]) for i in range(s, e)) < gate
+
+    def phrase_start(i: int) -> int:  # the first word of the phrase word i is in
+        while i > 0 and tags[i].startswith("I-"):
+            i -= 1
+        return i
 
     def retag(s: int, e: int) -> None:
         tags[s] = "B-CAT"
@@ -224,9 +230,7 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
             before = s - 1
             if before >= 0:
                 k = tags[before].partition("-")[2] or "O"
-                b0 = before
-                while b0 > 0 and tags[b0].startswith("I-"):
-                    b0 -= 1
+                b0 = phrase_start(before)
                 if k in ATTRIBUTE_TYPES and weak(b0, s, k):
                     retag(b0, e)
                     changed = True
@@ -237,9 +241,7 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
                     changed = True
                     break
                 if k == "O" and words[before] in AMPERSANDS and before > 0 and unseen[before - 1]:
-                    a0 = before - 1  # "hot & spicy pringles": the conjunct before the "&" (its whole phrase)
-                    while a0 > 0 and tags[a0].startswith("I-"):
-                        a0 -= 1
+                    a0 = phrase_start(before - 1)  # "hot & spicy pringles": the conjunct before the "&"
                     if all(unseen[a0:before]):
                         retag(a0, e)
                         changed = True
@@ -288,6 +290,7 @@ def lexicon_mask(words: list[list[str]], types: dict[str, set[str]], n: int) -> 
     from nsman.models.components.tags import TAGS
 
     out = torch.ones(len(words), n, len(TAGS), dtype=torch.bool)
+    rows: dict[str, torch.Tensor] = {}  # a concept word's allowed tags, built once per call
     hit = False
     for b, ws in enumerate(words):
         for i, w in enumerate(ws):
@@ -295,7 +298,9 @@ def lexicon_mask(words: list[list[str]], types: dict[str, set[str]], n: int) -> 
                 out[b, i, 1:] = False
                 hit = True
             elif w in types:
-                out[b, i] = torch.tensor([t == "O" or t.partition("-")[2] in types[w] for t in TAGS])
+                if w not in rows:
+                    rows[w] = torch.tensor([t == "O" or t.partition("-")[2] in types[w] for t in TAGS])
+                out[b, i] = rows[w]
                 hit = True
     return out if hit else None
 
@@ -313,9 +318,9 @@ def hyper_mask(words: list[list[str]], comparatives: set[str], n: int) -> torch.
     hit = False
     for b, ws in enumerate(words):
         free = [j for j, w in enumerate(ws) if w == "than" and not (j > 0 and ws[j - 1] in comparatives)]
-        last = free[-1] if free else -1
-        for i in range(last + 1 if last >= 0 else 0, len(ws)):
-            out[b, i, hyper] = False
+        start = free[-1] + 1 if free else 0  # no free "than" at or after this word
+        if start < len(ws):
+            out[b, start:len(ws), hyper] = False
             hit = True
     return out if hit else None
 
