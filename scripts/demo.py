@@ -1,7 +1,7 @@
 """The main job, at mini scale: ``make demo`` = ``python scripts/demo.py [--force] [--jobs 2] [--no-gen-test] [--seed N]``.
 
 Generate the mini dataset (the generator resumes: existing scenes are kept), extract the scene
-encoder's features, train every curriculum stage (grounders, tagger from 500 tagged questions,
+encoder's features, train every curriculum stage (grounders, tagger from 500 tagged questions + 100 robot instructions,
 parser from 300 programs, REINFORCE on question-answer pairs), evaluate the whole model, and print
 the Table-2 row and one question's full trace (question, tags, program, every step).
 
@@ -9,8 +9,8 @@ Each step runs the entry point a user runs (``python scripts/generate_data.py``,
 stage=...``, ``python eval.py ...``) as a subprocess, with its log in ``outputs/demo/<step>.log``.
 A step whose output already exists is skipped unless ``--force`` (every step) or ``--rerun STEP``
 (that step and every step after it). Independent steps run side by
-side (``--jobs``, default 2: the tagger trains while features are extracted and the grounders and
-the parser train). A failed step stops the demo with its log's tail and the command to rerun it.
+side (``--jobs``, default 2: the tagger trains, once the manipulation pairs are written, while features
+are extracted and the grounders and the parser train). A failed step stops the demo with its log's tail and the command to rerun it.
 
 ``--seed N`` trains every stage with ``seed=N`` into a checkpoint folder of its own,
 ``checkpoints/<data>/seed<N>/`` (seed 0, the default, is ``checkpoints/<data>/`` itself), with its logs in
@@ -104,7 +104,7 @@ def steps(data: str, gen_test: bool, seed: int = 0) -> list[Step]:
         Step("features", py + ["scripts/extract_features.py", f"data={data}", f"encoder={ENCODER}",
                                f"segmentation={SEGMENTATION}", "progress=false"], feats, ["generate"]),
         Step("tagger", py + ["train.py", "stage=tagger", f"data={data}", "datamodule.n_samples=500"] + quiet,
-             [ck / "tagger.ckpt"], ["generate"]),
+             [ck / "tagger.ckpt"], ["generate", "manip pairs"]),  # it also learns from 100 of the pairs
         Step("grounders", py + ["train.py", "stage=grounders", f"data={data}", f"datamodule.encoder={ENCODER}",
                                 f"datamodule.segmentation={SEGMENTATION}"] + quiet, [ck / "grounders.ckpt"], ["features"]),
         Step("parser", py + ["train.py", "stage=parser", f"data={data}", "datamodule.n_samples=300"] + quiet,

@@ -257,6 +257,8 @@ def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], t
     if any(s in NSMAN for s in stages):
         missing = [s for s in NSMAN if not (ckpt_dir / f"{s}.ckpt").is_file()]
         if missing or retrain is True or "nsman" in retrain:
+            if not (ROOT / "data" / data / "manip" / "train.jsonl").is_file():  # the tagger learns from 100 of them
+                run_logged(["scripts/manip_pairs.py", f"data={data}"], logs / f"manip_pairs_{data}.log")
             wall = run_logged(["train.py", "experiment=table2_nsman", f"data={data}", "callbacks.progress=null",
                                *(["rerun=true"] if retrain is True or "nsman" in retrain else [])],
                               logs / f"nsman_{data}.log")

@@ -15,7 +15,7 @@ STAGES = (
     ("stage=grounders", "datamodule.encoder=synthetic", "datamodule.segmentation=gt", "model.text_model=hashing",
      "trainer.max_epochs=10"),
     ("stage=tagger", "model.arch=gru", "datamodule.n_samples=200", "datamodule.batch_size=16", "trainer.max_epochs=6",
-     "datamodule.n_eval=20"),
+     "datamodule.n_eval=20", "datamodule.manip_pairs=0"),  # no manipulation pairs in the tiny dataset
     ("stage=parser", "datamodule.n_samples=200", "trainer.max_epochs=8", "model.hidden=64", "model.embed=32",
      "datamodule.n_eval=20"),
 )

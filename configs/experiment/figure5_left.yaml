@@ -23,9 +23,9 @@ figure5:
   stage: tagger
   x: datamodule.n_samples    # the swept setting: tagged training questions
   curves:                    # label: the tagger stage's settings
-    MiniLM: [model.arch=transformer, model.text_model=minilm]
-    distilBERT: [model.arch=transformer, model.text_model=distilbert-base-uncased]   # skipped (and named) without local weights
-    GloVe GRU: [model.arch=gru]
+    MiniLM: [model.arch=transformer, model.text_model=minilm, datamodule.manip_pairs=0]
+    distilBERT: [model.arch=transformer, model.text_model=distilbert-base-uncased, datamodule.manip_pairs=0]   # skipped (and named) without local weights
+    GloVe GRU: [model.arch=gru, datamodule.manip_pairs=0]
   budgets:
     full: {points: [50, 100, 200, 500, 1000, 2000], seeds: [0, 1, 2], overrides: []}
     quick: {points: [50, 200, 500], seeds: [0], overrides: []}

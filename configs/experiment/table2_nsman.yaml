@@ -3,6 +3,7 @@
 #
 #   python scripts/generate_data.py data=mini
 #   python scripts/extract_features.py data=mini encoder=efficientnet_lite0 segmentation=depth
+#   python scripts/manip_pairs.py data=mini      # the tagger also learns from 100 robot instructions
 #   python train.py experiment=table2_nsman      # the curriculum below, stage after stage
 #   python eval.py experiment=table2_nsman       # the row (split=val; also the "GT perception" row)
 #

@@ -10,6 +10,7 @@ defaults:
 stage_name: tagger
 datamodule:
   n_samples: 500             # tagged training questions, uniform over families / templates
+  manip_pairs: 100           # + this many manipulation pairs (python scripts/manip_pairs.py data=...): "... into the box" (0: none)
   batch_size: 8
   eval_batch_size: 4096      # questions per validation batch (predict_tags length-sorts within it)
 trainer:

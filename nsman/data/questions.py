@@ -5,18 +5,21 @@ parser tokenise inside their own modules. Training questions are a small diverse
 sampled uniformly over families and, within a family, over templates (least-used first), as the
 paper's "small diverse split of the training data, sampling uniformly from all different
 templates". Validation runs on every split in ``eval_splits`` (``val``, ``gen_test``).
+
+``manip_pairs`` adds that many of the manipulation pairs (``data/<name>/manip/train.jsonl``, written by
+``python scripts/manip_pairs.py``; :mod:`nsman.data.manip`) to the training records, for the tagger:
+without them it never sees an instruction's destination ("... into the box") and tags "box" a category.
 """
 
 from __future__ import annotations
 
 import random
 from collections import defaultdict
-from pathlib import Path
 
 import lightning.pytorch as pl
-
 from torch.utils.data import DataLoader
 
+from nsman.data.manip import load_pairs
 from nsman.scene.dataset import load_questions
 
 
@@ -75,6 +78,8 @@ class QuestionsDataModule(pl.LightningDataModule):
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         n_eval: int | None = None,
         sample_by: str = "template",
+        manip_pairs: int = 0,
+        pairs_dir: str = "manip",
     ):
         super().__init__()
         self.dataset_dir = dataset_dir
@@ -86,12 +91,18 @@ class QuestionsDataModule(pl.LightningDataModule):
         self.eval_splits = tuple(eval_splits)
         self.n_eval = n_eval
         self.sample_by = sample_by
+        self.manip_pairs, self.pairs_dir = int(manip_pairs or 0), pairs_dir
         self.train_records: list[dict] = []
         self.eval_records: dict[str, list[dict]] = {}
 
     def setup(self, stage: str | None = None) -> None:
         if not self.train_records:
-            self.train_records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed, self.sample_by)
+            records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed, self.sample_by)
+            if self.manip_pairs > 0:  # a missing pair file: one line naming it and the command that writes it
+                pairs = load_pairs(self.dataset_dir, "train", self.pairs_dir)
+                records += random.Random(self.seed).sample(pairs, min(self.manip_pairs, len(pairs)))
+                random.Random(self.seed).shuffle(records)
+            self.train_records = records
         for split in self.eval_splits:
             if split not in self.eval_records:
                 recs = load_questions(self.dataset_dir, split)

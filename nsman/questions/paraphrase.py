@@ -14,9 +14,11 @@ back in their order, with their tags. Kinds of rewrite, drawn at random among th
 
 - **frames** per task: counting ("give me the number of ...", "tell me how many ... there are",
   "count all the ..."), existence ("can you see a ...", "tell me whether there is a ...", "do we have
-  any ..."), queries ("tell me the colour of ...", "what is the name of ..."), referring ("point to
+  any ...", "is anything <relation> the ..."), queries ("tell me the colour of ...", "what is the name of ..."), referring ("point to
   ...", "highlight ...", "which one is ..."), grasping ("could you pick up ...", "i need ...",
-  "pass me ..."), comparisons ("do ... outnumber ...", "is there the same amount of ...");
+  "pass me ..."), comparisons ("do ... outnumber ..." for more, "are ... outnumbered by ..." for fewer:
+  the phrases keep the program's order, so "outnumber" always reads as ``greater``; "is there the same
+  amount of ...");
 - **superlatives after the noun** ("the closest red cup" -> "the red cup closest to me");
 - **generic heads** ("thing" / "object" -> "item"), British spelling ("colour"), and polite wrappers
   ("please ...", "... , please", "could you ...") on imperatives.
@@ -79,6 +81,12 @@ RULES: tuple[Rule, ...] = (
           r"can you see any \1 ?", r"do you see any \1 ?", r"can you spot any \1 ?", r"do we have any \1 ?",
           r"tell me whether there are any \1 .", r"tell me if there are any \1 .", r"any \1 ?",
           r"are any \1 present ?", r"is there any \1 ?", r"are there \1 ?"),
+    # "anything" / "something" for the generic head before a relation: "is anything left of the mug?"
+    _rule("exist_anything", "exist",
+          rf"(?:are there any|are there|is there a) (?:things|objects|thing|object)(?: that (?:are|is))? "
+          rf"((?!{PH}\d+ or ){PH}\d+ .+) \?",  # not "things that are <C> or <M> ...": attributes, no relation
+          r"is anything \1 ?", r"is there anything \1 ?", r"is something \1 ?", r"is there something \1 ?",
+          r"is any object \1 ?", r"tell me if anything is \1 ."),
     # ---- query
     _rule("query_what_color_is", "query_color", r"what color is (the .+) \?",
           r"tell me the color of \1 .", r"what is the color of \1 ?", r"which color is \1 ?",
@@ -113,7 +121,7 @@ RULES: tuple[Rule, ...] = (
           r"do \1 outnumber \2 ?", r"is the number of \1 bigger than the number of \2 ?",
           r"do you see more \1 than \2 ?", r"are \1 more numerous than \2 ?"),
     _rule("compare_fewer", "compare_number", rf"are there (?:fewer|less) {ONE} than (?!there are){ONE} \?",
-          r"do \2 outnumber \1 ?", r"is the number of \1 smaller than the number of \2 ?",
+          r"are \1 outnumbered by \2 ?", r"is the number of \1 smaller than the number of \2 ?",
           r"do you see fewer \1 than \2 ?", r"are \1 less numerous than \2 ?"),
     _rule("compare_same_number", "compare_number", rf"are there the same number of {ONE_AND} and {ONE_AND} \?",
           r"is there the same amount of \1 and \2 ?", r"do you see as many \1 as \2 ?",

@@ -44,3 +44,28 @@ def test_datamodule_reads_splits_and_names_bad_files(tmp_path):
     (q / "bad.jsonl").write_text(json.dumps(bad))
     with pytest.raises(QuestionDataError, match="bad.jsonl:1: record 'q0' lacks tags"):
         load_questions(tmp_path, "bad")
+
+
+def test_manipulation_pairs_join_the_training_records_and_a_missing_file_is_named(tmp_path):
+    """``manip_pairs``: the tagger also learns from instructions with a destination ("... into the box")."""
+    from nsman.checkpoint import MissingInput
+
+    q = tmp_path / "questions"
+    q.mkdir()
+    for split in ("train", "val"):
+        (q / f"{split}.jsonl").write_text("\n".join(json.dumps(_record(i, "a", "a/0")) for i in range(5)))
+    dm = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"], manip_pairs=2)
+    with pytest.raises(MissingInput, match=r"manip/train.jsonl does not exist.*scripts/manip_pairs.py"):
+        dm.setup()
+    (tmp_path / "manip").mkdir()
+    pair = {**_record(0, "sort", "robot/sort"), "words": ["sort", "the", "red", "things", "into", "the", "box", "."],
+            "tags": ["O", "O", "B-COL", "O", "O", "O", "O", "O"], "program": "scene filter_color[red] sort"}
+    (tmp_path / "manip" / "train.jsonl").write_text("\n".join(json.dumps({**pair, "id": f"m{i}"}) for i in range(4)))
+    dm = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"], manip_pairs=2)
+    dm.setup()
+    ids = sorted(r["id"] for r in dm.train_records)
+    assert len(ids) == 5 and sum(i.startswith("m") for i in ids) == 2
+    assert len(QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"]).train_records) == 0  # before setup
+    dm0 = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"])
+    dm0.setup()
+    assert all(r["id"].startswith("q") for r in dm0.train_records)  # default: none

@@ -72,7 +72,7 @@ def curriculum(tmp_path_factory):
     out["grounders"] = train(_compose("train", root, data, "stage=grounders", "datamodule.encoder=synthetic", "datamodule.segmentation=gt",
                                       "model.text_model=hashing", "trainer.max_epochs=10"))
     out["tagger"] = train(_compose("train", root, data, "stage=tagger", "model.arch=gru", "datamodule.n_samples=200",
-                                   "trainer.max_epochs=8"))
+                                   "trainer.max_epochs=8", "datamodule.manip_pairs=0"))
     out["parser"] = train(_compose("train", root, data, "stage=parser", "datamodule.n_samples=300", "trainer.max_epochs=15",
                                    "model.hidden=96", "model.embed=48"))
     out["reinforce"] = train(_compose("train", root, data, "stage=reinforce", "datamodule.n_samples=64",

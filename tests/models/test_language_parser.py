@@ -30,7 +30,7 @@ def trained(tiny_dataset, tmp_path_factory):
     torch.set_num_threads(1)
     root = tmp_path_factory.mktemp("run")
     tag = run_train(_compose("train", root, tiny_dataset, "stage=tagger", "model.arch=gru", "datamodule.n_samples=200",
-                             "trainer.max_epochs=8", "datamodule.batch_size=16"))
+                             "trainer.max_epochs=8", "datamodule.batch_size=16", "datamodule.manip_pairs=0"))
     par = run_train(_compose("train", root, tiny_dataset, "stage=parser", "datamodule.n_samples=300", "trainer.max_epochs=15",
                              "model.hidden=96", "model.embed=48"))
     return root, tag, par

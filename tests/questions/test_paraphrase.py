@@ -86,6 +86,39 @@ def test_concrete_frames():
     assert any(o.startswith("tell me the colo") for o in outs)
 
 
+def test_outnumber_always_reads_greater_and_anything_frames_existence(train_records):
+    """"do A outnumber B" is only the rewrite of a ``greater`` comparison with A's phrases first in the program
+    (a fewer question becomes "are A outnumbered by B"): one reading per frame for the parser to learn."""
+    rng = random.Random(2)
+    seen = Counter()
+    for _ in range(4):
+        for r in train_records:
+            p = paraphrase(r, rng)
+            if not p:
+                continue
+            q = p["question"].lower()
+            if " outnumber " in q:
+                assert p["program"].split()[-1] == "greater", q
+            if " outnumbered by " in q:
+                assert p["program"].split()[-1] == "less", q
+            if "exist_anything" in p["paraphrase"]:
+                assert p["program"].split()[-1] == "exist" and ("anything" in q or "something" in q or "any object" in q)
+            seen.update(p["paraphrase"].split("+"))
+    assert seen["compare_more"] and seen["compare_fewer"] and seen["exist_anything"]
+    rec = {"task": "exist", "program": "scene filter_category[mug] unique relate[left] exist", "answer": True,
+           "words": "are there any things left of the mug ?".split(), "tags": ["O"] * 4 + ["B-REL", "I-REL", "O", "B-CAT", "O"],
+           "args": [[7, 8, "category", "mug", 1], [4, 6, "relation", "left", 3]], "question": "Are there any things left of the mug?"}
+    outs = {paraphrase(rec, random.Random(k))["question"] for k in range(200)}
+    assert "Is anything left of the mug?" in outs and "Is there something left of the mug?" in outs
+    attrs = {"task": "exist", "program": "scene filter_color[red] scene filter_material[paper] or exist", "answer": True,
+             "words": "are there any things that are red or paper ?".split(),
+             "tags": ["O"] * 6 + ["B-COL", "O", "B-MAT", "O"],
+             "args": [[6, 7, "color", "red", 1], [8, 9, "material", "paper", 3]], "question": "Are there any things that are red or paper?"}
+    for k in range(60):  # attributes, not a relation: no "is anything red or paper"
+        p = paraphrase(attrs, random.Random(k))
+        assert p is None or "exist_anything" not in p["paraphrase"]
+
+
 def test_ambiguous_comparisons_are_left_alone():
     # two "than"s: which one splits the comparison is ambiguous, so no compare rule applies
     words = "are there more §0 closer to the §1 than the §2 than §3 ?".split()
