@@ -28,11 +28,17 @@ def test_sampling_is_uniform_over_families_then_templates():
     assert by_t == {"a/0": 2, "a/1": 2, "b/0": 2}
 
 
-def test_datamodule_reads_splits_and_names_bad_files(tmp_path):
-    q = tmp_path / "questions"
+def _write_splits(root, n=5):
+    """``root/questions/{train,val}.jsonl`` with ``n`` records each; the questions folder."""
+    q = root / "questions"
     q.mkdir()
     for split in ("train", "val"):
-        (q / f"{split}.jsonl").write_text("\n".join(json.dumps(_record(i, "a", "a/0")) for i in range(5)))
+        (q / f"{split}.jsonl").write_text("\n".join(json.dumps(_record(i, "a", "a/0")) for i in range(n)))
+    return q
+
+
+def test_datamodule_reads_splits_and_names_bad_files(tmp_path):
+    q = _write_splits(tmp_path)
     dm = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"], batch_size=2)
     dm.setup()
     assert len(dm.train_records) == 3 and len(dm.eval_records["val"]) == 5
@@ -50,10 +56,7 @@ def test_manipulation_pairs_join_the_training_records_and_a_missing_file_is_name
     """``manip_pairs``: the tagger also learns from instructions with a destination ("... into the box")."""
     from nsman.checkpoint import MissingInput
 
-    q = tmp_path / "questions"
-    q.mkdir()
-    for split in ("train", "val"):
-        (q / f"{split}.jsonl").write_text("\n".join(json.dumps(_record(i, "a", "a/0")) for i in range(5)))
+    _write_splits(tmp_path)
     dm = QuestionsDataModule(str(tmp_path), n_samples=3, eval_splits=["val"], manip_pairs=2)
     with pytest.raises(MissingInput, match=r"manip/train.jsonl does not exist.*scripts/manip_pairs.py"):
         dm.setup()
