@@ -60,6 +60,7 @@ class NeuralBackend:
         # ``unique`` on an empty / ambiguous set: see NeuralGrounding.relax_unique
         self.relax_unique, self.relax_empty, self.relax_lead = relax_unique, float(relax_empty), float(relax_lead)
         self._towers: dict[tuple[str, int], torch.Tensor] = {}
+        self._rival_towers: dict[tuple, torch.Tensor | None] = {}
 
     @classmethod
     def from_checkpoint(cls, path, features: Mapping[str, SceneFeatures] | None = None, **kw) -> NeuralBackend:
@@ -82,6 +83,21 @@ class NeuralBackend:
                 self._towers[key] = self.g.visual[attr].embed_concepts(mat)
         return [v for _, v in keys], self._towers[key]
 
+    def rival_tower(self, attr: str, own: tuple[str, str]) -> torch.Tensor | None:
+        """Projected embeddings ``(R, D)`` of the concepts that rival ``own`` in ``filter_<attr>``
+        (``Grounders.competitors``), or None when it has none; computed once per concept, not once per
+        program (recomputed when the memory changes, as :meth:`query_tower`)."""
+        key = (attr, own, self.memory.version)
+        if key not in self._rival_towers:
+            rows = self.g.competitors(attr, own)
+            tower = None
+            if rows:
+                _, mat = self.g.concept_matrix(attr)
+                with torch.inference_mode():
+                    tower = self.g.visual[attr].embed_concepts(mat[rows])
+            self._rival_towers[key] = tower
+        return self._rival_towers[key]
+
     def bind(self, scene: SceneGraph, program: Program | None = None, *, features: SceneFeatures | None = None,
              embeddings: Mapping[str, torch.Tensor] | None = None) -> NeuralGrounding:
         feats = features if features is not None else self.features.get(scene.scene_id)
@@ -102,6 +118,7 @@ class NeuralGrounding:
         self.feats = feats
         self.embeddings = embeddings
         self._v: torch.Tensor | None = None
+        self._obj: dict[str, torch.Tensor] = {}  # attr -> the objects' embeddings in its joint space
         self._relf: torch.Tensor | None = None
         # precomputed scores (batched mode): attr -> {arg: (N,) sims}; relation/hyper arg -> logits
         self.sims: dict[str, dict[str, np.ndarray]] = {a: {} for a in ATTRIBUTES}
@@ -131,6 +148,14 @@ class NeuralGrounding:
         if self._v is None:
             self._v = self.g.standardise(self.feats.visual.float())
         return self._v
+
+    def _objects(self, attr: str) -> torch.Tensor:
+        """``(N, D)``: the scene's objects embedded by the attribute's visual grounder, once per grounding
+        (every filter, query and rival score of the program reuses it)."""
+        o = self._obj.get(attr)
+        if o is None:
+            o = self._obj[attr] = self.g.visual[attr].embed_objects(self._visual())
+        return o
 
     def _relfeats(self) -> torch.Tensor:
         if self._relf is None:
@@ -162,7 +187,7 @@ class NeuralGrounding:
             if not args and a not in need_query:
                 continue
             vis = self.g.visual[a]
-            obj = vis.embed_objects(self._visual())
+            obj = self._objects(a)
             if args:
                 e = torch.stack([self._embed(ATTRIBUTE_KINDS[a], w) for w in args])
                 sims = (obj @ vis.embed_concepts(e).T).numpy()
@@ -187,9 +212,8 @@ class NeuralGrounding:
         hit = self.sims[attr].get(concept)
         if hit is not None:
             return hit
-        vis = self.g.visual[attr]
         e = self._embed(ATTRIBUTE_KINDS[attr], concept)[None]
-        return vis(self._visual(), e)[:, 0].numpy()
+        return (self._objects(attr) @ self.g.visual[attr].embed_concepts(e).T)[:, 0].numpy()
 
     @torch.inference_mode()
     def _query_pred(self, attr: str) -> np.ndarray:
@@ -197,7 +221,7 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         _, tower = self.b.query_tower(attr)
-        return (self.g.visual[attr].embed_objects(self._visual()) @ tower.T).argmax(1).numpy()
+        return (self._objects(attr) @ tower.T).argmax(1).numpy()
 
     @torch.inference_mode()
     def _rel(self, word: str, location: bool) -> np.ndarray:
@@ -222,14 +246,11 @@ class NeuralGrounding:
         if not self.g.concept_compat.get(attr):  # no rivals table (older checkpoint, untrained grounders)
             return None
         own = self.mem.nearest(ATTRIBUTE_KINDS[attr], concept, self.embeddings.get(concept))
-        rows = self.g.competitors(attr, own)
-        if not rows:
-            return None
         cache = self.__dict__.setdefault("_rivals", {})
         key = (attr, own)
         if key not in cache:
-            _, mat = self.g.concept_matrix(attr)
-            cache[key] = self.g.visual[attr](self._visual(), mat[rows]).max(1).values.numpy()
+            tower = self.b.rival_tower(attr, own)
+            cache[key] = None if tower is None else (self._objects(attr) @ tower.T).max(1).values.numpy()
         return cache[key]
 
     # ------------------------------------------------------------------ the Grounding interface

@@ -175,6 +175,42 @@ def test_rivals_and_competitive_filters_keep_what_no_rival_concept_explains_bett
         NeuralBackend(g, backend.features, filter_rule="nope")
 
 
+def test_rival_towers_are_computed_once_per_concept_and_objects_once_per_scene(setup, monkeypatch):
+    """The competitive filter's rival concepts are projected once per (attribute, concept) for the backend's
+    life, the objects once per grounding: the filters give what a fresh backend per scene gives."""
+    backend, cache, _, _ = setup
+    g = backend.g
+    shared = NeuralBackend(g, backend.features)
+    vis = g.visual["color"]
+    calls = {"concepts": 0, "objects": 0}
+    concepts, objects = vis.embed_concepts, vis.embed_objects
+
+    def count(name, fn):
+        def wrapped(x):
+            calls[name] += 1
+            return fn(x)
+        return wrapped
+
+    monkeypatch.setattr(vis, "embed_concepts", count("concepts", concepts))
+    monkeypatch.setattr(vis, "embed_objects", count("objects", objects))
+    sids = list(cache.scenes)[:3]
+    for sid in sids:
+        scene = detection_scene(cache[sid])
+        every = np.ones(len(scene), dtype=bool)
+        gr = shared.bind(scene)
+        for _ in range(2):
+            for value in ("red", "blue"):
+                got = gr.filter("color", every, value)
+                assert np.array_equal(got, NeuralBackend(g, backend.features).bind(scene).filter("color", every, value))
+    towers = [k for k in shared._rival_towers if k[0] == "color"]
+    assert len(towers) == 2  # red and blue, whatever the scene
+    # the shared backend: 2 rival towers + per scene 1 object pass + 2 x 2 argument projections;
+    # each fresh backend above costs its own object pass and rival tower on top
+    n_fresh = len(sids) * 2 * 2
+    assert calls["objects"] == len(sids) + n_fresh
+    assert calls["concepts"] == 2 + len(sids) * 2 * 2 + n_fresh * 2
+
+
 def test_checkpoint_without_compatibility_table_falls_back_to_the_margin_rule(setup):
     backend, cache, _, _ = setup
     g = backend.g
