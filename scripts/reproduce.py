@@ -257,7 +257,9 @@ def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], t
     if any(s in NSMAN for s in stages):
         missing = [s for s in NSMAN if not (ckpt_dir / f"{s}.ckpt").is_file()]
         if missing or retrain is True or "nsman" in retrain:
-            if not (ROOT / "data" / data / "manip" / "train.jsonl").is_file():  # the tagger learns from 100 of them
+            from nsman.data.manip import pairs_path
+
+            if not pairs_path(ROOT / "data" / data, "train").is_file():  # the tagger learns from 100 of them
                 run_logged(["scripts/manip_pairs.py", f"data={data}"], logs / f"manip_pairs_{data}.log")
             wall = run_logged(["train.py", "experiment=table2_nsman", f"data={data}", "callbacks.progress=null",
                                *(["rerun=true"] if retrain is True or "nsman" in retrain else [])],
@@ -696,7 +698,7 @@ def run_grasp_table(args: dict) -> None:
     from nsman.eval import grasp_j1
 
     data, out_dir = args["data"], out_dir_of(args)
-    notes = [*grasp_notes("")[:3]]
+    notes = grasp_notes("")[:3]
     print_notes(f"Table 9: not computable here (their cells read {NOT_COMPUTED}):", notes)
     require_ref_questions(9, data, "", "the OCID-VLG cells need the inputs above")
     models = [m for m in ("nsman", "nsvqa") if not args["models"] or m in args["models"].split(",")]

@@ -119,6 +119,7 @@ class NeuralGrounding:
         self.embeddings = embeddings
         self._v: torch.Tensor | None = None
         self._obj: dict[str, torch.Tensor] = {}  # attr -> the objects' embeddings in its joint space
+        self._rivals: dict[tuple[str, tuple[str, str]], np.ndarray | None] = {}  # (attr, concept) -> best rival sims
         self._relf: torch.Tensor | None = None
         # precomputed scores (batched mode): attr -> {arg: (N,) sims}; relation/hyper arg -> logits
         self.sims: dict[str, dict[str, np.ndarray]] = {a: {} for a in ATTRIBUTES}
@@ -246,12 +247,11 @@ class NeuralGrounding:
         if not self.g.concept_compat.get(attr):  # no rivals table (older checkpoint, untrained grounders)
             return None
         own = self.mem.nearest(ATTRIBUTE_KINDS[attr], concept, self.embeddings.get(concept))
-        cache = self.__dict__.setdefault("_rivals", {})
         key = (attr, own)
-        if key not in cache:
+        if key not in self._rivals:
             tower = self.b.rival_tower(attr, own)
-            cache[key] = None if tower is None else (self._objects(attr) @ tower.T).max(1).values.numpy()
-        return cache[key]
+            self._rivals[key] = None if tower is None else (self._objects(attr) @ tower.T).max(1).values.numpy()
+        return self._rivals[key]
 
     # ------------------------------------------------------------------ the Grounding interface
     def filter(self, attr: str, mask: np.ndarray, concept: str) -> np.ndarray:
