@@ -12,6 +12,9 @@ task:
   segmentation: null
   use_floor: true           # NeuralBackend filter with the calibrated similarity floor
   relax_unique: true        # unique takes a near-miss of an empty set / a clear leader of an ambiguous one (docs/grounders.md)
+  unseen: snap              # a word the grounders do not know: its nearest concept, and each of its `readings` nearest
+                            # in turn until the program executes (snap); embed: the word's own text embedding, one reading
+  readings: 3               # nearest concepts tried per unknown word (1: the nearest only; nsman/models/neural_backend.py)
   n_best: 4                 # beam width; the full pipeline answers with the first program that executes (as task=vqa)
   gt_guided: false          # GT perception with the most probable program (as task=vqa's GT row); true: execution-guided
   n_scenes: 5               # scenes per instruction: the first (sorted ids) where the reference program executes

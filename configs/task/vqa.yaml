@@ -12,6 +12,9 @@ task:
   segmentation: null
   use_floor: true           # NeuralBackend filter with the calibrated similarity floor
   relax_unique: true        # unique takes a near-miss of an empty set / a clear leader of an ambiguous one (docs/grounders.md)
+  unseen: snap              # a word the grounders do not know: its nearest concept, and each of its `readings` nearest
+                            # in turn until the program executes (snap); embed: the word's own text embedding, one reading
+  readings: 3               # nearest concepts tried per unknown word (1: the nearest only; nsman/models/neural_backend.py)
   n_best: 4                 # >1: beam search of this width; the first program that executes without a Failure answers
   gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
   n_questions: null         # evaluate the first N questions only (null: all)

@@ -67,7 +67,7 @@ def eval_beam(default: int | None = None) -> int:
 
 def neural_model(grounders_ckpt, dataset_dir, split: str, data_name: str, make_parser, n_best: int = 1,
                  encoder: str | None = None, segmentation: str | None = None, use_floor: bool = True,
-                 relax_unique: bool = True) -> tuple[NSMAN, str]:
+                 relax_unique: bool = True, unseen: str = "snap", readings: int = 3) -> tuple[NSMAN, str]:
     """(NSMAN over the NeuralBackend on ``split``'s feature cache, the cache's name ``<encoder>-<segmentation>``):
     the grounders of ``grounders_ckpt`` on the features they were trained on (unless ``encoder`` /
     ``segmentation``), the parser ``make_parser()`` builds (called once both files are found). A missing file
@@ -79,7 +79,8 @@ def neural_model(grounders_ckpt, dataset_dir, split: str, data_name: str, make_p
     require_file(path, None, f"extract it first: python scripts/extract_features.py "
                  f"data={data_name} encoder={encoder} segmentation={segmentation}")
     cache = load_feature_cache(path)
-    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=use_floor, relax_unique=relax_unique)
+    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=use_floor, relax_unique=relax_unique,
+                            unseen=unseen, readings=readings)
     return NSMAN(make_parser(), backend, cache.scenes, n_best=n_best), f"{encoder}-{segmentation}"
 
 
@@ -91,7 +92,8 @@ def build_model(cfg: DictConfig, split: str):
         lambda: make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
                                                                  need(t.parser_ckpt, "parser_ckpt", data))),
         n_best=int(t.get("n_best", 1)), encoder=t.get("encoder"), segmentation=t.get("segmentation"),
-        use_floor=bool(t.get("use_floor", True)), relax_unique=bool(t.get("relax_unique", True)))
+        use_floor=bool(t.get("use_floor", True)), relax_unique=bool(t.get("relax_unique", True)),
+        unseen=str(t.get("unseen", "snap")), readings=int(t.get("readings", 3)))
 
 
 def run(cfg: DictConfig) -> dict[str, Any]:

@@ -25,10 +25,21 @@ F^H); execution then only masks those scores by the previous steps' outputs. ``b
 runs one forward per step instead (for the benchmark). Arguments are canonical values or any
 words, embedded through the concept memory; ``bind(..., embeddings={arg: tensor})`` lets a
 parser supply precomputed argument embeddings.
+
+Words the memory does not know (held-out names such as "consumable" or "tin", a user's "cans"):
+``unseen="snap"`` (default) grounds such an argument as the concept whose text embedding is nearest
+(``ConceptMemory.nearest``: the rule the location words and the competitive filter's rivals already
+used), ``unseen="embed"`` with the word's own text embedding projected by the grounder and one
+reading (the behaviour before).
+:meth:`NeuralBackend.readings` lists a program's readings: each unknown argument replaced by one of
+its ``readings`` nearest concepts, most similar first; :meth:`nsman.models.nsman.NSMAN.execute_first`
+answers with the first reading that executes without a Failure (a user names something that is
+there), as it does with the beam's programs.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 
 import numpy as np
@@ -38,7 +49,7 @@ from nsman.checkpoint import load_module
 from nsman.data.features import SceneFeatures
 from nsman.dsl.backends.base import UnknownConcept
 from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
-from nsman.dsl.program import Program
+from nsman.dsl.program import Program, Step
 from nsman.models.components.grounders import Grounders, location_scores
 from nsman.perception.relation_features import relation_features
 from nsman.scene.graph import SceneGraph
@@ -48,12 +59,21 @@ class NeuralBackend:
     name = "neural"
 
     FILTER_RULES = ("compete", "rivals", "margin")
+    UNSEEN = ("snap", "embed")
+    MAX_READINGS = 9  # readings of one program (the product over its unknown arguments), at most
 
     def __init__(self, grounders: Grounders, features: Mapping[str, SceneFeatures] | None = None,
                  batched: bool = True, use_floor: bool = True, filter_rule: str = "rivals",
-                 relax_unique: bool = True, relax_empty: float = 0.5, relax_lead: float = 0.02):
+                 relax_unique: bool = True, relax_empty: float = 0.5, relax_lead: float = 0.02,
+                 unseen: str = "snap", readings: int = 3):
         if filter_rule not in self.FILTER_RULES:
             raise ValueError(f"filter_rule must be one of {', '.join(self.FILTER_RULES)}, got {filter_rule!r}")
+        if unseen not in self.UNSEEN:
+            raise ValueError(f"unseen must be one of {', '.join(self.UNSEEN)}, got {unseen!r}")
+        if int(readings) < 1:
+            raise ValueError(f"readings must be >= 1, got {readings!r}")
+        self.unseen, self.n_readings = unseen, int(readings)
+        self._nearest: dict[tuple[tuple[str, ...], str], list[str] | None] = {}
         self.g = grounders.eval()
         self.features = features or {}
         self.batched, self.use_floor, self.filter_rule = batched, use_floor, filter_rule
@@ -98,6 +118,64 @@ class NeuralBackend:
             self._rival_towers[key] = tower
         return self._rival_towers[key]
 
+    # ------------------------------------------------------------------ words the memory does not know
+    @staticmethod
+    def arg_kinds(step: Step) -> tuple[str, ...] | None:
+        """The memory kinds a grounded step's argument names (None: no grounded argument)."""
+        name = step.name
+        if name.startswith("filter_"):
+            return ATTRIBUTE_KINDS[name[7:]]
+        return {"relate": ("relation",), "locate": ("location",), "hyper_relate": ("hyper",)}.get(name)
+
+    def knows(self, kinds: tuple[str, ...], word: str) -> bool:
+        """Whether the memory resolves ``word`` itself (a canonical value, a training word, a colour name)."""
+        return self.memory.resolve(kinds, word) is not None
+
+    def nearest_values(self, kinds: tuple[str, ...], word: str) -> list[str] | None:
+        """The ``readings`` concept values of ``kinds`` whose text embedding is most similar to ``word``
+        (most similar first), or None when the memory has no concept of those kinds."""
+        key = (kinds, word)
+        if key not in self._nearest:
+            keys, mat = self.memory.matrix(kinds)
+            if not keys:
+                self._nearest[key] = None
+            else:
+                e = self.memory.embed_words([word])[0]
+                sims = torch.nn.functional.cosine_similarity(mat, e[None], dim=-1)
+                top = sims.topk(min(self.n_readings, len(keys))).indices.tolist()
+                self._nearest[key] = [keys[i][1] for i in top]
+        return self._nearest[key]
+
+    def readings(self, program: Program, knows=None) -> list[Program]:
+        """``program`` itself when every grounded argument is known, else its readings: each unknown
+        argument replaced by one of its nearest concept values, ordered by the sum of the ranks (the
+        all-nearest reading first), at most ``MAX_READINGS``; with ``unseen="embed"`` the program itself
+        (the word's own embedding grounds it). ``knows(kinds, word)`` says which words are known (default
+        :meth:`knows`; NSMAN passes the SymbolicBackend's for GT perception, which also knows the
+        vocabulary's held-out words)."""
+        if self.unseen == "embed":
+            return [program]
+        knows = knows or self.knows
+        slots = []
+        for i, s in enumerate(program.steps):
+            kinds = self.arg_kinds(s)
+            # a relation word is a known location argument ("locate[left of]": the relation itself)
+            known_kinds = ("location", "relation") if s.name == "locate" else kinds
+            unknown = kinds is not None and s.arg is not None and not knows(known_kinds, s.arg)
+            near = self.nearest_values(kinds, s.arg) if unknown else None
+            if near:
+                slots.append((i, near))
+        if not slots:
+            return [program]
+        combos = sorted(itertools.product(*[range(len(n)) for _, n in slots]), key=sum)[: self.MAX_READINGS]
+        out = []
+        for combo in combos:
+            steps = list(program.steps)
+            for (i, near), r in zip(slots, combo):
+                steps[i] = Step(steps[i].name, near[r])
+            out.append(Program(tuple(steps)))
+        return out
+
     def bind(self, scene: SceneGraph, program: Program | None = None, *, features: SceneFeatures | None = None,
              embeddings: Mapping[str, torch.Tensor] | None = None) -> NeuralGrounding:
         feats = features if features is not None else self.features.get(scene.scene_id)
@@ -136,7 +214,12 @@ class NeuralGrounding:
         if word is None:
             raise UnknownConcept(str(word), kinds)
         e = self.embeddings.get(word)
-        return e if e is not None else self.mem.embed_word(kinds, word)
+        if e is not None:
+            return e
+        near = self.b.nearest_values(kinds, word) if self.b.unseen == "snap" and not self.b.knows(kinds, word) else None
+        if near:
+            return self.mem.embed_word(kinds, near[0])
+        return self.mem.embed_word(kinds, word)
 
     def _relation_embedding(self, word: str, location: bool = False) -> torch.Tensor:
         if location and self.mem.value_of(("relation",), word) is None:

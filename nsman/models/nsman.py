@@ -125,9 +125,13 @@ class NSMAN:
     detections the neural backend grounds.
     """
 
-    def __init__(self, parser, backend, features: Mapping[str, SceneFeatures] | None = None, n_best: int = 1):
+    def __init__(self, parser, backend, features: Mapping[str, SceneFeatures] | None = None, n_best: int = 1,
+                 readings=None):
         self.parser = parser
         self.backend = backend
+        # program -> its readings of the words the backend does not know (NeuralBackend.readings, from the
+        # concept memory); kept by with_backend, so GT perception reads an unknown word as the full pipeline does
+        self.readings = readings if readings is not None else getattr(backend, "readings", None)
         # n_best > 1: beam search of that width, and the first program of the beam that executes without
         # a Failure answers (execution-guided decoding); 1: greedy decoding, the one program
         self.n_best = int(n_best)
@@ -189,23 +193,34 @@ class NSMAN:
 
     def execute_first(self, parsed, scene: SceneLike, trace: bool = True) -> tuple[Program | None, ExecutionResult | None, SceneGraph | None, str | None]:
         """Execution-guided choice among a parse's programs (``parsed.program``, then its
-        ``alternatives``): (program, result, scene, error) of the first that executes without a
-        Failure, else of the most probable one, so its failure is the one explained."""
+        ``alternatives``), each under its readings of the words the grounders do not know
+        (:meth:`NeuralBackend.readings`: "tin" read as metal, then aluminium, ...): (program, result,
+        scene, error) of the first that executes without a Failure, else of the most probable one, so
+        its failure is the one explained. The returned program carries the reading's concepts."""
         first = None
-        for program in [parsed.program, *parsed.alternatives]:
-            out, graph, err = self.execute(program, scene, trace=trace)
-            if err is None and out is not None and out.ok:
-                return program, out, graph, None
-            if first is None:
-                first = (program, out, graph, err)
-            if err is not None:  # the scene itself is the problem: no other program helps
-                break
+        for parsed_program in [parsed.program, *parsed.alternatives]:
+            for program in self.read(parsed_program):
+                out, graph, err = self.execute(program, scene, trace=trace)
+                if err is None and out is not None and out.ok:
+                    return program, out, graph, None
+                if first is None:
+                    first = (program, out, graph, err)
+                if err is not None:  # the scene itself is the problem: no other program helps
+                    return first
         return first
+
+    def read(self, program: Program) -> list[Program]:
+        """The program under its readings of the words the backend does not know, the nearest first
+        (:meth:`NeuralBackend.readings`); the program itself when there is nothing to read."""
+        if self.readings is None:
+            return [program]
+        return self.readings(program, knows=getattr(self.backend, "knows", None)) or [program]
 
     def with_backend(self, backend, n_best: int | None = None) -> NSMAN:
         """The same parser over another backend (``SymbolicBackend()``: GT perception on GT scene graphs),
-        decoding with this model's beam width unless ``n_best`` is given."""
-        return NSMAN(self.parser, backend, n_best=self.n_best if n_best is None else n_best)
+        decoding with this model's beam width unless ``n_best`` is given; an unknown word is read through
+        this model's concept memory as before (:meth:`read`)."""
+        return NSMAN(self.parser, backend, n_best=self.n_best if n_best is None else n_best, readings=self.readings)
 
     def parse_batch(self, texts: Sequence[str | list[str]], tags: Sequence[list[str]] | None = None) -> list[ParseResult]:
         """Parse every query in one tagger + decoder pass (the beam's ``n_best`` programs); a query the
@@ -219,13 +234,14 @@ class NSMAN:
 
     def run(self, parsed: ParseResult, scene: SceneLike, trace: bool = True, guided: bool = True) -> Result:
         """Execute one parse on its scene: with ``guided`` the first program of the beam that executes
-        (:meth:`execute_first`), else the most probable program only."""
+        (:meth:`execute_first`), else the most probable program only (under its nearest reading)."""
         r = Result(parsed.text, parsed.words, list(parsed.tags), parsed.program, error=parsed.error)
         if r.error is None and r.program is not None:
             if guided:
                 r.program, r.execution, r.scene, r.error = self.execute_first(parsed, scene, trace=trace)
-            else:
-                r.execution, r.scene, r.error = self.execute(parsed.program, scene, trace=trace)
+            else:  # the most probable program, an unknown word read as its nearest concept
+                r.program = self.read(parsed.program)[0]
+                r.execution, r.scene, r.error = self.execute(r.program, scene, trace=trace)
         return r
 
     def answer(self, scene: SceneLike, text: str | list[str], tags: list[str] | None = None, trace: bool = True) -> Result:

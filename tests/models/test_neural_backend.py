@@ -72,6 +72,43 @@ def test_an_unseen_synonym_grounds_with_no_code_change(setup):
     assert hits / total >= 0.75, hits / total
 
 
+def test_unknown_words_read_as_their_nearest_concepts(setup):
+    """An argument the memory does not know grounds as its nearest concept (``unseen="snap"``) or as its
+    own text embedding (``"embed"``); ``readings`` lists the program under its nearest concepts."""
+    from nsman.dsl.program import parse_program
+
+    backend, cache, _, _ = setup
+    mem = backend.memory
+    cat = ("category", "open")
+    assert mem.resolve(("material",), "shinyish") is None and mem.resolve(cat, "mugish") is None  # really unknown
+    near = backend.nearest_values(("material",), "shinyish")
+    assert len(near) == 3 and len(set(near)) == 3 and set(near) <= set(mem.values("material"))
+    keys, mat = mem.matrix(("material",))
+    sims = torch.nn.functional.cosine_similarity(mat, mem.embed_words(["shinyish"])[0][None], dim=-1)
+    assert near[0] == keys[int(sims.argmax())][1]  # the memory's own nearest concept
+    assert backend.knows(("material",), "metal") and backend.knows(("color",), "yellowish")  # a colour name is known
+    assert not backend.knows(("material",), "shinyish")
+    known = parse_program("scene filter_color[yellowish] filter_material[metal] locate[left of] count")
+    assert backend.readings(known) == [known]  # known words only: the program itself
+    # another backend's notion of known words (GT perception: the SymbolicBackend knows held-out 'tin')
+    tin = parse_program("scene filter_material[tin] count")
+    assert len(backend.readings(tin)) == 3 and backend.readings(tin, knows=SymbolicBackend().knows) == [tin]
+    one = backend.readings(parse_program("scene filter_material[shinyish] count"))
+    assert [str(p) for p in one] == [f"scene filter_material[{c}] count" for c in near]
+    two = backend.readings(parse_program("scene filter_material[shinyish] filter_category[mugish] count"))
+    assert len(two) == NeuralBackend.MAX_READINGS
+    assert str(two[0]) == f"scene filter_material[{near[0]}] filter_category[{backend.nearest_values(cat, 'mugish')[0]}] count"
+    embed = NeuralBackend(backend.g, backend.features, unseen="embed")
+    for _sid, feats in list(cache.scenes.items())[:5]:
+        det = detection_scene(feats)
+        assert (execute("scene filter_material[shinyish]", det, backend).answer
+                == execute(f"scene filter_material[{near[0]}]", det, backend).answer)
+        assert torch.equal(embed.bind(det)._embed(("material",), "shinyish"), mem.embed_words(["shinyish"])[0])
+        assert torch.equal(backend.bind(det)._embed(("material",), "shinyish"), mem.embed_word(("material",), near[0]))
+    with pytest.raises(ValueError, match="unseen"):
+        NeuralBackend(backend.g, backend.features, unseen="guess")
+
+
 def test_precomputed_argument_embeddings_hook(setup):
     backend, cache, scenes, _ = setup
     red = backend.memory.embed_word(("color",), "red")

@@ -114,6 +114,44 @@ def test_execution_guided_choice_takes_the_first_program_that_executes(scene):
         assert r.kind == "failure" and "unique" in r.message and str(r.program) == progs["the twins"][0]
 
 
+class ReadingBackend(SymbolicBackend):
+    """The SymbolicBackend with NeuralBackend's ``readings`` hook: the unknown word 'florp' reads as each
+    of ``candidates`` in turn (as NeuralBackend.readings lists a word's nearest concepts)."""
+
+    def __init__(self, candidates):
+        super().__init__()
+        self.candidates = candidates
+
+    def readings(self, program, knows=None):
+        if "florp" not in str(program) or (knows is not None and knows(("category", "open"), "florp")):
+            return [program]
+        return [parse_program(str(program).replace("florp", c)) for c in self.candidates]
+
+
+def test_execution_guided_choice_tries_the_readings_of_unknown_words(scene):
+    progs, lone, twin = _programs(scene)
+    if twin is None:
+        pytest.skip("the sampled scene has no repeated category")
+    progs = {**progs, "pick up the florp": "scene filter_category[florp] unique grasp"}
+    # nearest reading ambiguous (two objects), the next one names one object: that one answers
+    r = NSMAN(StubParser(progs), ReadingBackend([twin, lone.category])).answer(scene, "pick up the florp")
+    assert r.ok and r.action.targets == (lone.id,) and str(r.program) == f"scene filter_category[{lone.category}] unique grasp"
+    # no reading executes: the nearest reading's failure is explained, with the concept it read
+    r = NSMAN(StubParser(progs), ReadingBackend([twin, twin])).answer(scene, "pick up the florp")
+    assert r.kind == "failure" and "unique" in r.message and str(r.program) == f"scene filter_category[{twin}] unique grasp"
+    # a program of known words is executed as it is (one reading: itself)
+    r = NSMAN(StubParser(progs), ReadingBackend([twin])).answer(scene, f"pick up the {lone.category}")
+    assert r.ok and r.action.targets == (lone.id,)
+    # another backend (GT perception) keeps the model's readings; without guidance the nearest reading runs
+    model = NSMAN(StubParser(progs), ReadingBackend([lone.category, twin])).with_backend(SymbolicBackend())
+    assert model.answer(scene, "pick up the florp").action.targets == (lone.id,)
+    r = model.run(model.parse_batch(["pick up the florp"])[0], scene, guided=False)
+    assert r.ok and str(r.program) == f"scene filter_category[{lone.category}] unique grasp"
+    plain = NSMAN(StubParser(progs), SymbolicBackend())  # no readings: the unknown word fails, named
+    r = plain.answer(scene, "pick up the florp")
+    assert r.failure.kind == "concept" and "florp" in r.message
+
+
 VISUAL_DIM = 12
 
 

@@ -45,6 +45,15 @@ class SymbolicBackend:
             self._resolved[key] = hit
         return hit
 
+    def knows(self, kinds: tuple[str, ...], word: str) -> bool:
+        """Whether :meth:`resolve` names a concept for ``word`` (a vocabulary word, held-out ones included,
+        or a colour name)."""
+        try:
+            self.resolve(kinds, word)
+        except UnknownConcept:
+            return False
+        return True
+
     def _colour_name(self, kinds: tuple[str, ...], word: str) -> tuple[str, str] | None:
         """A colour word outside the vocabulary ("grey", "navy", "light blue") names the colour concept the
         colour-name lexicon puts nearest, from the concepts' training words: the NeuralBackend's rule
