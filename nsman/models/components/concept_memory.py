@@ -143,12 +143,27 @@ class ConceptMemory(nn.Module):
             k0 = 0 if t.embeddings is None else t.embeddings.shape[0]
             if k0 == len(t.values):
                 continue
-            rows = []
-            for j in range(k0, len(t.values)):
-                ws = t.words[j] or t.heldout[j] or (t.values[j].replace("_", " "),)
-                rows.append(self._mean(ws))
+            rows = [self._mean(self._text_of(t, j)) for j in range(k0, len(t.values))]
             new = torch.stack(rows)
             t.embeddings = new if t.embeddings is None else torch.cat([t.embeddings, new])
+
+    @staticmethod
+    def _text_of(t: KindTable, j: int) -> tuple[str, ...]:
+        """What a concept is embedded from: its training words, else its value's name ("juice_berry" ->
+        "juice berry"). Never its held-out words: those are the gen_test split's, and a concept named only
+        by them (juice_berry, pringles_sour_cream, ...) must not carry them into the model."""
+        return t.words[j] or (t.values[j].replace("_", " "),)
+
+    def _reembed_unnamed(self) -> None:
+        """Embed the concepts without training words from their value's name (:meth:`_text_of`): memories
+        saved before this rule embedded them from their held-out words."""
+        for t in self.tables.values():
+            rows = [j for j, ws in enumerate(t.words) if not ws]
+            if rows and t.embeddings is not None:
+                emb = t.embeddings.clone()
+                for j in rows:
+                    emb[j] = self._mean(self._text_of(t, j)).to(emb.dtype)
+                t.embeddings = emb
 
     # ------------------------------------------------------------------ lookups
     def embed_words(self, words: list[str]) -> torch.Tensor:
@@ -246,4 +261,5 @@ class ConceptMemory(nn.Module):
             for k, t in state["tables"].items()
         }
         self._word_cache = dict(state["word_cache"])
+        self._reembed_unnamed()
         self.version += 1
