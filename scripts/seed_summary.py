@@ -1,4 +1,4 @@
-"""Mean and spread over training seeds: ``python scripts/seed_summary.py [data=mini] [seeds=0,1,2]``.
+"""Mean and spread over training seeds: ``python scripts/seed_summary.py [data=mini] [seeds=0,1,2] [results=DIR] [name=NAME]``.
 
 Reads what ``python scripts/demo.py --seed N`` wrote, ``outputs/demo[/seed<N>]/eval_<split>.json`` (one
 per seed and split: Table 2 on ``val``, Table 4 on ``gen_test``, with the "GT perception" rows), and
@@ -12,8 +12,11 @@ prints per seed and as mean / sample standard deviation / min / max:
 - the tagger's entity F1 per split, as the evaluation decoded (``tagger_f1`` of ``eval_<split>.json``; for
   an older file without it, the ``final metrics`` line of the seed's ``tagger.log``).
 
-Writes ``outputs/tables/seeds_<data>.md`` and ``.json``. A seed whose files are missing is named with
-the command that makes them; the summary is over the seeds found (at least one).
+Writes ``outputs/tables/seeds_<data>.md`` and ``.json`` (``name=``: ``outputs/tables/<name>.md``).
+``results=DIR`` (relative to the checkout) reads another folder laid out as ``outputs/demo``
+(``DIR[/seed<N>]/eval_<split>.json``, e.g. evaluations of one setting written with ``eval.py ...
+task.out_json=DIR/seed<N>/eval_<split>.json``). A seed whose files are missing is named with the command
+that makes them; the summary is over the seeds found (at least one).
 """
 
 from __future__ import annotations
@@ -31,11 +34,12 @@ from nsman.checkpoint import ConfigError, MissingInput, exit_on_input_error  # n
 
 
 def parse_args(argv: list[str]) -> dict[str, str]:
-    out = {"data": "mini", "seeds": "0,1,2"}
+    out = {"data": "mini", "seeds": "0,1,2", "results": DEMO, "name": ""}
     for a in argv:
         k, sep, v = a.partition("=")
         if not sep or k not in out:
-            raise ConfigError(f"usage: python scripts/seed_summary.py [data=mini] [seeds=0,1,2]; got {a!r}")
+            raise ConfigError(f"usage: python scripts/seed_summary.py [data=mini] [seeds=0,1,2] [results=outputs/demo] "
+                              f"[name=seeds_<data>]; got {a!r}")
         out[k] = v
     try:
         seeds = [int(s) for s in out["seeds"].split(",") if s.strip()]
@@ -47,13 +51,16 @@ def parse_args(argv: list[str]) -> dict[str, str]:
     return out
 
 
-def result_path(seed: int, split: str, root: Path = ROOT) -> Path:
-    return root / "outputs" / "demo" / (f"seed{seed}" if seed else "") / f"eval_{split}.json"
+DEMO = "outputs/demo"
 
 
-def tagger_f1(seed: int, root: Path = ROOT) -> dict[str, float]:
+def result_path(seed: int, split: str, root: Path = ROOT, results: str = DEMO) -> Path:
+    return root / results / (f"seed{seed}" if seed else "") / f"eval_{split}.json"
+
+
+def tagger_f1(seed: int, root: Path = ROOT, results: str = DEMO) -> dict[str, float]:
     """The tagger stage's entity F1 (%) per split from its demo log's ``final metrics:`` line ({} if absent)."""
-    p = root / "outputs" / "demo" / (f"seed{seed}" if seed else "") / "tagger.log"
+    p = root / results / (f"seed{seed}" if seed else "") / "tagger.log"
     if not p.is_file():
         return {}
     line = next((ln for ln in reversed(p.read_text(errors="replace").splitlines()) if ln.startswith("final metrics:")), "")
@@ -68,9 +75,9 @@ def tagger_f1(seed: int, root: Path = ROOT) -> dict[str, float]:
     return out
 
 
-def read_result(seed: int, split: str, data: str, root: Path = ROOT) -> dict | None:
+def read_result(seed: int, split: str, data: str, root: Path = ROOT, results: str = DEMO) -> dict | None:
     """A seed's ``eval_<split>.json``, None when absent; not JSON, or another dataset's: an error naming it."""
-    p = result_path(seed, split, root)
+    p = result_path(seed, split, root, results)
     if not p.is_file():
         return None
     try:
@@ -123,9 +130,10 @@ def summarise(per_seed: dict[int, dict[str, float | None]]) -> dict[str, dict]:
     return rows
 
 
-def markdown(data: str, seeds: list[int], rows: dict[str, dict], missing: list[str]) -> str:
+def markdown(data: str, seeds: list[int], rows: dict[str, dict], missing: list[str], results: str = DEMO) -> str:
     head = " | ".join(f"seed {s}" for s in seeds)
-    lines = [f"## NS-MAN on {data}: mean over seeds {', '.join(map(str, seeds))} (accuracy %)", "",
+    where = "" if results == DEMO else f" ({results})"
+    lines = [f"## NS-MAN on {data}: mean over seeds {', '.join(map(str, seeds))} (accuracy %){where}", "",
              f"| metric | {head} | mean | std | min | max |", "|---|" + "---:|" * (len(seeds) + 4)]
     for label, r in rows.items():
         cells = ["-" if r["per_seed"].get(s) is None else f"{r['per_seed'][s]:.1f}" for s in seeds]
@@ -140,29 +148,32 @@ def markdown(data: str, seeds: list[int], rows: dict[str, dict], missing: list[s
 def run(argv: list[str], root: Path = ROOT) -> dict:
     """``root``: the checkout whose ``outputs/`` is read and written (the tests point it at a temp dir)."""
     args = parse_args(argv)
-    data, seeds = args["data"], args["seeds"]
+    data, seeds, results = args["data"], args["seeds"], args["results"]
+    if results != DEMO and not (root / results).is_dir():
+        raise MissingInput(f"results={results}: no such folder under {root}")
     per_seed: dict[int, dict[str, float | None]] = {}
     missing: list[str] = []
     for s in seeds:
         loaded = {}
         for split in ("val", "gen_test", "freeform"):
-            loaded[split] = read_result(s, split, data, root)
+            loaded[split] = read_result(s, split, data, root, results)
             if loaded[split] is None:
-                missing.append(f"{result_path(s, split, root).relative_to(root)} (python scripts/demo.py --seed {s})")
+                missing.append(f"{result_path(s, split, root, results).relative_to(root)} (python scripts/demo.py --seed {s})")
         if any(v is not None for v in loaded.values()):
-            per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root),
-                                  read_result(s, "holdout", data, root))  # optional: older demo runs lack it
+            per_seed[s] = metrics(loaded["val"], loaded["gen_test"], loaded["freeform"], tagger_f1(s, root, results),
+                                  read_result(s, "holdout", data, root, results))  # optional: older demo runs lack it
     if not per_seed:
         raise MissingInput(f"no seed's evaluation found; run python scripts/demo.py --seed N first ({'; '.join(missing)})")
     rows = summarise(per_seed)
-    md = markdown(data, [s for s in seeds if s in per_seed], rows, missing)
+    md = markdown(data, [s for s in seeds if s in per_seed], rows, missing, results)
     print(md)
     out = root / "outputs" / "tables"
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"seeds_{data}.md").write_text(md)
-    (out / f"seeds_{data}.json").write_text(json.dumps({"data": data, "seeds": list(per_seed), "rows": rows,
-                                                        "missing": missing}, indent=2) + "\n")
-    print(f"wrote {out / f'seeds_{data}.md'} and .json")
+    name = args["name"] or f"seeds_{data}"
+    (out / f"{name}.md").write_text(md)
+    (out / f"{name}.json").write_text(json.dumps({"data": data, "seeds": list(per_seed), "results": results, "rows": rows,
+                                                  "missing": missing}, indent=2) + "\n")
+    print(f"wrote {out / f'{name}.md'} and .json")
     return rows
 
 

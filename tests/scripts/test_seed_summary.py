@@ -74,3 +74,16 @@ def test_a_corrupt_file_names_itself_and_the_rerun(tmp_path):
     p.write_text("{not json")
     with pytest.raises(MissingInput, match="eval_val.json: not JSON.*--rerun 'eval val'"):
         seed_summary.run(["seeds=0"], root=tmp_path)
+
+
+def test_another_results_folder_and_table_name(tmp_path):
+    p = seed_summary.result_path(1, "val", tmp_path, "outputs/eval/setting")
+    p.parent.mkdir(parents=True)
+    p.write_text(json.dumps({"data": "mini", **_val(91.0, 97.0)}))
+    rows = seed_summary.run(["seeds=0,1", "results=outputs/eval/setting", "name=seeds_setting"], root=tmp_path)
+    assert rows["val Overall"]["per_seed"] == {1: 91.0}
+    md = (tmp_path / "outputs" / "tables" / "seeds_setting.md").read_text()
+    assert "(outputs/eval/setting)" in md and "outputs/eval/setting/eval_val.json" in md  # seed 0 missing, named
+    assert not (tmp_path / "outputs" / "tables" / "seeds_mini.md").exists()
+    with pytest.raises(MissingInput, match="results=nowhere"):
+        seed_summary.run(["results=nowhere"], root=tmp_path)
