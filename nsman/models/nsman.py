@@ -196,7 +196,10 @@ class NSMAN:
         ``alternatives``), each under its readings of the words the grounders do not know
         (:meth:`NeuralBackend.readings`: "tin" read as metal, then aluminium, ...): (program, result,
         scene, error) of the first that executes without a Failure, else of the most probable one, so
-        its failure is the one explained. The returned program carries the reading's concepts."""
+        its failure is the one explained. The returned program carries the reading's concepts. The next
+        reading is tried only when a reading matches nothing (an ``empty`` failure): a reading that matches
+        several objects is an ambiguity to explain, not a cue to read the word more narrowly ("the can"
+        is not "the pepsi" because there are two cans)."""
         first = None
         for parsed_program in [parsed.program, *parsed.alternatives]:
             for program in self.read(parsed_program):
@@ -207,6 +210,8 @@ class NSMAN:
                     first = (program, out, graph, err)
                 if err is not None:  # the scene itself is the problem: no other program helps
                     return first
+                if out is None or out.failure is None or out.failure.kind != "empty":
+                    break  # ambiguous, ill-typed ...: the beam's next program, not another reading
         return first
 
     def read(self, program: Program) -> list[Program]:

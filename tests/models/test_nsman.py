@@ -12,6 +12,7 @@ import pytest
 import torch
 
 from nsman.data.features import SceneFeatures
+from nsman.domain.vocabulary import vocabulary
 from nsman.domain.words import split_words
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.dsl.program import parse_program
@@ -133,12 +134,16 @@ def test_execution_guided_choice_tries_the_readings_of_unknown_words(scene):
     if twin is None:
         pytest.skip("the sampled scene has no repeated category")
     progs = {**progs, "pick up the florp": "scene filter_category[florp] unique grasp"}
-    # nearest reading ambiguous (two objects), the next one names one object: that one answers
-    r = NSMAN(StubParser(progs), ReadingBackend([twin, lone.category])).answer(scene, "pick up the florp")
+    absent = next(c for c in vocabulary().values("category") if c not in {o.category for o in scene.objects})
+    # the nearest reading matches nothing, the next names one object: that one answers
+    r = NSMAN(StubParser(progs), ReadingBackend([absent, lone.category])).answer(scene, "pick up the florp")
     assert r.ok and r.action.targets == (lone.id,) and str(r.program) == f"scene filter_category[{lone.category}] unique grasp"
+    # the nearest reading is ambiguous (two objects): explained as such, no narrower reading taken instead
+    r = NSMAN(StubParser(progs), ReadingBackend([twin, lone.category])).answer(scene, "pick up the florp")
+    assert r.kind == "failure" and r.failure.kind == "ambiguous" and str(r.program) == f"scene filter_category[{twin}] unique grasp"
     # no reading executes: the nearest reading's failure is explained, with the concept it read
-    r = NSMAN(StubParser(progs), ReadingBackend([twin, twin])).answer(scene, "pick up the florp")
-    assert r.kind == "failure" and "unique" in r.message and str(r.program) == f"scene filter_category[{twin}] unique grasp"
+    r = NSMAN(StubParser(progs), ReadingBackend([absent, absent])).answer(scene, "pick up the florp")
+    assert r.kind == "failure" and r.failure.kind == "empty" and str(r.program) == f"scene filter_category[{absent}] unique grasp"
     # a program of known words is executed as it is (one reading: itself)
     r = NSMAN(StubParser(progs), ReadingBackend([twin])).answer(scene, f"pick up the {lone.category}")
     assert r.ok and r.action.targets == (lone.id,)
