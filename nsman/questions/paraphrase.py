@@ -260,19 +260,12 @@ def _post_superlative(text: str, words: list[str], tags: list[str], phrases, rng
 def _viewer_relation(text: str, words: list[str], tags: list[str], phrases, rng: random.Random,
                      respelled: dict[int, tuple[str, ...]]) -> str | None:
     """'§R the ...' with R 'closer to' / 'further than' ... (a relation to the camera) -> '§R to me than
-    the ...', R respelled 'closer' / 'further'; not in a question that has a 'than' already (a comparison,
-    a hyper-relation, another relation): two 'than's make it ambiguous which one splits it."""
+    the ...', R respelled 'closer' / 'further'."""
     toks = text.split()
     cands = [i for i, tok in enumerate(toks) if tok.startswith(PH) and tok[1:].isdigit()
              and tags[phrases[int(tok[1:])][0]] == "B-REL"
              and " ".join(words[slice(*phrases[int(tok[1:])])]) in VIEWER_RELATION]
-    if len(cands) != 1:
-        return None
-
-    def thans(tok: str) -> int:
-        return words[slice(*phrases[int(tok[1:])])].count("than") if tok.startswith(PH) and tok[1:].isdigit() else int(tok == "than")
-
-    if sum(thans(t) for j, t in enumerate(toks) if j != cands[0]):  # a 'than' elsewhere already
+    if not cands:
         return None
     i = cands[rng.randrange(len(cands))]
     k = int(toks[i][1:])

@@ -119,19 +119,6 @@ def test_sides_after_the_noun_and_the_viewer_in_a_relation_respell_their_phrase(
     assert p["words"][rel[0]:rel[1]] == ["closer"] and p["tags"][rel[0]] == "B-REL" and p["tags"][rel[0] + 1] == "O"
 
 
-def test_no_rewrite_gives_a_question_a_second_than(train_records):
-    """The viewer in a relation ("closer to me than the mug") only where the result has that one "than"."""
-    rng = random.Random(3)
-    n = 0
-    for _ in range(3):
-        for r in train_records:
-            p = paraphrase(r, rng)
-            if p and "viewer_relation" in p["paraphrase"]:
-                n += 1
-                assert p["words"].count("than") == 1, p["question"]
-    assert n > 0
-
-
 def test_outnumber_always_reads_greater_and_anything_frames_existence(train_records):
     """"do A outnumber B" is only the rewrite of a ``greater`` comparison with A's phrases first in the program
     (a fewer question becomes "are A outnumbered by B"): one reading per frame for the parser to learn."""
