@@ -100,9 +100,8 @@ class QuestionsDataModule(pl.LightningDataModule):
             records = sample_uniform(load_questions(self.dataset_dir, self.train_split), self.n_samples, self.seed, self.sample_by)
             if self.manip_pairs > 0:  # a missing pair file: one line naming it and the command that writes it
                 pairs = load_pairs(self.dataset_dir, "train", self.pairs_dir)
-                rng = random.Random(self.seed)  # one stream: the pairs drawn, then the mixed records shuffled
-                records += rng.sample(pairs, min(self.manip_pairs, len(pairs)))
-                rng.shuffle(records)
+                records += random.Random(self.seed).sample(pairs, min(self.manip_pairs, len(pairs)))
+                random.Random(self.seed).shuffle(records)
             self.train_records = records
         for split in self.eval_splits:
             if split not in self.eval_records:

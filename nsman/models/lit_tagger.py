@@ -124,18 +124,15 @@ class LitTagger(NSManModule):
         self._comparatives: set[str] = set()  # hyper_than: "smaller" of the relation "smaller than"
 
     def setup(self, stage: str | None = None) -> None:
-        """Record what the decoding's unseen-word prior needs: the training split's words (and the words of
-        the records the tagger trains on: the sampled robot pairs) and the training concept words per type (into hparams and the checkpoint's config, so ``load_module`` rebuilds it)."""
+        """Record what the decoding's unseen-word prior needs: the training split's words and the training
+        concept words per type (into hparams and the checkpoint's config, so ``load_module`` rebuilds it)."""
         if not self.hparams.get("type_prior") or self.hparams.get("seen_words") is not None:
             return
         from nsman.models.components.concept_types import training_type_words
         from nsman.scene.dataset import load_questions
 
         dm = self.trainer.datamodule
-        # the training split's words and those of every record the tagger trains on (the robot pairs too:
-        # "into", "bin", "tidy" are no unseen words once the tagger has learned them)
-        records = load_questions(dm.dataset_dir, dm.train_split) + list(getattr(dm, "train_records", None) or [])
-        seen = sorted({w for r in records for w in r["words"]})
+        seen = sorted({w for r in load_questions(dm.dataset_dir, dm.train_split) for w in r["words"]})
         words = self.hparams.get("type_words") or training_type_words()
         self.hparams.seen_words, self.hparams.type_words = seen, words
         self._seen = frozenset(seen)

@@ -19,19 +19,14 @@ back in their order, with their tags. Kinds of rewrite, drawn at random among th
   "pass me ..."), comparisons ("do ... outnumber ..." for more, "are ... outnumbered by ..." for fewer:
   the phrases keep the program's order, so "outnumber" always reads as ``greater``; "is there the same
   amount of ...");
-- **superlatives after the noun** ("the closest red cup" -> "the red cup closest to me"; "the leftmost
-  cup" -> "the cup on the far left" / "furthest to the left" / "on the left", the location phrase respelled
-  "left");
-- **the viewer in a relation** ("things closer than the mug" -> "things closer to me than the mug", the
-  relation phrase respelled "closer": the templates' "closer to the mug" means closer to the camera);
+- **superlatives after the noun** ("the closest red cup" -> "the red cup closest to me");
 - **generic heads** ("thing" / "object" -> "item"), British spelling ("colour"), and polite wrappers
   ("please ...", "... , please", "could you ...") on imperatives.
 
 :func:`paraphrase_records` applies it to a share of a split's records (the question generator does so
 for ``train`` only, so that val / gen_test stay the templates' and comparable across versions), with a
 random stream of its own per scene, so the questions it leaves alone are byte-identical to before.
-Every rewritten record is checked: same concept phrases in the same order (a respelled phrase keeps its
-kind, value and program step), tags and spans consistent.
+Every rewritten record is checked: same concept phrases in the same order, tags and spans consistent.
 """
 
 from __future__ import annotations
@@ -149,19 +144,9 @@ RULES: tuple[Rule, ...] = (
           r"get rid of \1 .", r"sort \1 .", r"put \1 in the container ."),
 )
 
-# superlatives that read naturally after the noun: the phrase's new spelling (None: as it is) and the
-# phrasings, "{}" the phrase ("the cup closest to me", "the cup on the far left")
-_SIDE = ("on the far {}", "furthest to the {}", "on the {}", "that is furthest {}", "at the far {}")
-POST_SUPERLATIVE = {"closest": (None, ("{} to me", "{} to you", "{} to the camera")),
-                    "nearest": (None, ("{} to me", "{} to you")),
-                    "furthest": (None, ("{} from me", "{} from you", "{} from the camera")),
-                    "farthest": (None, ("{} from me", "{} from you")),
-                    "leftmost": (("left",), _SIDE), "rightmost": (("right",), _SIDE)}
-# a relation to the viewer said with the viewer: phrase -> (new spelling, words after it)
-VIEWER_RELATION = {"closer to": ("closer", ("to me than", "to you than", "to the camera than")),
-                   "closer than": ("closer", ("to me than", "to you than")),
-                   "further from": ("further", ("from me than", "from you than", "away from me than")),
-                   "further than": ("further", ("from me than", "from you than"))}
+# superlatives that read naturally after the noun, with the viewer as the reference
+POST_SUPERLATIVE = {"closest": ("to me", "to you", "to the camera"), "nearest": ("to me", "to you"),
+                    "furthest": ("from me", "from you", "from the camera"), "farthest": ("from me", "from you")}
 HEADS = {"thing": ("item", "object", "thing"), "object": ("item", "thing", "object"),
          "things": ("items", "objects", "things"), "objects": ("items", "things", "objects")}
 IMPERATIVE_STARTS = ("give", "tell", "count", "point", "show", "locate", "highlight", "find", "look", "indicate",
@@ -186,27 +171,17 @@ def _encode(words: list[str], tags: list[str]) -> tuple[str, list[tuple[int, int
     return " ".join(out), phrases
 
 
-def _decode(text: str, words: list[str], tags: list[str], phrases: list[tuple[int, int]],
-            respelled: dict[int, tuple[str, ...]] | None = None):
-    """Words, tags and old -> new index of the phrases' words, from a rewritten encoded text; a phrase
-    ``k`` of ``respelled`` is written as its new words (same type, its first old index -> the first)."""
+def _decode(text: str, words: list[str], tags: list[str], phrases: list[tuple[int, int]]):
+    """Words, tags and old -> new index of the phrases' words, from a rewritten encoded text."""
     new_w: list[str] = []
     new_t: list[str] = []
     moved: dict[int, int] = {}
     order = []
-    respelled = respelled or {}
     for tok in text.split():
         if tok.startswith(PH) and tok[1:].isdigit():
             k = int(tok[1:])
             s, e = phrases[k]
             order.append(k)
-            if k in respelled:
-                moved[s] = len(new_w)
-                typ = tags[s][2:]
-                for i, w in enumerate(respelled[k]):
-                    new_w.append(w)
-                    new_t.append(("B-" if i == 0 else "I-") + typ)
-                continue
             for j in range(s, e):
                 moved[j] = len(new_w)
                 new_w.append(words[j])
@@ -227,10 +202,8 @@ def _articles(words: list[str]) -> list[str]:
     return out
 
 
-def _post_superlative(text: str, words: list[str], tags: list[str], phrases, rng: random.Random,
-                      respelled: dict[int, tuple[str, ...]]) -> str | None:
-    """'the §L [§C] [§M] §Y' with L one of POST_SUPERLATIVE -> 'the [§C] [§M] §Y §L to me' (or 'on the far
-    §L', ..., the phrase respelled into ``respelled``)."""
+def _post_superlative(text: str, words: list[str], tags: list[str], phrases, rng: random.Random) -> str | None:
+    """'the §L [§C] [§M] §Y' with L one of POST_SUPERLATIVE -> 'the [§C] [§M] §Y §L to me'."""
     toks = text.split()
     cands = []
     for i, tok in enumerate(toks):
@@ -250,28 +223,8 @@ def _post_superlative(text: str, words: list[str], tags: list[str], phrases, rng
     if not cands:
         return None
     i, j, w = cands[rng.randrange(len(cands))]
-    spelling, tails = POST_SUPERLATIVE[w]
-    tail = tails[rng.randrange(len(tails))]
-    if spelling is not None:
-        respelled[int(toks[i][1:])] = spelling
-    return " ".join(toks[:i] + toks[i + 1: j + 1] + tail.format(toks[i]).split() + toks[j + 1:])
-
-
-def _viewer_relation(text: str, words: list[str], tags: list[str], phrases, rng: random.Random,
-                     respelled: dict[int, tuple[str, ...]]) -> str | None:
-    """'§R the ...' with R 'closer to' / 'further than' ... (a relation to the camera) -> '§R to me than
-    the ...', R respelled 'closer' / 'further'."""
-    toks = text.split()
-    cands = [i for i, tok in enumerate(toks) if tok.startswith(PH) and tok[1:].isdigit()
-             and tags[phrases[int(tok[1:])][0]] == "B-REL"
-             and " ".join(words[slice(*phrases[int(tok[1:])])]) in VIEWER_RELATION]
-    if not cands:
-        return None
-    i = cands[rng.randrange(len(cands))]
-    k = int(toks[i][1:])
-    spelling, tails = VIEWER_RELATION[" ".join(words[slice(*phrases[k])])]
-    respelled[k] = (spelling,)
-    return " ".join(toks[: i + 1] + tails[rng.randrange(len(tails))].split() + toks[i + 1:])
+    tail = POST_SUPERLATIVE[w][rng.randrange(len(POST_SUPERLATIVE[w]))]
+    return " ".join(toks[:i] + toks[i + 1: j + 1] + [toks[i]] + tail.split() + toks[j + 1:])
 
 
 def _finish(text: str, rng: random.Random, imperative_ok: bool) -> str:
@@ -292,7 +245,7 @@ def _finish(text: str, rng: random.Random, imperative_ok: bool) -> str:
 
 def paraphrase(record: dict, rng: random.Random) -> dict | None:
     """A rephrased copy of a tagged question record (same program, answer and concept phrases), or
-    None when no rewrite applies (or the one drawn gives the question back). ``record['paraphrase']`` names the rewrites applied."""
+    None when no rewrite applies. ``record['paraphrase']`` names the rewrites applied."""
     words, tags = [w.lower() for w in record["words"]], list(record["tags"])
     text, phrases = _encode(words, tags)
     applied = []
@@ -304,31 +257,26 @@ def paraphrase(record: dict, rng: random.Random) -> dict | None:
         out = rule.outs[rng.randrange(len(rule.outs))]
         text = rule.pattern.sub(out, text)
         applied.append(rule.name)
-    respelled: dict[int, tuple[str, ...]] = {}
-    for name, rewrite in (("post_superlative", _post_superlative), ("viewer_relation", _viewer_relation)):
-        if rng.random() < 0.5:
-            moved = rewrite(text, words, tags, phrases, rng, respelled)
-            if moved is not None:
-                text = moved
-                applied.append(name)
+    if rng.random() < 0.5:
+        moved = _post_superlative(text, words, tags, phrases, rng)
+        if moved is not None:
+            text = moved
+            applied.append("post_superlative")
     if not applied:
         return None
     text = _finish(text, rng, imperative_ok=record.get("task") in ("ref", "grasp", "count", "pick_and_place", "sort"))
-    new_w, new_t, moved_idx = _decode(text, words, tags, phrases, respelled)
+    new_w, new_t, moved_idx = _decode(text, words, tags, phrases)
     new_w = _articles(new_w)
-    length = {phrases[k][0]: len(w) for k, w in respelled.items()}
     args = []
     for a in record["args"]:
         s, e = int(a[0]), int(a[1])
         ns = moved_idx[s]
-        args.append([ns, ns + length.get(s, e - s), *a[2:]])
-    if new_w == words:  # the drawn phrasing is the question's own ("do you see any ...")
-        return None
+        args.append([ns, ns + (e - s), *a[2:]])
     rec = dict(record)
     rec.update(words=new_w, tags=new_t, args=args, question=sentence(new_w), paraphrase="+".join(applied))
     if "abstract" in record:
         rec["abstract"] = abstract_of(new_w, new_t)
-    check(rec, record, respelled={phrases[k][0] for k in respelled})
+    check(rec, record)
     return rec
 
 
@@ -337,16 +285,13 @@ def abstract_of(words: list[str], tags: list[str]) -> list[str]:
     return [t[2:] if t.startswith("B-") else w for w, t in zip(words, tags) if not t.startswith("I-")]
 
 
-def check(rec: dict, original: dict, respelled: set[int] = frozenset()) -> None:
-    """A rewrite keeps the concept phrases (words, tags, order; a phrase starting at an index of
-    ``respelled`` keeps its type, kind, value and step), and its spans point at them."""
+def check(rec: dict, original: dict) -> None:
+    """A rewrite keeps the concept phrases (words, tags, order), and its spans point at them."""
     assert len(rec["words"]) == len(rec["tags"])
     assert split_words(rec["question"]) == rec["words"], (rec["question"], rec["words"])
     for a, b in zip(rec["args"], original["args"]):
-        if int(b[0]) not in respelled:
-            assert rec["words"][a[0]:a[1]] == [w.lower() for w in original["words"][b[0]:b[1]]]
-        assert rec["tags"][a[0]] == original["tags"][b[0]] and list(a[2:]) == list(b[2:])
-        assert all(t.startswith("I-") for t in rec["tags"][a[0] + 1:a[1]])
+        assert rec["words"][a[0]:a[1]] == [w.lower() for w in original["words"][b[0]:b[1]]]
+        assert rec["tags"][a[0]].startswith("B-")
     for key in ("program", "answer"):
         assert rec.get(key) == original.get(key)
 

@@ -212,25 +212,6 @@ def test_type_bonus_only_for_words_outside_the_training_questions():
     assert LitTagger(arch="gru").type_bonus([["the", "bluish"]]) is None  # a checkpoint from before the prior
 
 
-def test_setup_counts_the_words_of_the_robot_pairs_it_trains_on_as_seen(tmp_path):
-    """``seen_words``: the training split's words and those of the records the tagger trains on (the
-    sampled robot pairs: "bin" is no unseen word once the tagger has learned it)."""
-    import json
-
-    q = tmp_path / "questions"
-    q.mkdir()
-    rec = {"id": "t0", "scene_id": "s0", "words": ["is", "there", "a", "mug", "?"], "tags": ["O", "O", "O", "B-CAT", "O"],
-           "abstract": ["is", "there", "a", "CAT", "?"], "program_abstract": ["scene"], "args": [], "family": "exist",
-           "template": "exist/0", "task": "exist", "answer": "yes"}
-    (q / "train.jsonl").write_text(json.dumps(rec) + "\n")
-    pair = {**rec, "id": "m0", "words": ["put", "the", "mug", "into", "the", "bin", "."]}
-    m = LitTagger(arch="gru", type_words={"CAT": ["mug"]})
-    m._trainer = SimpleNamespace(datamodule=SimpleNamespace(dataset_dir=tmp_path, train_split="train",
-                                                            train_records=[rec, pair]))
-    m.setup("fit")
-    assert {"mug", "there", "into", "bin"} <= set(m.hparams.seen_words) and "bin" in m._seen
-
-
 def test_augment_unseen_puts_a_random_word_in_open_class_phrases():
     m = LitTagger(arch="gru", augment_unseen=1.0, seed=0)
     m._random_words = ["zebra", "quartz", "violin"]

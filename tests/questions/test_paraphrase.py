@@ -2,7 +2,6 @@
 
 import json
 import random
-import re
 from collections import Counter
 
 import pytest
@@ -26,14 +25,8 @@ def train_records(tmp_path_factory):
     return _read(out)
 
 
-RESPELLABLE = {("location", "left"), ("location", "right"), ("relation", "closer"), ("relation", "further")}
-
-
-def _phrases(rec, respelled=False):
-    """Every concept phrase's (words, kind, value, step); with ``respelled`` the words of the phrases a
-    rewrite may respell ("leftmost" -> "left", "closer than" -> "closer") are left out."""
-    return sorted((() if respelled and (kind, value) in RESPELLABLE else tuple(rec["words"][s:e]), kind, value, step)
-                  for s, e, kind, value, step in rec["args"])
+def _phrases(rec):
+    return sorted((rec["words"][s:e], kind, value, step) for s, e, kind, value, step in rec["args"])
 
 
 def test_a_rewrite_keeps_program_answer_phrases_and_tags(train_records):
@@ -45,9 +38,7 @@ def test_a_rewrite_keeps_program_answer_phrases_and_tags(train_records):
             continue
         n += 1
         assert p["program"] == r["program"] and p["answer"] == r["answer"]
-        assert _phrases(p, True) == _phrases(r, True)  # every concept phrase, its kind, value and program step
-        if not {"post_superlative", "viewer_relation"} & set(p["paraphrase"].split("+")):
-            assert _phrases(p) == _phrases(r)  # and its words, unless a rewrite respelled it
+        assert _phrases(p) == _phrases(r)  # every concept phrase, its kind, value and program step
         assert split_words(p["question"]) == p["words"]
         assert len(p["tags"]) == len(p["words"])
         for s, e, *_ in p["args"]:  # a phrase's span is its B- tag and I- tags, nothing else
@@ -95,30 +86,6 @@ def test_concrete_frames():
     assert any(o.startswith("tell me the colo") for o in outs)
 
 
-def test_sides_after_the_noun_and_the_viewer_in_a_relation_respell_their_phrase():
-    ref = {"task": "ref", "program": "scene filter_category[cup] filter_color[red] locate[left]", "answer": 3,
-           "words": ["find", "the", "leftmost", "red", "cup", "."], "tags": ["O", "O", "B-LOC", "B-COL", "B-CAT", "O"],
-           "args": [[2, 3, "location", "left", 3], [3, 4, "color", "red", 2], [4, 5, "category", "cup", 1]],
-           "question": "Find the leftmost red cup."}
-    outs = [p for p in (paraphrase(ref, random.Random(k)) for k in range(300)) if p]
-    far = [p for p in outs if "red cup on the far left" in p["question"].lower()]
-    assert far and any("furthest to the left" in p["question"].lower() for p in outs)
-    p = far[0]
-    loc = next(a for a in p["args"] if a[2] == "location")
-    assert p["words"][loc[0]:loc[1]] == ["left"] and p["tags"][loc[0]] == "B-LOC"
-    assert p["tags"][p["words"].index("far")] == "O" and p["program"] == ref["program"]
-    count = {"task": "count", "program": "scene filter_category[mug] unique relate[closer] count", "answer": 2,
-             "words": "how many things are closer than the mug ?".split(),
-             "tags": ["O", "O", "O", "O", "B-REL", "I-REL", "O", "B-CAT", "O"],
-             "args": [[7, 8, "category", "mug", 1], [4, 6, "relation", "closer", 3]],
-             "question": "How many things are closer than the mug?"}
-    outs = [p for p in (paraphrase(count, random.Random(k)) for k in range(100)) if p and "viewer_relation" in p["paraphrase"]]
-    assert outs and all(" than the mug" in p["question"] for p in outs)
-    p = next(p for p in outs if "closer to me than the mug" in p["question"])
-    rel = next(a for a in p["args"] if a[2] == "relation")
-    assert p["words"][rel[0]:rel[1]] == ["closer"] and p["tags"][rel[0]] == "B-REL" and p["tags"][rel[0] + 1] == "O"
-
-
 def test_outnumber_always_reads_greater_and_anything_frames_existence(train_records):
     """"do A outnumber B" is only the rewrite of a ``greater`` comparison with A's phrases first in the program
     (a fewer question becomes "are A outnumbered by B"): one reading per frame for the parser to learn."""
@@ -135,7 +102,7 @@ def test_outnumber_always_reads_greater_and_anything_frames_existence(train_reco
             if " outnumbered by " in q:
                 assert p["program"].split()[-1] == "less", q
             if "exist_anything" in p["paraphrase"]:
-                assert p["program"].split()[-1] == "exist" and ("anything" in q or "something" in q or re.search(r"\bany (object|item|thing)\b", q))
+                assert p["program"].split()[-1] == "exist" and ("anything" in q or "something" in q or "any object" in q)
             seen.update(p["paraphrase"].split("+"))
     assert seen["compare_more"] and seen["compare_fewer"] and seen["exist_anything"]
     rec = {"task": "exist", "program": "scene filter_category[mug] unique relate[left] exist", "answer": True,
