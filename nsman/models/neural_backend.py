@@ -34,7 +34,8 @@ reading (the behaviour before).
 :meth:`NeuralBackend.readings` lists a program's readings: each unknown argument replaced by one of
 its ``readings`` nearest concepts, most similar first; :meth:`nsman.models.nsman.NSMAN.execute_first`
 answers with the first reading that executes without a Failure (a user names something that is
-there), as it does with the beam's programs.
+there), as it does with the beam's programs, and moves on to the next reading only when one matches
+nothing (an ambiguous reading is explained, not narrowed).
 """
 
 from __future__ import annotations
@@ -73,7 +74,7 @@ class NeuralBackend:
         if int(readings) < 1:
             raise ValueError(f"readings must be >= 1, got {readings!r}")
         self.unseen, self.n_readings = unseen, int(readings)
-        self._nearest: dict[tuple[tuple[str, ...], str], list[str] | None] = {}
+        self._nearest: dict[tuple[tuple[str, ...], str, int], list[str] | None] = {}
         self.g = grounders.eval()
         self.features = features or {}
         self.batched, self.use_floor, self.filter_rule = batched, use_floor, filter_rule
@@ -134,7 +135,7 @@ class NeuralBackend:
     def nearest_values(self, kinds: tuple[str, ...], word: str) -> list[str] | None:
         """The ``readings`` concept values of ``kinds`` whose text embedding is most similar to ``word``
         (most similar first), or None when the memory has no concept of those kinds."""
-        key = (kinds, word)
+        key = (kinds, word, self.memory.version)  # a concept taught later (ConceptMemory.add) changes them
         if key not in self._nearest:
             keys, mat = self.memory.matrix(kinds)
             if not keys:

@@ -109,6 +109,28 @@ def test_unknown_words_read_as_their_nearest_concepts(setup):
         NeuralBackend(backend.g, backend.features, unseen="guess")
 
 
+def test_readings_follow_a_concept_taught_later(setup):
+    """The nearest concepts are recomputed when the memory changes (a concept taught in a dialogue)."""
+    from nsman.dsl.program import parse_program
+
+    backend, _, _, _ = setup
+    fresh = NeuralBackend(backend.g, backend.features)
+    prog = parse_program("scene filter_material[gleamium] count")
+    assert "gleamium" not in str(fresh.readings(prog)[0])
+    assert "gleamium" not in fresh.nearest_values(("material",), "gleamium")
+    mem = fresh.memory
+    saved = {k: (list(t.values), list(t.words), list(t.heldout), t.embeddings) for k, t in mem.tables.items()}
+    try:
+        mem.add("material", "gleamium", ["gleamium"])
+        assert fresh.nearest_values(("material",), "gleamium")[0] == "gleamium"  # not the list cached before
+        assert fresh.readings(prog) == [prog]  # now a known word: the program itself
+    finally:
+        for k, (v, w, h, e) in saved.items():
+            t = mem.tables[k]
+            t.values, t.words, t.heldout, t.embeddings = v, w, h, e
+        mem.version += 1
+
+
 def test_precomputed_argument_embeddings_hook(setup):
     backend, cache, scenes, _ = setup
     red = backend.memory.embed_word(("color",), "red")
