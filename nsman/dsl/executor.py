@@ -93,6 +93,7 @@ class ExecutionResult:
     answer_type: Type | None = None
     trace: list[TraceStep] = field(default_factory=list)
     failure: Failure | None = None
+    near_misses: int = 0  # ``unique`` steps that took the nearest miss of an empty set (a relaxed match)
 
     @property
     def ok(self) -> bool:
@@ -152,6 +153,7 @@ class Context:
     ids: np.ndarray
     descs: list[str]  # a human description per stack entry, for failure messages
     note: str = ""  # set by a handler for the current step's trace entry
+    near_misses: int = 0
 
     def id_list(self, mask: np.ndarray) -> tuple[int, ...]:
         return tuple(int(i) for i in self.ids[mask])
@@ -173,6 +175,7 @@ def _unique(ctx: Context, arg, s):
     if relax is not None:
         i = relax(s)
         if i is not None:
+            ctx.near_misses += k == 0
             ctx.note = (f"no exact match; took the nearest miss {int(ctx.ids[int(i)])}" if k == 0 else
                         f"{k} candidates ({', '.join(map(str, ctx.id_list(s)))}); took the clear best {int(ctx.ids[int(i)])}")
             return int(i)
@@ -367,6 +370,7 @@ def execute(
         in_descs = descs[len(descs) - k:] if k else []
         try:
             out = HANDLERS[step.name](ctx, step.arg, *inputs)
+            result.near_misses = ctx.near_misses
         except StepFailure as e:
             result.failure = Failure(i, step.name, e.reason, e.objects, e.kind)
             return result

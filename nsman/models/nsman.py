@@ -197,21 +197,29 @@ class NSMAN:
         (:meth:`NeuralBackend.readings`: "tin" read as metal, then aluminium, ...): (program, result,
         scene, error) of the first that executes without a Failure, else of the most probable one, so
         its failure is the one explained. The returned program carries the reading's concepts. The next
-        reading is tried only when a reading matches nothing (an ``empty`` failure): a reading that matches
-        several objects is an ambiguity to explain, not a cue to read the word more narrowly ("the can"
-        is not "the pepsi" because there are two cans)."""
+        reading is tried only when a reading matches nothing: an ``empty`` failure, or an answer whose
+        ``unique`` took the nearest miss of an empty set (kept, and given if no later reading executes
+        cleanly). A reading that matches several objects is an ambiguity to explain, not a cue to read
+        the word more narrowly ("the can" is not "the pepsi" because there are two cans)."""
         first = None
         for parsed_program in [parsed.program, *parsed.alternatives]:
-            for program in self.read(parsed_program):
+            readings = self.read(parsed_program)
+            missed = None  # the first reading that answered through a near miss
+            for program in readings:
                 out, graph, err = self.execute(program, scene, trace=trace)
                 if err is None and out is not None and out.ok:
-                    return program, out, graph, None
+                    if len(readings) == 1 or not out.near_misses:
+                        return program, out, graph, None
+                    missed = missed or (program, out, graph, None)
+                    continue
                 if first is None:
                     first = (program, out, graph, err)
                 if err is not None:  # the scene itself is the problem: no other program helps
-                    return first
+                    return missed or first
                 if out is None or out.failure is None or out.failure.kind != "empty":
                     break  # ambiguous, ill-typed ...: the beam's next program, not another reading
+            if missed is not None:
+                return missed
         return first
 
     def read(self, program: Program) -> list[Program]:

@@ -119,9 +119,15 @@ class ReadingBackend(SymbolicBackend):
     """The SymbolicBackend with NeuralBackend's ``readings`` hook: the unknown word 'florp' reads as each
     of ``candidates`` in turn (as NeuralBackend.readings lists a word's nearest concepts)."""
 
-    def __init__(self, candidates):
+    def __init__(self, candidates, relax: bool = False):
         super().__init__()
-        self.candidates = candidates
+        self.candidates, self.relax = candidates, relax
+
+    def bind(self, scene, program=None):
+        g = super().bind(scene, program)
+        if self.relax:  # as the NeuralBackend's relax_unique: an empty set's "nearest miss" (here the first object)
+            g.relax_unique = lambda mask: None if mask.any() else 0
+        return g
 
     def readings(self, program, knows=None):
         if "florp" not in str(program) or (knows is not None and knows(("category", "open"), "florp")):
@@ -141,6 +147,12 @@ def test_execution_guided_choice_tries_the_readings_of_unknown_words(scene):
     # the nearest reading is ambiguous (two objects): explained as such, no narrower reading taken instead
     r = NSMAN(StubParser(progs), ReadingBackend([twin, lone.category])).answer(scene, "pick up the florp")
     assert r.kind == "failure" and r.failure.kind == "ambiguous" and str(r.program) == f"scene filter_category[{twin}] unique grasp"
+    # a reading answered only through a near miss (an empty filter relaxed) is kept while a later one
+    # matches exactly, and given when none does
+    r = NSMAN(StubParser(progs), ReadingBackend([absent, lone.category], relax=True)).answer(scene, "pick up the florp")
+    assert r.action.targets == (lone.id,) and r.execution.near_misses == 0
+    r = NSMAN(StubParser(progs), ReadingBackend([absent, absent], relax=True)).answer(scene, "pick up the florp")
+    assert r.ok and r.execution.near_misses == 1 and str(r.program) == f"scene filter_category[{absent}] unique grasp"
     # no reading executes: the nearest reading's failure is explained, with the concept it read
     r = NSMAN(StubParser(progs), ReadingBackend([absent, absent])).answer(scene, "pick up the florp")
     assert r.kind == "failure" and r.failure.kind == "empty" and str(r.program) == f"scene filter_category[{absent}] unique grasp"
