@@ -55,6 +55,7 @@ class Result:
     execution: ExecutionResult | None = None
     error: str | None = None  # parse / scene error (user-facing); execution failures are in execution.failure
     scene: SceneGraph | None = None
+    source: Program | None = None  # the parsed program ``program`` reads (words the grounders do not know read as concepts)
 
     @property
     def failure(self) -> Failure | None:
@@ -86,6 +87,13 @@ class Result:
         return self.execution.answer if self.kind == "action" else None
 
     @property
+    def readings(self) -> list[tuple[str, str]]:
+        """(word as parsed, concept it was read as) for every argument a reading replaced ([] for none)."""
+        if self.source is None or self.program is None or len(self.source) != len(self.program):
+            return []
+        return [(a.arg, b.arg) for a, b in zip(self.source.steps, self.program.steps) if a.arg != b.arg]
+
+    @property
     def trace(self) -> list:
         return [] if self.execution is None else self.execution.trace
 
@@ -110,6 +118,9 @@ class Result:
                          if self.tags else "words:    " + " ".join(self.words))
         if self.program is not None:
             lines.append(f"program:  {self.program}")
+        if self.readings:
+            lines.append("read:     " + ", ".join(f"'{w}' as {c}" for w, c in self.readings)
+                         + " (words the grounders do not know, read as concepts near them in meaning)")
         if self.execution is not None:
             lines.append(self.execution.format_trace(self.scene))
         elif self.error is not None:
@@ -191,12 +202,13 @@ class NSMAN:
             return None, graph, f"cannot execute on scene {graph.scene_id!r}: {e}"
         return out, graph, None
 
-    def execute_first(self, parsed, scene: SceneLike, trace: bool = True) -> tuple[Program | None, ExecutionResult | None, SceneGraph | None, str | None]:
+    def execute_first(self, parsed, scene: SceneLike, trace: bool = True
+                      ) -> tuple[Program | None, ExecutionResult | None, SceneGraph | None, str | None, Program | None]:
         """Execution-guided choice among a parse's programs (``parsed.program``, then its
         ``alternatives``), each under its readings of the words the grounders do not know
         (:meth:`NeuralBackend.readings`: "tin" read as metal, then aluminium, ...): (program, result,
-        scene, error) of the first that executes without a Failure, else of the most probable one, so
-        its failure is the one explained. The returned program carries the reading's concepts. The next
+        scene, error, the parsed program it reads) of the first that executes without a Failure, else of
+        the most probable one, so its failure is the one explained. The returned program carries the reading's concepts. The next
         reading is tried only when a reading matches nothing: an ``empty`` failure, or an answer whose
         ``unique`` took the nearest miss of an empty set (kept, and given if no later reading executes
         cleanly). A reading that matches several objects is an ambiguity to explain, not a cue to read
@@ -209,11 +221,11 @@ class NSMAN:
                 out, graph, err = self.execute(program, scene, trace=trace)
                 if err is None and out is not None and out.ok:
                     if len(readings) == 1 or not out.near_misses:
-                        return program, out, graph, None
-                    missed = missed or (program, out, graph, None)
+                        return program, out, graph, None, parsed_program
+                    missed = missed or (program, out, graph, None, parsed_program)
                     continue
                 if first is None:
-                    first = (program, out, graph, err)
+                    first = (program, out, graph, err, parsed_program)
                 if err is not None:  # the scene itself is the problem: no other program helps
                     return missed or first
                 if out is None or out.failure is None or out.failure.kind != "empty":
@@ -251,9 +263,9 @@ class NSMAN:
         r = Result(parsed.text, parsed.words, list(parsed.tags), parsed.program, error=parsed.error)
         if r.error is None and r.program is not None:
             if guided:
-                r.program, r.execution, r.scene, r.error = self.execute_first(parsed, scene, trace=trace)
+                r.program, r.execution, r.scene, r.error, r.source = self.execute_first(parsed, scene, trace=trace)
             else:  # the most probable program, an unknown word read as its nearest concept
-                r.program = self.read(parsed.program)[0]
+                r.program, r.source = self.read(parsed.program)[0], parsed.program
                 r.execution, r.scene, r.error = self.execute(r.program, scene, trace=trace)
         return r
 

@@ -144,6 +144,7 @@ def test_execution_guided_choice_tries_the_readings_of_unknown_words(scene):
     # the nearest reading matches nothing, the next names one object: that one answers
     r = NSMAN(StubParser(progs), ReadingBackend([absent, lone.category])).answer(scene, "pick up the florp")
     assert r.ok and r.action.targets == (lone.id,) and str(r.program) == f"scene filter_category[{lone.category}] unique grasp"
+    assert r.readings == [("florp", lone.category)] and f"read:     'florp' as {lone.category}" in r.format()
     # the nearest reading is ambiguous (two objects): explained as such, no narrower reading taken instead
     r = NSMAN(StubParser(progs), ReadingBackend([twin, lone.category])).answer(scene, "pick up the florp")
     assert r.kind == "failure" and r.failure.kind == "ambiguous" and str(r.program) == f"scene filter_category[{twin}] unique grasp"
@@ -158,7 +159,7 @@ def test_execution_guided_choice_tries_the_readings_of_unknown_words(scene):
     assert r.kind == "failure" and r.failure.kind == "empty" and str(r.program) == f"scene filter_category[{absent}] unique grasp"
     # a program of known words is executed as it is (one reading: itself)
     r = NSMAN(StubParser(progs), ReadingBackend([twin])).answer(scene, f"pick up the {lone.category}")
-    assert r.ok and r.action.targets == (lone.id,)
+    assert r.ok and r.action.targets == (lone.id,) and r.readings == [] and "read:" not in r.format()
     # another backend (GT perception) keeps the model's readings; without guidance the nearest reading runs
     model = NSMAN(StubParser(progs), ReadingBackend([lone.category, twin])).with_backend(SymbolicBackend())
     assert model.answer(scene, "pick up the florp").action.targets == (lone.id,)
