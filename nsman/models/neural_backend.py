@@ -49,11 +49,13 @@ import torch
 from nsman.checkpoint import load_module
 from nsman.data.features import SceneFeatures
 from nsman.dsl.backends.base import UnknownConcept
-from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES
+from nsman.dsl.primitives import ATTRIBUTE_KINDS, ATTRIBUTES, PRIMITIVES
 from nsman.dsl.program import Program, Step
 from nsman.models.components.grounders import Grounders, location_scores
 from nsman.perception.relation_features import relation_features
 from nsman.scene.graph import SceneGraph
+
+GROUNDED = ("visual", "spatial")  # primitive groups whose argument the grounders ground (readings replace it)
 
 
 class NeuralBackend:
@@ -120,14 +122,6 @@ class NeuralBackend:
         return self._rival_towers[key]
 
     # ------------------------------------------------------------------ words the memory does not know
-    @staticmethod
-    def arg_kinds(step: Step) -> tuple[str, ...] | None:
-        """The memory kinds a grounded step's argument names (None: no grounded argument)."""
-        name = step.name
-        if name.startswith("filter_"):
-            return ATTRIBUTE_KINDS[name[7:]]
-        return {"relate": ("relation",), "locate": ("location",), "hyper_relate": ("hyper",)}.get(name)
-
     def knows(self, kinds: tuple[str, ...], word: str) -> bool:
         """Whether the memory resolves ``word`` itself (a canonical value, a training word, a colour name)."""
         return self.memory.resolve(kinds, word) is not None
@@ -137,14 +131,7 @@ class NeuralBackend:
         (most similar first), or None when the memory has no concept of those kinds."""
         key = (kinds, word, self.memory.version)  # a concept taught later (ConceptMemory.add) changes them
         if key not in self._nearest:
-            keys, mat = self.memory.matrix(kinds)
-            if not keys:
-                self._nearest[key] = None
-            else:
-                e = self.memory.embed_words([word])[0]
-                sims = torch.nn.functional.cosine_similarity(mat, e[None], dim=-1)
-                top = sims.topk(min(self.n_readings, len(keys))).indices.tolist()
-                self._nearest[key] = [keys[i][1] for i in top]
+            self._nearest[key] = [v for _, v in self.memory.most_similar(kinds, word, self.n_readings)] or None
         return self._nearest[key]
 
     def readings(self, program: Program, knows=None) -> list[Program]:
@@ -159,11 +146,12 @@ class NeuralBackend:
         knows = knows or self.knows
         slots = []
         for i, s in enumerate(program.steps):
-            kinds = self.arg_kinds(s)
-            # a relation word is a known location argument ("locate[left of]": the relation itself)
-            known_kinds = ("location", "relation") if s.name == "locate" else kinds
-            unknown = kinds is not None and s.arg is not None and not knows(known_kinds, s.arg)
-            near = self.nearest_values(kinds, s.arg) if unknown else None
+            prim = PRIMITIVES[s.name]
+            if prim.group not in GROUNDED or s.arg is None or knows(prim.arg_kinds, s.arg):
+                continue
+            # locate's kinds are (location, relation): a relation word is a known argument ("locate[left
+            # of]"), an unknown one reads as a location concept
+            near = self.nearest_values(prim.arg_kinds[:1] if s.name == "locate" else prim.arg_kinds, s.arg)
             if near:
                 slots.append((i, near))
         if not slots:

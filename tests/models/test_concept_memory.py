@@ -32,8 +32,19 @@ def test_a_saved_memory_built_from_heldout_words_is_re_embedded_on_load():
     old = t["embeddings"].clone()
     old[j] = mem.embed_words(list(t["heldout"][j])).mean(0)  # the rule before: from the held-out names
     state["tables"]["open"] = {**t, "embeddings": old}
+    state.pop("unnamed")  # a memory saved before the rule carries no such key
     loaded = ConceptMemory(text_model="hashing")
     loaded.set_extra_state(state)
     assert torch.allclose(_row(loaded, "open", "pringles_sour_cream"), mem.embed_words(["pringles sour cream"])[0])
     k = t["values"].index("can_coke")
     assert torch.equal(_row(loaded, "open", "can_coke"), old[k])  # named concepts load as saved
+
+
+def test_a_memory_saved_under_the_rule_loads_as_saved(monkeypatch):
+    """No re-embedding (no text model call) for a memory saved with the value-name rule."""
+    mem = ConceptMemory(text_model="hashing").build()
+    state = mem.get_extra_state()
+    loaded = ConceptMemory(text_model="hashing")
+    monkeypatch.setattr(loaded, "_reembed_unnamed", lambda: (_ for _ in ()).throw(AssertionError("re-embedded")))
+    loaded.set_extra_state(state)
+    assert torch.equal(_row(loaded, "open", "juice_berry"), _row(mem, "open", "juice_berry"))

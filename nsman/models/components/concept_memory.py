@@ -155,8 +155,8 @@ class ConceptMemory(nn.Module):
         return t.words[j] or (t.values[j].replace("_", " "),)
 
     def _reembed_unnamed(self) -> None:
-        """Embed the concepts without training words from their value's name (:meth:`_text_of`): memories
-        saved before this rule embedded them from their held-out words."""
+        """Embed the concepts without training words from their value's name (:meth:`_text_of`), for a memory
+        saved before this rule (it embedded them from their held-out words); a newer one is loaded as saved."""
         for t in self.tables.values():
             rows = [j for j, ws in enumerate(t.words) if not ws]
             if rows and t.embeddings is not None:
@@ -235,10 +235,20 @@ class ConceptMemory(nn.Module):
         hit = self.resolve(kinds, word) if embedding is None else None
         if hit is not None:
             return hit
+        return self.most_similar(kinds, word, 1, embedding)[0]
+
+    def most_similar(self, kinds: tuple[str, ...], word: str, k: int,
+                     embedding: torch.Tensor | None = None) -> list[tuple[str, str]]:
+        """The ``k`` (kind, value) of ``kinds`` whose concept embedding is most similar (cosine) to the
+        word's text embedding (or ``embedding``), most similar first; [] when the memory has none."""
         keys, mat = self.matrix(kinds)
+        if not keys:
+            return []
         e = self.embed_words([word])[0] if embedding is None else embedding
         sims = torch.nn.functional.cosine_similarity(mat, e[None], dim=-1)
-        return keys[int(sims.argmax())]
+        if k == 1:
+            return [keys[int(sims.argmax())]]
+        return [keys[i] for i in sims.topk(min(k, len(keys))).indices.tolist()]
 
     # ------------------------------------------------------------------ checkpointing
     def get_extra_state(self) -> dict:
@@ -250,6 +260,7 @@ class ConceptMemory(nn.Module):
                 for k, t in self.tables.items()
             },
             "word_cache": dict(self._word_cache),
+            "unnamed": "value",  # concepts without training words embedded from their value's name (_text_of)
         }
 
     def set_extra_state(self, state: dict) -> None:
@@ -261,5 +272,6 @@ class ConceptMemory(nn.Module):
             for k, t in state["tables"].items()
         }
         self._word_cache = dict(state["word_cache"])
-        self._reembed_unnamed()
+        if state.get("unnamed") != "value":  # saved before the rule: those rows came from held-out words
+            self._reembed_unnamed()
         self.version += 1
