@@ -28,7 +28,7 @@ from typing import Any
 import torch
 from omegaconf import DictConfig
 
-from nsman.checkpoint import MissingInput, load_module, require_file
+from nsman.checkpoint import ConfigError, MissingInput, load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.dsl.backends.symbolic import SymbolicBackend
 from nsman.eval.parser import _table, make_parser, parser_name, run_parsed, score
@@ -79,8 +79,11 @@ def neural_model(grounders_ckpt, dataset_dir, split: str, data_name: str, make_p
     require_file(path, None, f"extract it first: python scripts/extract_features.py "
                  f"data={data_name} encoder={encoder} segmentation={segmentation}")
     cache = load_feature_cache(path)
-    backend = NeuralBackend(grounders.model, cache.scenes, use_floor=use_floor, relax_unique=relax_unique,
-                            unseen=unseen, readings=readings)
+    try:
+        backend = NeuralBackend(grounders.model, cache.scenes, use_floor=use_floor, relax_unique=relax_unique,
+                                unseen=unseen, readings=readings)
+    except ValueError as e:  # task.unseen / task.readings out of range: one line naming the setting
+        raise ConfigError(f"task.{e}") from None
     return NSMAN(make_parser(), backend, cache.scenes, n_best=n_best), f"{encoder}-{segmentation}"
 
 

@@ -117,3 +117,7 @@ def test_eval_vqa_full_pipeline_and_ablations(curriculum, capsys):
     # GT perception runs the same parsed programs on ground truth: on synthetic one-hot features the
     # grounders cannot beat the symbolic backend
     assert gen["gt_perception"]["table2"]["Overall"] >= gen["table2"]["Overall"] - 10.0
+    # a reading setting out of range: one line naming it, no traceback
+    with pytest.raises(SystemExit) as e:
+        run(_compose("eval", root, data, "task=vqa", "split=val", "task.unseen=guess"))
+    assert e.value.code == 2 and "task.unseen must be one of snap, embed, got 'guess'" in capsys.readouterr().err
