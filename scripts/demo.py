@@ -168,27 +168,31 @@ def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path
     env.setdefault("MUJOCO_GL", "egl")
     t_all = time.perf_counter()
     while pending or running:
-        for s in list(pending):
-            if len(running) >= jobs:
-                break
-            if any(d not in done for d in s.deps):
-                continue
-            pending.remove(s)
-            forced = force if isinstance(force, bool) else s.name in force
-            why = s.missing() if s.outputs else "no outputs"
-            if why is None and not forced:
-                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
-                      f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
-                done[s.name] = 0.0
-                continue
-            if s.outputs and all(p.exists() for p in s.outputs) and why and not forced:
-                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: outputs incomplete ({why}); rerunning", flush=True)
-            log = log_dir / f"{s.name.replace(' ', '_')}.log"
-            print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
-                  f"  (log {log.relative_to(ROOT)})", flush=True)
-            f = open(log, "w")  # noqa: SIM115 - closed when the process ends
-            proc = subprocess.Popen(s.argv, cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
-            running[s.name] = (proc, time.perf_counter(), log, s)
+        rescan = True
+        while rescan:  # a skipped step can free its dependants: scan again before waiting or giving up
+            rescan = False
+            for s in list(pending):
+                if len(running) >= jobs:
+                    break
+                if any(d not in done for d in s.deps):
+                    continue
+                pending.remove(s)
+                forced = force if isinstance(force, bool) else s.name in force
+                why = s.missing() if s.outputs else "no outputs"
+                if why is None and not forced:
+                    print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
+                          f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
+                    done[s.name] = 0.0
+                    rescan = True
+                    continue
+                if s.outputs and all(p.exists() for p in s.outputs) and why and not forced:
+                    print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: outputs incomplete ({why}); rerunning", flush=True)
+                log = log_dir / f"{s.name.replace(' ', '_')}.log"
+                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
+                      f"  (log {log.relative_to(ROOT)})", flush=True)
+                f = open(log, "w")  # noqa: SIM115 - closed when the process ends
+                proc = subprocess.Popen(s.argv, cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
+                running[s.name] = (proc, time.perf_counter(), log, s)
         if not running and pending:
             missing = {d for s in pending for d in s.deps if d not in done}
             raise SystemExit(f"demo: cannot schedule {', '.join(s.name for s in pending)} (waiting on {missing})")

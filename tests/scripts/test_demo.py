@@ -59,3 +59,15 @@ def test_demo_rejects_a_negative_seed():
 
     with pytest.raises((ConfigError, SystemExit)):
         demo.main(["--seed", "-1"])
+
+
+def test_demo_schedules_a_step_freed_by_a_skipped_one_with_one_job(tmp_path, monkeypatch):
+    """With --jobs 1, a step whose dependency comes later in the list and is skipped (its outputs exist) runs
+    in the same scan; it used to end the demo with 'cannot schedule' (seen with --rerun tagger parser)."""
+    monkeypatch.setattr(demo, "ROOT", tmp_path)  # logs and outputs are shown relative to it
+    done_file = tmp_path / "c.out"
+    done_file.write_text("")
+    py = [sys.executable, "-c", "pass"]
+    todo = [demo.Step("b", py, [], deps=["c"]), demo.Step("a", py, []), demo.Step("c", py, [done_file])]
+    times = demo.run_steps(todo, jobs=1, force=False, log_dir=tmp_path / "logs")
+    assert set(times) == {"a", "b", "c"} and times["c"] == 0.0
