@@ -10,5 +10,6 @@ constrained: true          # grammar-constrained decoding: well-typed prefixes, 
 answer_types: true         # answer-type head: a program may only end in a value type it gives >= answer_floor
 answer_weight: 1.0         # weight of its cross-entropy (the label: the type of the program's value)
 answer_floor: 0.1
+answer_roots: true         # the head's classes also name a Bool / Action program's last primitive (greater vs less, exist, grasp ...)
 eval_splits: [val, gen_test]
 num_threads: 1

@@ -6,7 +6,10 @@ primitive sequence plus, at each slot step, cross-entropy of the tag-restricted 
 the phrase the slot takes (``args[step]``), so the attention the binder reads points at arguments.
 With ``answer_types`` (the default config) an :class:`~nsman.models.components.answer_type.AnswerTypeHead`
 learns the type of each program's value from the same programs (cross-entropy, weight
-``answer_weight``), and decoding may only end a program in a type it gives at least ``answer_floor``.
+``answer_weight``), and decoding may only end a program in a type it gives at least ``answer_floor``;
+with ``answer_roots`` (the default config since 2026-12-25) its classes also tell the last primitive of a
+``Bool`` / ``Action`` program (``greater`` from ``less``, ``exist``, ``grasp`` ...), so decoding may only end
+in one of those it allows.
 Metric: exact program accuracy (primitives and every bound argument span), ``val/acc`` and
 ``gen_test/acc``; ``*/acc_primitives`` counts the primitive sequence alone, ``*/acc_answer_type``
 the head's most probable type.
@@ -25,9 +28,8 @@ import torch
 from torch import nn
 from torchmetrics import MeanMetric
 
-from nsman.dsl.primitives import Type
 from nsman.models.base import NSManModule
-from nsman.models.components.answer_type import ANSWER_TYPES, AnswerTypeHead, answer_type, set_nll
+from nsman.models.components.answer_type import AnswerTypeHead, answer_class, set_nll
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
 from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
@@ -79,6 +81,7 @@ class LitParser(NSManModule):
         answer_types: bool = False,
         answer_weight: float = 1.0,
         answer_floor: float = 0.1,
+        answer_roots: bool = False,
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         num_threads: int | None = 1,
     ):
@@ -103,7 +106,7 @@ class LitParser(NSManModule):
         h = self.hparams
         self.net = Seq2Seq(len(self.in_vocab), len(self.out_vocab), h.hidden, h.embed, 2, h.dropout)
         if h.answer_types:
-            self.answer_head = AnswerTypeHead(len(self.in_vocab), dropout=h.dropout)
+            self.answer_head = AnswerTypeHead(len(self.in_vocab), dropout=h.dropout, roots=bool(h.get("answer_roots", False)))
 
     def setup(self, stage: str | None = None) -> None:
         if self.net is not None:
@@ -198,13 +201,14 @@ class LitParser(NSManModule):
         attn = torch.stack(attn_terms).mean() if attn_terms else logits.new_zeros(())
         ans = logits.new_zeros(())
         if self.answer_head is not None:
-            ans = set_nll(self.answer_head(src, lengths), [frozenset({answer_type(e.target)}) for e in examples])
+            head = self.answer_head
+            ans = set_nll(head(src, lengths), [frozenset({answer_class(e.target, head.roots)}) for e in examples], head.classes)
         return ce, attn, ans
 
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def answer_probs(self, queries: list[Abstracted]) -> torch.Tensor | None:
-        """[B, len(ANSWER_TYPES)] the answer-type head's probabilities (None without the head)."""
+        """[B, len(classes)] the answer-type head's probabilities (None without the head)."""
         if self.answer_head is None or not queries:
             return None
         was = self.answer_head.training
@@ -214,18 +218,18 @@ class LitParser(NSManModule):
         self.answer_head.train(was)
         return probs
 
-    def answer_sets(self, queries: list[Abstracted]) -> list[frozenset[Type] | None]:
-        """Per query, the value types its program may end in: those the head gives ``answer_floor``
-        or more (None: any type, without the head; the grammar also ignores a set no program of
-        the query could end in)."""
+    def answer_sets(self, queries: list[Abstracted]) -> list[frozenset | None]:
+        """Per query, the answer classes its program may end in (value types; with ``answer_roots`` also
+        terminal primitives): those the head gives ``answer_floor`` or more (None: any, without the head;
+        the grammar also ignores a set no program of the query could end in)."""
         probs = self.answer_probs(queries)
         if probs is None:
             return [None] * len(queries)
-        return list(AnswerTypeHead.allowed(probs, float(self.hparams.answer_floor)))
+        return list(self.answer_head.allowed(probs, float(self.hparams.answer_floor)))
 
-    def constraint(self, queries: list[Abstracted], answers: list[frozenset[Type] | None] | None = None) -> DecodeConstraint | None:
+    def constraint(self, queries: list[Abstracted], answers: list[frozenset | None] | None = None) -> DecodeConstraint | None:
         """The grammar that restricts decoding of these queries (None when ``constrained=False``);
-        ``answers``: the value types each may end in (default: :meth:`answer_sets`)."""
+        ``answers``: the answer classes each may end in (default: :meth:`answer_sets`)."""
         if not self.hparams.constrained:
             return None
         return DecodeConstraint(self.out_vocab.tokens, queries,
@@ -290,7 +294,8 @@ class LitParser(NSManModule):
         probs = self.answer_probs([e.query for e in examples])
         if probs is not None:
             for e, row in zip(examples, probs.argmax(-1).tolist()):
-                self.acc_type[split].update(float(ANSWER_TYPES[row] == answer_type(e.target)))
+                head = self.answer_head
+                self.acc_type[split].update(float(head.classes[row] == answer_class(e.target, head.roots)))
             self.log(f"{split}/acc_answer_type", self.acc_type[split], batch_size=len(batch), add_dataloader_idx=False)
         for e, p in zip(examples, parsed):
             prim_ok = tuple(p.tokens) == e.target

@@ -11,7 +11,8 @@ else 0 (no gold program is read). Loss, with a moving-average baseline ``b <- 0.
 
 With ``answer_weight`` > 0 and a parser with an answer-type head, every step also trains the head
 toward the value types of the question's rewarded samples, or, when none was rewarded, every type
-its gold answer can have (an integer: Int or Obj; see :mod:`nsman.models.components.answer_type`):
+its gold answer can have (an integer: Int or Obj; a head with roots counts a yes / no as every Bool
+root, which a reward cannot tell apart; see :mod:`nsman.models.components.answer_type`):
 the head that restricts what decoded programs may end in then learns the phrasings of every training
 question, not only those of the parser's programs. Samples are drawn from the grammar alone
 (``restrict_samples=false``): restricted by the head, the policy never tries a type the head has
@@ -50,8 +51,9 @@ from torchmetrics import MeanMetric
 from nsman.checkpoint import load_module, require_file
 from nsman.data.features import feature_cache_path, load_feature_cache
 from nsman.data.questions import sample_uniform
+from nsman.dsl.primitives import Type
 from nsman.models.base import NSManModule
-from nsman.models.components.answer_type import answer_type, set_nll, types_of_answer
+from nsman.models.components.answer_type import answer_class, answer_type, classes_of_types, set_nll, types_of_answer
 from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.lit_grounders import LitGrounders
 from nsman.models.lit_parser import example_of
@@ -217,13 +219,17 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         return loss
 
     def rewarded_types(self, records: list[dict], ids: torch.Tensor, rewards: torch.Tensor) -> dict[str, frozenset]:
-        """Question id -> the value types of its sampled programs that earned the reward."""
-
+        """Question id -> the answer-type head's classes of its sampled programs that earned the reward: their
+        value types (a head with roots: a ``Bool`` program -> every ``Bool`` root, since a yes / no reward does not
+        tell a comparison from its opposite; an action's own root, which its reward checked)."""
+        roots = self.parser.answer_head.roots
         out: dict[str, set] = {}
         for rec, row, r in zip(records, ids.cpu().tolist(), rewards.tolist()):
             toks = self.parser.out_vocab.decode(row)
             if r > 0 and toks:
-                out.setdefault(rec["id"], set()).add(answer_type(toks))
+                t = answer_type(toks)
+                out.setdefault(rec["id"], set()).update(
+                    classes_of_types({t}, roots) if t == Type.BOOL else {answer_class(toks, roots)})
         return {k: frozenset(v) for k, v in out.items()}
 
     def answer_loss(self, records: list[dict], rewarded: dict[str, frozenset] | None = None) -> torch.Tensor | None:
@@ -235,9 +241,10 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         if not live:
             return None
         rewarded = rewarded or {}
-        targets = [rewarded.get(r["id"]) or types_of_answer(r["answer"]) for r, _ in live]
+        head = self.parser.answer_head
+        targets = [rewarded.get(r["id"]) or types_of_answer(r["answer"], head.roots) for r, _ in live]
         src, lengths = self.parser._src([q for _, q in live], float(self.parser.hparams.word_dropout))
-        return set_nll(self.parser.answer_head(src, lengths), targets)
+        return set_nll(head(src, lengths), targets, head.classes)
 
     @torch.no_grad()
     def accuracy(self, records: list[dict]) -> list[bool]:

@@ -165,12 +165,15 @@ def test_finished_rows_are_skipped_without_changing_any_decoding(monkeypatch):
 
 
 def test_completable_states_are_those_of_a_search_per_answer_type():
-    """One state graph serves every answer-type restriction (the fixpoint computed per restriction agrees)."""
+    """One state graph serves every answer-type restriction, of value types or of terminal primitives (the
+    fixpoint computed per restriction agrees)."""
     from nsman.dsl.primitives import Type
     from nsman.models.components import grammar as g
 
     sigs = sorted({(i, o, g._TAG_KIND[t] if t >= 0 else -1) for i, o, t in g._SIGS}, key=str)
-    for answers in (None, frozenset({Type.INT}), frozenset({Type.BOOL, Type.OBJ}), frozenset({Type.ACTION})):
+    for answers in (None, frozenset({Type.INT}), frozenset({Type.BOOL, Type.OBJ}), frozenset({Type.ACTION}),
+                    frozenset({"greater"}), frozenset({"exist", Type.INT}), frozenset({"pick_and_place", "less"})):
+        ends = g.ends_of(answers)
         succ: dict = {}
         todo = [((), tuple(m >> i & 1 for i in range(4))) for m in range(16)]
         while todo:
@@ -179,15 +182,17 @@ def test_completable_states_are_those_of_a_search_per_answer_type():
                 continue
             nxt = []
             for sig in sigs:
-                after = g._step(st[0], st[1], sig, 3, answers)  # the grammar with the restriction built in
+                if ends is not None and sig[1] in g.TERMINAL and sig not in ends.kind_sigs:
+                    continue  # the grammar with the restriction built in
+                after = g._step(st[0], st[1], sig, 3)
                 if after is not None:
                     nxt += [after] + ([(after[0], st[1])] if sig[2] >= 0 and sig[1] not in g.TERMINAL else [])
             succ[st] = nxt
             todo += [n for n in nxt if n not in succ]
-        good = {st for st in succ if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
+        good = {st for st in succ if len(st[0]) == 1 and not any(st[1]) and (ends is None or st[0][0] in ends.types)}
         changed = True
         while changed:
             new = {st for st, nxt in succ.items() if st not in good and any(n in good for n in nxt)}
             good |= new
             changed = bool(new)
-        assert g._completable_states(3, answers) == frozenset(good)
+        assert g._completable_states(3, ends) == frozenset(good), answers

@@ -9,7 +9,14 @@ on a few hundred programs, goes wrong most: a grasp instruction decoded as ``...
 
 :class:`AnswerTypeHead` is a small classifier of its own (embedding, one-layer Bi-GRU, max-pool over
 words, linear), trained with the parser from the same programs (the label is the program's value
-type). At decoding time the grammar (:class:`nsman.models.components.grammar.DecodeConstraint`) only
+type). With ``roots`` the head's classes are finer where the type says least: a ``Bool`` or an
+``Action`` program is classed by its last primitive (``exist`` / ``greater`` / ``less`` /
+``equal_integer`` / ``equal_<attribute>``; ``grasp`` / ``pick_and_place`` / ``sort``), the other types stay
+classes of their own (:data:`ROOT_CLASSES`). "are there more ... than ..." and "are there fewer ..." are
+both ``Bool`` programs of the same stack shape, so only the word "more" / "fewer", read at the first
+step of a 15-step decoding, tells ``greater`` from ``less``; the seq2seq trained on 300 programs often
+loses it (the supervised parser read 82 of 200 mini val more / fewer comparisons the other way round),
+the head reads it at once. At decoding time the grammar (:class:`nsman.models.components.grammar.DecodeConstraint`) only
 lets the program end in a type the head gives at least ``floor`` probability (its most probable type
 always), so an uncertain head restricts nothing it is unsure of.
 
@@ -30,6 +37,31 @@ from nsman.models.components.seq2seq import PAD
 
 ANSWER_TYPES: tuple[Type, ...] = tuple(Type)
 TYPE_INDEX: dict[Type, int] = {t: i for i, t in enumerate(ANSWER_TYPES)}
+TERMINAL_TYPES = (Type.BOOL, Type.ACTION)  # nothing consumes them: their primitive is the program's last step
+# the classes of a head with ``roots``: every non-terminal type, and each primitive with a terminal output
+ROOTS: dict[Type, tuple[str, ...]] = {t: tuple(n for n, p in PRIMITIVES.items() if p.output == t) for t in TERMINAL_TYPES}
+ROOT_CLASSES: tuple[Type | str, ...] = tuple(t for t in Type if t not in TERMINAL_TYPES) + tuple(
+    n for t in TERMINAL_TYPES for n in ROOTS[t])
+AnswerClass = Type | str  # a value type, or (heads with roots) a terminal primitive's name
+
+
+def answer_class(program_tokens: list[str] | tuple[str, ...], roots: bool = False) -> AnswerClass:
+    """A program's class: its value type (:func:`answer_type`), or with ``roots`` its last primitive's
+    name where that primitive's output is terminal (``Bool`` / ``Action``)."""
+    t = answer_type(program_tokens)
+    return program_tokens[-1].split("[", 1)[0] if roots and t in TERMINAL_TYPES else t
+
+
+def classes_of_types(types, roots: bool = False) -> frozenset:
+    """The classes of a head for a set of value types (with ``roots``, a terminal type -> all its roots)."""
+    if not roots:
+        return frozenset(types)
+    return frozenset(c for t in types for c in (ROOTS[t] if t in TERMINAL_TYPES else (t,)))
+
+
+def types_of_classes(classes) -> frozenset[Type]:
+    """The value types of a set of classes (a root -> its primitive's output)."""
+    return frozenset(PRIMITIVES[c].output if isinstance(c, str) else c for c in classes)
 
 
 def answer_type(program_tokens: list[str] | tuple[str, ...]) -> Type:
@@ -42,12 +74,17 @@ def answer_type(program_tokens: list[str] | tuple[str, ...]) -> Type:
     return PRIMITIVES[name].output
 
 
-def types_of_answer(answer) -> frozenset[Type]:
-    """The value types a gold answer (a record's ``answer``, see ExecutionResult.answer_json) can have."""
+def types_of_answer(answer, roots: bool = False) -> frozenset:
+    """The value types a gold answer (a record's ``answer``, see ExecutionResult.answer_json) can have;
+    with ``roots``, the classes of such a head (yes / no: every ``Bool`` root; an action: its own)."""
     from nsman.domain.vocabulary import vocabulary
 
     if isinstance(answer, dict) and "action" in answer:
-        return frozenset({Type.ACTION})
+        if roots and answer["action"] in ROOTS[Type.ACTION]:
+            return frozenset({answer["action"]})
+        return classes_of_types({Type.ACTION}, roots)
+    if roots:
+        return classes_of_types(types_of_answer(answer), True)
     if isinstance(answer, bool) or answer in ("yes", "no"):
         return frozenset({Type.BOOL})
     if isinstance(answer, int):
@@ -60,26 +97,31 @@ def types_of_answer(answer) -> frozenset[Type]:
                      f"or a {'/'.join(ATTRIBUTES)} concept)")
 
 
-def set_nll(logits: torch.Tensor, sets: list[frozenset[Type]]) -> torch.Tensor:
-    """Mean of -log P(type in set) over rows of ``logits`` [B, len(ANSWER_TYPES)]."""
+def set_nll(logits: torch.Tensor, sets: list[frozenset], classes: tuple = ANSWER_TYPES) -> torch.Tensor:
+    """Mean of -log P(class in set) over rows of ``logits`` [B, len(classes)]."""
+    index = {c: i for i, c in enumerate(classes)}
     member = torch.zeros_like(logits, dtype=torch.bool)
     for b, types in enumerate(sets):
         for t in types:
-            member[b, TYPE_INDEX[t]] = True
+            member[b, index[t]] = True
     logp = logits.log_softmax(-1)
     return -(logp.masked_fill(~member, float("-inf")).logsumexp(-1)).mean()
 
 
 class AnswerTypeHead(nn.Module):
-    def __init__(self, n_in: int, embed: int = 64, hidden: int = 64, dropout: float = 0.1):
+    """Over ``classes``: :data:`ANSWER_TYPES` (the value types) or :data:`ROOT_CLASSES` (``roots``)."""
+
+    def __init__(self, n_in: int, embed: int = 64, hidden: int = 64, dropout: float = 0.1, roots: bool = False):
         super().__init__()
+        self.roots = roots
+        self.classes: tuple = ROOT_CLASSES if roots else ANSWER_TYPES
         self.embed = nn.Embedding(n_in, embed, padding_idx=PAD)
         self.gru = nn.GRU(embed, hidden, batch_first=True, bidirectional=True)
         self.drop = nn.Dropout(dropout)
-        self.out = nn.Linear(2 * hidden, len(ANSWER_TYPES))
+        self.out = nn.Linear(2 * hidden, len(self.classes))
 
     def forward(self, src: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-        """Logits [B, len(ANSWER_TYPES)] of abstract queries ``src`` [B, S] (PAD-padded)."""
+        """Logits [B, len(self.classes)] of abstract queries ``src`` [B, S] (PAD-padded)."""
         x = self.drop(self.embed(src))
         packed = nn.utils.rnn.pack_padded_sequence(x, lengths.cpu(), batch_first=True, enforce_sorted=False)
         h, _ = self.gru(packed)
@@ -87,11 +129,10 @@ class AnswerTypeHead(nn.Module):
         h = h.masked_fill((src == PAD).unsqueeze(-1), float("-inf")).amax(1)
         return self.out(self.drop(h))
 
-    @staticmethod
-    def allowed(probs: torch.Tensor, floor: float) -> list[frozenset[Type]]:
-        """Per row of ``probs`` [B, T]: the types with probability >= ``floor``, and always the argmax."""
+    def allowed(self, probs: torch.Tensor, floor: float) -> list[frozenset]:
+        """Per row of ``probs`` [B, len(classes)]: the classes with probability >= ``floor``, and always the argmax."""
         out = []
         for row in probs.tolist():
             best = max(range(len(row)), key=row.__getitem__)
-            out.append(frozenset(ANSWER_TYPES[i] for i, p in enumerate(row) if p >= floor or i == best))
+            out.append(frozenset(self.classes[i] for i, p in enumerate(row) if p >= floor or i == best))
         return out

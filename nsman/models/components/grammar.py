@@ -22,6 +22,7 @@ teacher-forced training loss (:func:`gold_masks`), so training and decoding shar
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import NamedTuple
 
 import torch
 
@@ -38,6 +39,44 @@ _SIGS: tuple[Sig, ...] = tuple(sorted(
 ))
 
 
+class Ends(NamedTuple):
+    """What a set of answer classes lets a program end in: its value ``types``; the terminal steps'
+    ``sigs`` (slot by tag, as :class:`DecodeConstraint` steps) and ``kind_sigs`` (slot by kind, as
+    :func:`_state_graph` steps), and primitive ``names`` (a ``Bool`` / ``Action`` class allows every
+    primitive of that output, a primitive's name itself only)."""
+    types: frozenset[Type]
+    sigs: frozenset[Sig]
+    kind_sigs: frozenset[Sig]
+    names: frozenset[str]
+
+
+def _sig_of(name: str) -> Sig:
+    p = PRIMITIVES[name]
+    return (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1)
+
+
+@lru_cache(maxsize=1024)
+def ends_of(answers: frozenset | None) -> Ends | None:
+    """The :class:`Ends` of a set of answer classes (value types and / or terminal primitive names,
+    :mod:`nsman.models.components.answer_type`); None: any."""
+    if answers is None:
+        return None
+    types, names = set(), set()
+    for a in answers:
+        if isinstance(a, str):
+            if a not in PRIMITIVES or PRIMITIVES[a].output not in TERMINAL:
+                raise ValueError(f"answer class {a!r} is no primitive with a terminal output ({', '.join(map(str, TERMINAL))})")
+            names.add(a)
+            types.add(PRIMITIVES[a].output)
+        else:
+            types.add(a)
+            if a in TERMINAL:
+                names.update(n for n, p in PRIMITIVES.items() if p.output == a)
+    sigs = frozenset(_sig_of(n) for n in names)
+    kinds = frozenset((i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in sigs)
+    return Ends(frozenset(types), sigs, kinds, frozenset(names))
+
+
 def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tuple[Type, ...], tuple[int, ...]]:
     """The (type stack, unbound counts per tag or slot kind) after one primitive, unchecked."""
     inputs, output, tag = sig
@@ -45,10 +84,9 @@ def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tu
     return rest + (output,), (left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:])
 
 
-def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int,
-          answers: frozenset[Type] | None = None):
+def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int, ends: Ends | None = None):
     """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here
-    (with ``answers``, a terminal output must also be one of those types)."""
+    (with ``ends``, a terminal step must also be one of its signatures)."""
     inputs, output, tag = sig
     k = len(inputs)
     if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
@@ -58,7 +96,7 @@ def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: i
     if len(stack) - k + 1 > max_depth:
         return None
     new_stack, new_left = _apply(stack, left, sig)
-    if output in TERMINAL and (len(new_stack) > 1 or any(new_left) or (answers is not None and output not in answers)):
+    if output in TERMINAL and (len(new_stack) > 1 or any(new_left) or (ends is not None and sig not in ends.sigs)):
         return None
     return new_stack, new_left
 
@@ -110,28 +148,38 @@ def _state_graph(max_depth: int) -> tuple[frozenset, dict]:
 
 
 @lru_cache(maxsize=64)
-def _completable_states(max_depth: int, answers: frozenset[Type] | None = None) -> frozenset:
-    """Every abstract state from which a one-value, all-bound program (whose value is one of
-    ``answers``, None: any type) can be reached: a backward search over :func:`_state_graph` from
-    those final states. (One graph serves every ``answers``: a step that ends in a terminal type
-    outside ``answers`` leads to a final state that is not one of them, and nothing follows a
-    terminal value, so leaving such steps in the graph changes no state's answer.)"""
+def _completable_states(max_depth: int, ends: Ends | None = None) -> frozenset:
+    """Every abstract state from which a one-value, all-bound program (ending as ``ends`` allows, None:
+    any way) can be reached: a backward search over :func:`_state_graph` from those final states. One
+    graph serves every ``ends``: the final state of a terminal step (``Bool`` / ``Action``) does not say
+    which step it was, so with ``ends`` the search starts from the states one allowed terminal step
+    before it, and the final states themselves are added after (nothing follows a terminal value)."""
     states, pred = _state_graph(max_depth)
-    good = {st for st in states if len(st[0]) == 1 and not any(st[1]) and (answers is None or st[0][0] in answers)}
+
+    def final(st) -> bool:
+        return len(st[0]) == 1 and not any(st[1])
+
+    if ends is None:
+        good = {st for st in states if final(st)}
+    else:
+        good = {st for st in states if final(st) and st[0][0] not in TERMINAL and st[0][0] in ends.types}
+        good |= {st for st in states if any(_step(st[0], st[1], sig, max_depth) is not None for sig in ends.kind_sigs)}
     queue = list(good)
     while queue:
         for p in pred.get(queue.pop(), ()):
             if p not in good:
                 good.add(p)
                 queue.append(p)
+    if ends is not None:
+        good |= {st for st in states if final(st) and st[0][0] in TERMINAL and st[0][0] in ends.types}
     return frozenset(good)
 
 
 def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int = 4,
-                answers: frozenset[Type] | None = None) -> bool:
-    """Whether some continuation ends as a one-value program (of a type in ``answers``, None: any)
-    with every tagged phrase bound."""
-    return (stack, _flags(left)) in _completable_states(max_depth, answers)
+                answers: frozenset | None = None) -> bool:
+    """Whether some continuation ends as a one-value program (of a class in ``answers``: value types
+    and / or terminal primitive names, None: any) with every tagged phrase bound."""
+    return (stack, _flags(left)) in _completable_states(max_depth, ends_of(None if answers is None else frozenset(answers)))
 
 
 @lru_cache(maxsize=8)
@@ -141,12 +189,13 @@ def _row_cache(tokens: tuple[str, ...], max_depth: int) -> dict:
 
 class DecodeConstraint:
     """Per sequence of a batch: the grammar state of its decoded prefix. ``answers`` (one entry per
-    query, a set of :class:`Type` or None for any) restricts the type of the program's value, e.g.
-    to what an answer-type head predicts for the query; a set no program of that query could end in
-    (given its tagged phrases and ``max_depth``) restricts nothing."""
+    query, a set of answer classes or None for any) restricts how the program may end, e.g. to what an
+    answer-type head predicts for the query: a :class:`Type` allows any program of that value type, a
+    terminal primitive's name (``greater``, ``grasp``) that last step (with that output type); a set no
+    program of that query could end in (given its tagged phrases and ``max_depth``) restricts nothing."""
 
     def __init__(self, out_tokens: list[str], queries: list[Abstracted], max_depth: int = 4,
-                 answers: list[frozenset[Type] | None] | None = None):
+                 answers: list[frozenset | None] | None = None):
         self.tokens = list(out_tokens)
         self.max_depth = max_depth
         self.end = self.tokens.index(END_TOKEN)
@@ -155,13 +204,14 @@ class DecodeConstraint:
         for t in self.tokens:
             p = PRIMITIVES.get(t.split("[", 1)[0])
             self.sig.append(None if p is None else (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1))
+        self.names = [t.split("[", 1)[0] for t in self.tokens]
         self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
         self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
         self.done = [False] * len(queries)
         if answers is not None and len(answers) != len(queries):
             raise ValueError(f"answers: {len(answers)} entries for {len(queries)} queries")
-        self.answers: list[frozenset[Type] | None] = [
-            None if a is None or not completable((), left, max_depth, frozenset(a)) else frozenset(a)
+        self.answers: list[Ends | None] = [
+            None if a is None or not completable((), left, max_depth, frozenset(a)) else ends_of(frozenset(a))
             for a, left in zip(answers if answers is not None else [None] * len(queries), self.left)
         ]
         # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
@@ -174,15 +224,18 @@ class DecodeConstraint:
         key = (self.stacks[b], self.left[b], self.answers[b])
         row = self._rows.get(key)
         if row is None:
-            stack, left, answers = key
+            stack, left, ends = key
+            good = _completable_states(self.max_depth, ends)
             out = [False] * len(self.tokens)
             for i, sig in enumerate(self.sig):
                 if sig is None:
                     continue
-                nxt = _step(stack, left, sig, self.max_depth, answers)
-                out[i] = nxt is not None and completable(nxt[0], nxt[1], self.max_depth, answers)
-            ends = len(stack) == 1 and not any(left) and (answers is None or stack[0] in answers)
-            out[self.end] = ends or not any(out)
+                if ends is not None and sig[1] in TERMINAL and self.names[i] not in ends.names:
+                    continue  # a terminal step of an allowed signature but not an allowed primitive (less for greater)
+                nxt = _step(stack, left, sig, self.max_depth, ends)
+                out[i] = nxt is not None and (nxt[0], _flags(nxt[1])) in good
+            done = len(stack) == 1 and not any(left) and (ends is None or stack[0] in ends.types)
+            out[self.end] = done or not any(out)
             row = self._rows[key] = out
         return list(row)
 
