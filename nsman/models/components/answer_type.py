@@ -33,15 +33,14 @@ import torch
 from torch import nn
 
 from nsman.dsl.primitives import ATTRIBUTES, CONCEPT_TYPE, PRIMITIVES, Type
+from nsman.models.components.grammar import ROOTS, TERMINAL
 from nsman.models.components.seq2seq import PAD
 
 ANSWER_TYPES: tuple[Type, ...] = tuple(Type)
 TYPE_INDEX: dict[Type, int] = {t: i for i, t in enumerate(ANSWER_TYPES)}
-TERMINAL_TYPES = (Type.BOOL, Type.ACTION)  # nothing consumes them: their primitive is the program's last step
 # the classes of a head with ``roots``: every non-terminal type, and each primitive with a terminal output
-ROOTS: dict[Type, tuple[str, ...]] = {t: tuple(n for n, p in PRIMITIVES.items() if p.output == t) for t in TERMINAL_TYPES}
-ROOT_CLASSES: tuple[Type | str, ...] = tuple(t for t in Type if t not in TERMINAL_TYPES) + tuple(
-    n for t in TERMINAL_TYPES for n in ROOTS[t])
+# (nothing consumes a Bool or an Action: that primitive is the program's last step)
+ROOT_CLASSES: tuple[Type | str, ...] = tuple(t for t in Type if t not in TERMINAL) + tuple(n for t in TERMINAL for n in ROOTS[t])
 AnswerClass = Type | str  # a value type, or (heads with roots) a terminal primitive's name
 
 
@@ -49,19 +48,14 @@ def answer_class(program_tokens: list[str] | tuple[str, ...], roots: bool = Fals
     """A program's class: its value type (:func:`answer_type`), or with ``roots`` its last primitive's
     name where that primitive's output is terminal (``Bool`` / ``Action``)."""
     t = answer_type(program_tokens)
-    return program_tokens[-1].split("[", 1)[0] if roots and t in TERMINAL_TYPES else t
+    return program_tokens[-1].split("[", 1)[0] if roots and t in TERMINAL else t
 
 
 def classes_of_types(types, roots: bool = False) -> frozenset:
     """The classes of a head for a set of value types (with ``roots``, a terminal type -> all its roots)."""
     if not roots:
         return frozenset(types)
-    return frozenset(c for t in types for c in (ROOTS[t] if t in TERMINAL_TYPES else (t,)))
-
-
-def types_of_classes(classes) -> frozenset[Type]:
-    """The value types of a set of classes (a root -> its primitive's output)."""
-    return frozenset(PRIMITIVES[c].output if isinstance(c, str) else c for c in classes)
+    return frozenset(c for t in types for c in (ROOTS[t] if t in TERMINAL else (t,)))
 
 
 def answer_type(program_tokens: list[str] | tuple[str, ...]) -> Type:

@@ -33,26 +33,25 @@ END_TOKEN, PAD_TOKEN = "<END>", "<PAD>"
 TERMINAL = (Type.BOOL, Type.ACTION)  # nothing consumes these: they can only be the last step's output
 TAG_POS = {t: i for i, t in enumerate(CONCEPT_TAGS)}
 Sig = tuple[tuple[Type, ...], Type, int]  # inputs, output, index of the slot's tag in CONCEPT_TAGS (-1: none)
-_SIGS: tuple[Sig, ...] = tuple(sorted(
-    {(p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1) for p in PRIMITIVES.values()},
-    key=lambda s: (len(s[0]), str(s)),
-))
+# the primitives that can end a program, per terminal output type (an answer-type head's roots)
+ROOTS: dict[Type, tuple[str, ...]] = {t: tuple(n for n, p in PRIMITIVES.items() if p.output == t) for t in TERMINAL}
+
+
+def _signature(p) -> Sig:
+    """A primitive's (inputs, output, slot tag index) as the grammar steps it."""
+    return (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1)
+
+
+_SIGS: tuple[Sig, ...] = tuple(sorted({_signature(p) for p in PRIMITIVES.values()}, key=lambda s: (len(s[0]), str(s))))
 
 
 class Ends(NamedTuple):
-    """What a set of answer classes lets a program end in: its value ``types``; the terminal steps'
-    ``sigs`` (slot by tag, as :class:`DecodeConstraint` steps) and ``kind_sigs`` (slot by kind, as
-    :func:`_state_graph` steps), and primitive ``names`` (a ``Bool`` / ``Action`` class allows every
-    primitive of that output, a primitive's name itself only)."""
+    """What a set of answer classes lets a program end in: its value ``types``, the terminal primitives'
+    ``names`` (a ``Bool`` / ``Action`` class allows every primitive of that output, a primitive's name
+    itself only) and their signatures with the slot by kind (``kind_sigs``, as :func:`_state_graph` steps)."""
     types: frozenset[Type]
-    sigs: frozenset[Sig]
     kind_sigs: frozenset[Sig]
     names: frozenset[str]
-
-
-def _sig_of(name: str) -> Sig:
-    p = PRIMITIVES[name]
-    return (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1)
 
 
 @lru_cache(maxsize=1024)
@@ -70,11 +69,9 @@ def ends_of(answers: frozenset | None) -> Ends | None:
             types.add(PRIMITIVES[a].output)
         else:
             types.add(a)
-            if a in TERMINAL:
-                names.update(n for n, p in PRIMITIVES.items() if p.output == a)
-    sigs = frozenset(_sig_of(n) for n in names)
-    kinds = frozenset((i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in sigs)
-    return Ends(frozenset(types), sigs, kinds, frozenset(names))
+            names.update(ROOTS.get(a, ()))
+    kinds = frozenset((i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in map(_signature, map(PRIMITIVES.get, names)))
+    return Ends(frozenset(types), kinds, frozenset(names))
 
 
 def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tuple[Type, ...], tuple[int, ...]]:
@@ -84,9 +81,8 @@ def _apply(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig) -> tuple[tu
     return rest + (output,), (left if tag < 0 else left[:tag] + (left[tag] - 1,) + left[tag + 1:])
 
 
-def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int, ends: Ends | None = None):
-    """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here
-    (with ``ends``, a terminal step must also be one of its signatures)."""
+def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: int):
+    """The state after one primitive (:func:`_apply`), or None when the grammar forbids it here."""
     inputs, output, tag = sig
     k = len(inputs)
     if len(stack) < k or (k and stack[len(stack) - k:] != inputs):
@@ -96,7 +92,7 @@ def _step(stack: tuple[Type, ...], left: tuple[int, ...], sig: Sig, max_depth: i
     if len(stack) - k + 1 > max_depth:
         return None
     new_stack, new_left = _apply(stack, left, sig)
-    if output in TERMINAL and (len(new_stack) > 1 or any(new_left) or (ends is not None and sig not in ends.sigs)):
+    if output in TERMINAL and (len(new_stack) > 1 or any(new_left)):
         return None
     return new_stack, new_left
 
@@ -199,12 +195,9 @@ class DecodeConstraint:
         self.tokens = list(out_tokens)
         self.max_depth = max_depth
         self.end = self.tokens.index(END_TOKEN)
-        # per output token: its signature for primitives, None for the specials
-        self.sig: list[Sig | None] = []
-        for t in self.tokens:
-            p = PRIMITIVES.get(t.split("[", 1)[0])
-            self.sig.append(None if p is None else (p.inputs, p.output, TAG_POS[p.tag] if p.tag else -1))
+        # per output token: its primitive's name and signature (None for the specials)
         self.names = [t.split("[", 1)[0] for t in self.tokens]
+        self.sig: list[Sig | None] = [None if n not in PRIMITIVES else _signature(PRIMITIVES[n]) for n in self.names]
         self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
         self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
         self.done = [False] * len(queries)
@@ -231,8 +224,8 @@ class DecodeConstraint:
                 if sig is None:
                     continue
                 if ends is not None and sig[1] in TERMINAL and self.names[i] not in ends.names:
-                    continue  # a terminal step of an allowed signature but not an allowed primitive (less for greater)
-                nxt = _step(stack, left, sig, self.max_depth, ends)
+                    continue  # a terminal step the answer classes do not allow (less where only greater is)
+                nxt = _step(stack, left, sig, self.max_depth)
                 out[i] = nxt is not None and (nxt[0], _flags(nxt[1])) in good
             done = len(stack) == 1 and not any(left) and (ends is None or stack[0] in ends.types)
             out[self.end] = done or not any(out)
