@@ -10,6 +10,7 @@ lr: 3.0e-4
 baseline_decay: 0.9
 samples_per_question: 2    # sampled programs per question per step
 use_gold_tags: false       # true: the record's tags instead of the tagger's
+tag_cache: true            # keep the tagger's tags beside its checkpoint (<stem>.tags.jsonl): a rerun tags nothing again
 keep_best: true            # the checkpoint keeps the weights of the best val/acc (the start included)
 supervised_weight: 1.0     # + this x the parser stage's loss on its own training programs (0: pure REINFORCE)
 supervised_batch: 16       # programs per step for that term

@@ -6,6 +6,7 @@ task:
   name: vqa
   _target_: nsman.eval.vqa.run
   tagger_ckpt: ${paths.ckpt_dir}/tagger.ckpt
+  tag_cache: true           # the tagger's tags of the split's questions kept beside its checkpoint (nsman/models/tag_cache.py)
   parser_ckpt: ${paths.ckpt_dir}/reinforce.ckpt     # python train.py stage=reinforce; or ${paths.ckpt_dir}/parser.ckpt
   grounders_ckpt: ${paths.ckpt_dir}/grounders.ckpt
   encoder: null             # null: the encoder / segmentation the grounders were trained on

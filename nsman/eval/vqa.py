@@ -93,7 +93,8 @@ def build_model(cfg: DictConfig, split: str):
     return neural_model(
         t.grounders_ckpt, cfg.paths.dataset_dir, split, data,
         lambda: make_parser(cfg, lambda: Parser.from_checkpoints(need(t.tagger_ckpt, "tagger_ckpt", data),
-                                                                 need(t.parser_ckpt, "parser_ckpt", data))),
+                                                                 need(t.parser_ckpt, "parser_ckpt", data),
+                                                                 tag_cache=bool(t.get("tag_cache", True)))),
         n_best=int(t.get("n_best", 1)), encoder=t.get("encoder"), segmentation=t.get("segmentation"),
         use_floor=bool(t.get("use_floor", True)), relax_unique=bool(t.get("relax_unique", True)),
         unseen=str(t.get("unseen", "snap")), readings=int(t.get("readings", 3)))

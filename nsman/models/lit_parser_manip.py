@@ -93,8 +93,9 @@ class LitParserManip(DropInParser, NSManModule):
             if "tagger" not in self._frozen:
                 from nsman.checkpoint import require_file
 
-                self._frozen["tagger"] = load_module(require_file(
-                    self.hparams.tagger_ckpt, "model.tagger_ckpt", "train it first: python train.py stage=tagger"))
+                ckpt = require_file(self.hparams.tagger_ckpt, "model.tagger_ckpt", "train it first: python train.py stage=tagger")
+                self._frozen["tagger"] = load_module(ckpt)
+                self._frozen["tagger"].use_tag_cache(ckpt)  # shared with REINFORCE and eval (same checkpoint)
             tags = self._frozen["tagger"].predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):
             self._tags[r["id"]] = list(t)

@@ -77,6 +77,7 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         samples_per_question: int = 1,
         max_len: int = 40,
         use_gold_tags: bool = False,
+        tag_cache: bool = True,
         use_floor: bool = True,
         keep_best: bool = True,
         supervised_weight: float = 0.0,
@@ -151,8 +152,11 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         else:
             ckpt = require_file(self.hparams.tagger_ckpt, "model.tagger_ckpt",
                                 "train it first: python train.py stage=tagger (or model.use_gold_tags=true)")
-            tagger = self._frozen.get("tagger") or load_module(ckpt)
-            self._frozen["tagger"] = tagger
+            tagger = self._frozen.get("tagger")
+            if tagger is None:
+                tagger = self._frozen["tagger"] = load_module(ckpt)
+                if self.hparams.tag_cache:  # a rerun with this tagger does not tag again
+                    tagger.use_tag_cache(ckpt)
             tags = tagger.predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):
             self._tags[r["id"]] = list(t)
@@ -186,14 +190,14 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
 
     def training_step(self, batch: list[dict], _):
         k = int(self.hparams.samples_per_question)
-        pairs = [(r, self._queries.get(r["id"])) for r in batch for _ in range(k)]
-        pairs = [(r, q) for r, q in pairs if q is not None]
-        if not pairs:
+        live = [(r, q) for r in batch if (q := self._queries.get(r["id"])) is not None]
+        if not live:
             return None
-        recs, queries = [p[0] for p in pairs], [p[1] for p in pairs]
-        src, lengths = self.parser._src(queries)
+        recs, queries = [r for r, _ in live for _ in range(k)], [q for _, q in live for _ in range(k)]
+        src, lengths = self.parser._src([q for _, q in live])  # each question encoded once for its k samples
         answers = None if self.hparams.restrict_samples else [None] * len(queries)
-        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len), self.parser.constraint(queries, answers))
+        ids, logps, alpha = self.parser.net.sample(src, lengths, int(self.hparams.max_len),
+                                                   self.parser.constraint(queries, answers), repeats=k)
         r = self.rewards(recs, queries, ids, alpha).to(logps.device)
         if self.baseline is None:
             self.baseline = float(r.mean())

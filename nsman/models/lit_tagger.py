@@ -117,6 +117,7 @@ class LitTagger(NSManModule):
         self._phrases: dict[str, list[tuple[str, ...]]] | None = None  # training phrases per tag (augment)
         self._rng = random.Random(seed)
         self._prior = None  # ConceptTypePrior, built on first use
+        self.tag_cache = None  # TagCache (use_tag_cache): predictions kept on disk beside the checkpoint
         self._seen = frozenset(seen_words or ())
         self._random_words: list[str] | None = None  # augment_unseen's pool
         self._compound_words: list[str] | None = None  # augment_compound's pool
@@ -189,8 +190,31 @@ class LitTagger(NSManModule):
     def forward(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor]:
         return self.net(words)
 
-    @torch.no_grad()
+    def use_tag_cache(self, checkpoint) -> None:
+        """Keep this module's predictions on disk beside ``checkpoint``, the file it was loaded from
+        (:class:`nsman.models.tag_cache.TagCache`): :meth:`predict_tags` then tags only the word lists
+        it has not tagged before with this checkpoint and this tagging code."""
+        from nsman.models.tag_cache import TagCache
+
+        self.tag_cache = TagCache(checkpoint)
+
     def predict_tags(self, words: list[list[str]], batch_size: int = 256) -> list[list[str]]:
+        """Tags per word list, in input order (through the tag cache when :meth:`use_tag_cache` set one)."""
+        cache = self.tag_cache
+        if cache is None:
+            return self._predict_tags(words, batch_size)
+        out = [cache.get(w) for w in words]
+        todo = [i for i, t in enumerate(out) if t is None]
+        if todo:
+            new = self._predict_tags([words[i] for i in todo], batch_size)
+            cache.add((words[i], t) for i, t in zip(todo, new))
+            cache.save()
+            for i, t in zip(todo, new):
+                out[i] = t
+        return out
+
+    @torch.no_grad()
+    def _predict_tags(self, words: list[list[str]], batch_size: int = 256) -> list[list[str]]:
         """Tags per word list, in input order; batches are formed over length-sorted lists (less padding)."""
         order = sorted(range(len(words)), key=lambda i: (sum(len(w) for w in words[i]) + len(words[i]), i))
         out: list[list[str]] = [[] for _ in words]

@@ -41,6 +41,7 @@ nothing (an ambiguous reading is explained, not narrowed).
 from __future__ import annotations
 
 import itertools
+from collections import OrderedDict
 from collections.abc import Mapping
 
 import numpy as np
@@ -84,6 +85,7 @@ class NeuralBackend:
         self.relax_unique, self.relax_empty, self.relax_lead = relax_unique, float(relax_empty), float(relax_lead)
         self._towers: dict[tuple[str, int], torch.Tensor] = {}
         self._rival_towers: dict[tuple, torch.Tensor | None] = {}
+        self._scenes: OrderedDict[int, SceneScores] = OrderedDict()  # id(features) -> what its groundings computed
 
     @classmethod
     def from_checkpoint(cls, path, features: Mapping[str, SceneFeatures] | None = None, **kw) -> NeuralBackend:
@@ -120,6 +122,24 @@ class NeuralBackend:
                     tower = self.g.visual[attr].embed_concepts(mat[rows])
             self._rival_towers[key] = tower
         return self._rival_towers[key]
+
+    SCENE_CACHE = 4096  # scenes whose scores are kept (least recently bound dropped first)
+
+    def scene_scores(self, feats: SceneFeatures) -> SceneScores:
+        """What the groundings of one scene's detections computed (object embeddings, similarities, relation
+        logits ...), shared by every program bound to it: the grounders are frozen for the backend's life, as
+        for :meth:`query_tower`, and a change of the concept memory starts afresh. Kept for the last
+        ``SCENE_CACHE`` scenes bound (each entry holds its features, so an id is never reused meanwhile)."""
+        key, version = id(feats), self.memory.version
+        hit = self._scenes.get(key)
+        if hit is not None and hit.feats is feats and hit.version == version:
+            self._scenes.move_to_end(key)
+            return hit
+        hit = self._scenes[key] = SceneScores(feats, version)
+        self._scenes.move_to_end(key)
+        while len(self._scenes) > self.SCENE_CACHE:
+            self._scenes.popitem(last=False)
+        return hit
 
     # ------------------------------------------------------------------ words the memory does not know
     def knows(self, kinds: tuple[str, ...], word: str) -> bool:
@@ -175,6 +195,24 @@ class NeuralBackend:
         return NeuralGrounding(self, feats, program if self.batched else None, embeddings or {})
 
 
+class SceneScores:
+    """What the groundings of one scene computed, kept by :meth:`NeuralBackend.scene_scores` for the next
+    program on that scene: the objects' standardised features and embeddings per attribute, the relation
+    features, and per argument word the filter similarities, relation / hyper-relation logits, the query
+    predictions and the rival similarities. Arrays are shared: a reader must not write into them."""
+
+    def __init__(self, feats: SceneFeatures, version: int):
+        self.feats, self.version = feats, version
+        self.visual: torch.Tensor | None = None
+        self.objects: dict[str, torch.Tensor] = {}
+        self.relfeats: torch.Tensor | None = None
+        self.sims: dict[str, dict[str, np.ndarray]] = {a: {} for a in ATTRIBUTES}
+        self.query_pred: dict[str, np.ndarray] = {}
+        self.rel_logits: dict[str, np.ndarray] = {}
+        self.hyp_logits: dict[str, np.ndarray] = {}
+        self.rivals: dict[tuple[str, tuple[str, str]], np.ndarray | None] = {}
+
+
 class NeuralGrounding:
     LOGIT_SCALE = 10.0  # relation logits per filter-similarity unit, for relax_unique's margins
 
@@ -184,15 +222,16 @@ class NeuralGrounding:
         self.n = len(feats)
         self.feats = feats
         self.embeddings = embeddings
-        self._v: torch.Tensor | None = None
-        self._obj: dict[str, torch.Tensor] = {}  # attr -> the objects' embeddings in its joint space
-        self._rivals: dict[tuple[str, tuple[str, str]], np.ndarray | None] = {}  # (attr, concept) -> best rival sims
-        self._relf: torch.Tensor | None = None
-        # precomputed scores (batched mode): attr -> {arg: (N,) sims}; relation/hyper arg -> logits
-        self.sims: dict[str, dict[str, np.ndarray]] = {a: {} for a in ATTRIBUTES}
-        self.query_pred: dict[str, np.ndarray] = {}
-        self.rel_logits: dict[str, np.ndarray] = {}
-        self.hyp_logits: dict[str, np.ndarray] = {}
+        # the scene's shared scores (see NeuralBackend.scene_scores); a word's scores are only shared when no
+        # embedding of this query's own stands for it
+        self._scene = backend.scene_scores(feats)
+        words = self._scene if not embeddings else SceneScores(feats, self._scene.version)
+        # precomputed scores: attr -> {arg: (N,) sims}; query predictions per attr; relation / hyper arg -> logits
+        self.sims: dict[str, dict[str, np.ndarray]] = words.sims
+        self.query_pred: dict[str, np.ndarray] = self._scene.query_pred
+        self.rel_logits: dict[str, np.ndarray] = words.rel_logits
+        self.hyp_logits: dict[str, np.ndarray] = words.hyp_logits
+        self._rivals = self._scene.rivals  # (attr, concept) -> best rival sims
         # (input set, output set, per-object margin: >= 0 kept) of every filter / relate / hyper_relate step
         self._trail: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
         if program is not None:
@@ -218,22 +257,24 @@ class NeuralGrounding:
         return self._embed(("relation",), word)
 
     def _visual(self) -> torch.Tensor:
-        if self._v is None:
-            self._v = self.g.standardise(self.feats.visual.float())
-        return self._v
+        sc = self._scene
+        if sc.visual is None:
+            sc.visual = self.g.standardise(self.feats.visual.float())
+        return sc.visual
 
     def _objects(self, attr: str) -> torch.Tensor:
-        """``(N, D)``: the scene's objects embedded by the attribute's visual grounder, once per grounding
-        (every filter, query and rival score of the program reuses it)."""
-        o = self._obj.get(attr)
+        """``(N, D)``: the scene's objects embedded by the attribute's visual grounder, once per scene
+        (every filter, query and rival score of every program on it reuses it)."""
+        o = self._scene.objects.get(attr)
         if o is None:
-            o = self._obj[attr] = self.g.visual[attr].embed_objects(self._visual())
+            o = self._scene.objects[attr] = self.g.visual[attr].embed_objects(self._visual())
         return o
 
     def _relfeats(self) -> torch.Tensor:
-        if self._relf is None:
-            self._relf = relation_features(self.feats.boxes)
-        return self._relf
+        sc = self._scene
+        if sc.relfeats is None:
+            sc.relfeats = relation_features(self.feats.boxes)
+        return sc.relfeats
 
     # ------------------------------------------------------------------ forward passes
     @torch.inference_mode()
@@ -256,25 +297,26 @@ class NeuralGrounding:
             elif name == "hyper_relate":
                 hyps.append(s.arg)
         for a in ATTRIBUTES:
-            args = list(dict.fromkeys(filt[a]))
-            if not args and a not in need_query:
+            args = [w for w in dict.fromkeys(filt[a]) if w not in self.sims[a]]
+            query = a in need_query and a not in self.query_pred
+            if not args and not query:
                 continue
             vis = self.g.visual[a]
             obj = self._objects(a)
             if args:
                 e = torch.stack([self._embed(ATTRIBUTE_KINDS[a], w) for w in args])
                 sims = (obj @ vis.embed_concepts(e).T).numpy()
-                self.sims[a] = {w: sims[:, i] for i, w in enumerate(args)}
-            if a in need_query:
+                self.sims[a].update({w: sims[:, i] for i, w in enumerate(args)})
+            if query:
                 values, tower = self.b.query_tower(a)
                 self.query_pred[a] = (obj @ tower.T).argmax(1).numpy()
-        keys = list(dict.fromkeys(rels))
+        keys = [k for k in dict.fromkeys(rels) if ("L:" if k[1] else "R:") + k[0] not in self.rel_logits]
         if keys:
             e = torch.stack([self._relation_embedding(w, loc) for w, loc in keys])
             logits = self.g.relation(self._relfeats(), e).numpy()
             for i, (w, loc) in enumerate(keys):
                 self.rel_logits[("L:" if loc else "R:") + w] = logits[i]
-        hk = list(dict.fromkeys(hyps))
+        hk = [w for w in dict.fromkeys(hyps) if w not in self.hyp_logits]
         if hk:
             e = torch.stack([self._embed(("hyper",), w) for w in hk])
             logits = self.g.hyper(self.g.hyper_inputs(self._relfeats()), e).numpy()
@@ -286,7 +328,8 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         e = self._embed(ATTRIBUTE_KINDS[attr], concept)[None]
-        return (self._objects(attr) @ self.g.visual[attr].embed_concepts(e).T)[:, 0].numpy()
+        out = self.sims[attr][concept] = (self._objects(attr) @ self.g.visual[attr].embed_concepts(e).T)[:, 0].numpy()
+        return out
 
     @torch.inference_mode()
     def _query_pred(self, attr: str) -> np.ndarray:
@@ -294,7 +337,8 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         _, tower = self.b.query_tower(attr)
-        return (self._objects(attr) @ tower.T).argmax(1).numpy()
+        out = self.query_pred[attr] = (self._objects(attr) @ tower.T).argmax(1).numpy()
+        return out
 
     @torch.inference_mode()
     def _rel(self, word: str, location: bool) -> np.ndarray:
@@ -302,7 +346,8 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         e = self._relation_embedding(word, location)[None]
-        return self.g.relation(self._relfeats(), e)[0].numpy()
+        out = self.rel_logits[("L:" if location else "R:") + word] = self.g.relation(self._relfeats(), e)[0].numpy()
+        return out
 
     @torch.inference_mode()
     def _hyp(self, word: str) -> np.ndarray:
@@ -310,7 +355,8 @@ class NeuralGrounding:
         if hit is not None:
             return hit
         e = self._embed(("hyper",), word)[None]
-        return self.g.hyper(self.g.hyper_inputs(self._relfeats()), e)[0].numpy()
+        out = self.hyp_logits[word] = self.g.hyper(self.g.hyper_inputs(self._relfeats()), e)[0].numpy()
+        return out
 
     @torch.inference_mode()
     def _rival_sims(self, attr: str, concept: str) -> np.ndarray | None:
@@ -397,4 +443,4 @@ class NeuralGrounding:
         return self._record(others, self._hyp(hyper)[:, obj_m, obj_k], self.LOGIT_SCALE)
 
 
-__all__ = ["NeuralBackend", "NeuralGrounding"]
+__all__ = ["NeuralBackend", "NeuralGrounding", "SceneScores"]

@@ -112,8 +112,13 @@ class Parser:
         self._speller = None
 
     @classmethod
-    def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path) -> Parser:
-        return cls(load_module(tagger_ckpt) if tagger_ckpt else None, load_module(parser_ckpt))
+    def from_checkpoints(cls, tagger_ckpt: str | Path | None, parser_ckpt: str | Path, tag_cache: bool = False) -> Parser:
+        """``tag_cache``: keep the tagger's predictions on disk beside its checkpoint
+        (:class:`nsman.models.tag_cache.TagCache`; for evaluation over dataset questions)."""
+        tagger = load_module(tagger_ckpt) if tagger_ckpt else None
+        if tagger is not None and tag_cache:
+            tagger.use_tag_cache(tagger_ckpt)
+        return cls(tagger, load_module(parser_ckpt))
 
     def known_words(self) -> frozenset[str]:
         """Words the parser has met: its input vocabulary and the training concept words."""

@@ -164,6 +164,74 @@ def test_finished_rows_are_skipped_without_changing_any_decoding(monkeypatch):
     assert torch.allclose(g_alpha[live], ga2[live])
 
 
+def _stepwise_sample(net: Seq2Seq, src, lengths, max_len, constraint):
+    """The sampler as it was before the teacher-forced log-probs: one graph step per token."""
+    enc, state = net.encode(src, lengths)
+    mask = src != PAD
+    tok = torch.full((src.shape[0], 1), 1, dtype=torch.long)
+    ids, logps = [], []
+    done = torch.zeros(src.shape[0], dtype=torch.bool)
+    for _ in range(max_len):
+        logits, _, state = net._step(enc, mask, tok, state)
+        logits = logits.clone()
+        logits[:, :, PAD] = float("-inf")
+        logits[:, :, 1] = float("-inf")
+        logits = logits.masked_fill(~constraint.mask().unsqueeze(1), float("-inf"))
+        dist = torch.distributions.Categorical(logits=logits.squeeze(1))
+        t = dist.sample()
+        logps.append(dist.log_prob(t).masked_fill(done, 0.0).unsqueeze(1))
+        t = t.masked_fill(done, PAD)
+        ids.append(t.unsqueeze(1))
+        constraint.advance(t.tolist())
+        done = done | (t == END)
+        tok = t.unsqueeze(1)
+        if bool(done.all()):
+            break
+    return torch.cat(ids, 1), torch.cat(logps, 1)
+
+
+def test_sampled_log_probs_by_teacher_forcing_equal_the_stepwise_graph():
+    """REINFORCE's sampler draws without a graph and scores the draws in one teacher-forced pass: the same
+    tokens (same random stream), log-probs and gradients as scoring each step as it is drawn."""
+    qs = [_query("what color is the mug ?", "O O O O B-CAT O"), _query("how many red bowls are there ?",
+                                                                       "O O B-COL B-CAT O O O"),
+          _query("are there more mugs than red bowls ?", "O O O B-CAT O B-COL B-CAT O")] * 4
+    torch.manual_seed(3)
+    net = Seq2Seq(12, len(TOKENS), hidden=16, embed=8).eval()
+    src = torch.tensor([[4, 5, 6, 7, 8, 9, 0, 0], [4, 5, 10, 7, 8, 9, 0, 0], [4, 5, 6, 7, 8, 10, 11, 9]] * 4)
+    lengths = torch.tensor([6, 6, 8] * 4)
+    torch.manual_seed(7)
+    ids, lp, alpha = net.sample(src, lengths, 30, DecodeConstraint(TOKENS, qs))
+    (lp.sum(1) * torch.arange(1.0, 13.0)).sum().backward()
+    grads = {n: p.grad.clone() for n, p in net.named_parameters() if p.grad is not None}
+    net.zero_grad()
+    torch.manual_seed(7)
+    ref_ids, ref_lp = _stepwise_sample(net, src, lengths, 30, DecodeConstraint(TOKENS, qs))
+    (ref_lp.sum(1) * torch.arange(1.0, 13.0)).sum().backward()
+    assert torch.equal(ids, ref_ids) and len({tuple(r) for r in ids.tolist()}) > 3  # several distinct draws
+    assert alpha.shape[:2] == ids.shape and not alpha.requires_grad
+    assert torch.allclose(lp, ref_lp, atol=1e-5) and bool((lp[ids == PAD] == 0).all())
+    for n, p in net.named_parameters():
+        if p.grad is not None or n in grads:
+            assert torch.allclose(grads[n], p.grad, atol=1e-5), n
+    # repeats: each input encoded once for its draws, the same draws as repeating the input rows
+    net.zero_grad()
+    torch.manual_seed(5)
+    r_ids, r_lp, _ = net.sample(src[:3], lengths[:3], 30, DecodeConstraint(TOKENS, [q for q in qs[:3] for _ in range(4)]),
+                                repeats=4)
+    (r_lp.sum(1) * torch.arange(1.0, 13.0)).sum().backward()
+    r_grads = {n: p.grad.clone() for n, p in net.named_parameters() if p.grad is not None}
+    net.zero_grad()
+    torch.manual_seed(5)
+    rows = torch.arange(3).repeat_interleave(4)
+    ref_ids, ref_lp = _stepwise_sample(net, src[rows], lengths[rows], 30, DecodeConstraint(TOKENS, [qs[i] for i in rows]))
+    (ref_lp.sum(1) * torch.arange(1.0, 13.0)).sum().backward()
+    assert torch.equal(r_ids, ref_ids) and torch.allclose(r_lp, ref_lp, atol=1e-5)
+    for n, p in net.named_parameters():
+        if p.grad is not None or n in r_grads:
+            assert torch.allclose(r_grads[n], p.grad, atol=1e-5), n
+
+
 def test_completable_states_are_those_of_a_search_per_answer_type():
     """One state graph serves every answer-type restriction, of value types or of terminal primitives (the
     fixpoint computed per restriction agrees)."""

@@ -50,7 +50,7 @@ def test_bind_groups_grounding_steps_into_one_pass_per_grounder(setup):
     prog = "scene filter_color[red] scene filter_color[blue] or scene filter_category[mug] unique relate[left] and count"
     from nsman.dsl.program import parse_program
 
-    g = backend.bind(detection_scene(cache[sid]), parse_program(prog))
+    g = NeuralBackend(backend.g, backend.features).bind(detection_scene(cache[sid]), parse_program(prog))
     assert set(g.sims["color"]) == {"red", "blue"} and set(g.sims["category"]) == {"mug"}
     assert list(g.rel_logits) == ["R:left"] and not g.hyp_logits
 
@@ -236,7 +236,7 @@ def test_rivals_and_competitive_filters_keep_what_no_rival_concept_explains_bett
 
 def test_rival_towers_are_computed_once_per_concept_and_objects_once_per_scene(setup, monkeypatch):
     """The competitive filter's rival concepts are projected once per (attribute, concept) for the backend's
-    life, the objects once per grounding: the filters give what a fresh backend per scene gives."""
+    life, the objects and each argument once per scene: the filters give what a fresh backend per scene gives."""
     backend, cache, _, _ = setup
     g = backend.g
     shared = NeuralBackend(g, backend.features)
@@ -263,11 +263,56 @@ def test_rival_towers_are_computed_once_per_concept_and_objects_once_per_scene(s
                 assert np.array_equal(got, NeuralBackend(g, backend.features).bind(scene).filter("color", every, value))
     towers = [k for k in shared._rival_towers if k[0] == "color"]
     assert len(towers) == 2  # red and blue, whatever the scene
-    # the shared backend: 2 rival towers + per scene 1 object pass + 2 x 2 argument projections;
-    # each fresh backend above costs its own object pass and rival tower on top
+    # the shared backend: 2 rival towers + per scene 1 object pass + 2 argument projections;
+    # each fresh backend above costs its own object pass, argument projection and rival tower on top
     n_fresh = len(sids) * 2 * 2
     assert calls["objects"] == len(sids) + n_fresh
-    assert calls["concepts"] == 2 + len(sids) * 2 * 2 + n_fresh * 2
+    assert calls["concepts"] == 2 + len(sids) * 2 + n_fresh * 2
+
+
+def test_programs_on_one_scene_share_its_scores_until_the_memory_changes(setup, monkeypatch):
+    """A scene's object embeddings, similarities and relation logits are computed by its first program and
+    reused by the next ones (same answers as a fresh backend); a query's own embeddings are not shared, and a
+    change of the concept memory starts the scene afresh."""
+    from nsman.dsl.program import parse_program
+
+    backend, cache, _, _ = setup
+    g = backend.g
+    shared = NeuralBackend(g, backend.features)
+    calls = {"objects": 0, "relation": 0}
+    objects, relation = g.visual["color"].embed_objects, g.relation.forward
+
+    def counted(name, fn):
+        def wrapped(*a, **kw):
+            calls[name] += 1
+            return fn(*a, **kw)
+        return wrapped
+
+    monkeypatch.setattr(g.visual["color"], "embed_objects", counted("objects", objects))
+    monkeypatch.setattr(g.relation, "forward", counted("relation", relation))
+    sid = next(iter(cache.scenes))
+    scene = detection_scene(cache[sid])
+    progs = ["scene filter_color[red] count", "scene filter_color[red] filter_color[blue] count",
+             "scene filter_color[blue] unique relate[left] count", "scene filter_color[red] unique relate[left] count"]
+    for text in progs * 2:
+        prog = parse_program(text)
+        got = execute(prog, scene, shared).answer
+        fresh = NeuralBackend(g, backend.features)
+        before = dict(calls)
+        assert got == execute(prog, scene, fresh).answer
+        calls.update(before)  # count the shared backend's passes only
+    assert calls == {"objects": 1, "relation": 1}
+    sc = shared.scene_scores(cache[sid])
+    assert set(sc.sims["color"]) == {"red", "blue"} and set(sc.rel_logits) == {"R:left"}
+    own = shared.bind(scene, parse_program("scene filter_color[reddish] count"),
+                      embeddings={"reddish": backend.memory.embed_word(("color",), "red")})
+    assert "reddish" in own.sims["color"] and "reddish" not in sc.sims["color"]
+    version = backend.memory.version
+    backend.memory.version += 1  # as ConceptMemory.add does
+    try:
+        assert shared.scene_scores(cache[sid]) is not sc and not shared.scene_scores(cache[sid]).sims["color"]
+    finally:
+        backend.memory.version = version
 
 
 def test_checkpoint_without_compatibility_table_falls_back_to_the_margin_rule(setup):

@@ -196,31 +196,44 @@ class Seq2Seq(nn.Module):
                 break
         return ids.reshape(b, k, -1), scores, alphas.reshape(b, k, ids.shape[1], s)
 
-    def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None):
-        """Sampled decoding for REINFORCE: (token ids [B, T], log-probs [B, T], attention [B, T, S]).
+    def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None, repeats: int = 1):
+        """Sampled decoding for REINFORCE: (token ids [B * repeats, T], log-probs [B * repeats, T],
+        attention [B * repeats, T, S]); ``repeats`` draws per input, input-major (the input is encoded
+        once for all of its draws; ``constraint`` holds ``B * repeats`` rows in that order).
 
         Positions after <END> are PAD with log-prob 0. With ``constraint`` the policy is the
-        softmax over the allowed tokens (log-probs are of that distribution).
+        softmax over the allowed tokens (log-probs are of that distribution). The tokens are drawn
+        without a graph (one decoder step at a time); the log-probs, which carry the gradient, come
+        from one teacher-forced decoder pass over the drawn sequences (:meth:`log_probs`, the same
+        values: a step-by-step graph cost as much again in the backward pass). The attention is the
+        drawing pass's, detached. Both passes run the module as it is: in training mode their dropout
+        masks differ (REINFORCE samples in eval mode).
         """
         enc, state = self.encode(src, lengths)
         mask = src != PAD
-        b = src.shape[0]
-        tok = torch.full((b, 1), START, dtype=torch.long, device=src.device)
-        ids, logps, alphas = [], [], []
-        done = torch.zeros(b, dtype=torch.bool, device=src.device)
+        if repeats > 1:
+            enc, state, mask = enc.repeat_interleave(repeats, 0), state.repeat_interleave(repeats, 1), mask.repeat_interleave(repeats, 0)
+        with torch.no_grad():
+            ids, allowed, alpha = self._draw(enc.detach(), mask, state.detach(), max_len, constraint)
+        return ids, self.log_probs(enc, mask, state, ids, allowed), alpha
+
+    def _draw(self, enc: torch.Tensor, mask: torch.Tensor, state: torch.Tensor, max_len: int, constraint):
+        """(token ids [B, T], allowed tokens per step [B, T, V] bool or None, attention [B, T, S])."""
+        b = enc.shape[0]
+        tok = torch.full((b, 1), START, dtype=torch.long, device=enc.device)
+        ids, masks, alphas = [], [], []
+        done = torch.zeros(b, dtype=torch.bool, device=enc.device)
         for _ in range(max_len):
             logits, alpha, state = self._step(enc, mask, tok, state)
-            logits = logits.clone()
-            logits[:, :, PAD] = float("-inf")
-            logits[:, :, START] = float("-inf")
+            logits = logits.squeeze(1).clone()
+            logits[:, PAD] = float("-inf")
+            logits[:, START] = float("-inf")
             if constraint is not None:
-                logits = logits.masked_fill(~constraint.mask(logits.device).unsqueeze(1), float("-inf"))
-            dist = torch.distributions.Categorical(logits=logits.squeeze(1))
-            t = dist.sample()
-            lp = dist.log_prob(t).masked_fill(done, 0.0)
-            t = t.masked_fill(done, PAD)
+                ok = constraint.mask(logits.device)
+                masks.append(ok)
+                logits = logits.masked_fill(~ok, float("-inf"))
+            t = torch.distributions.Categorical(logits=logits).sample().masked_fill(done, PAD)
             ids.append(t.unsqueeze(1))
-            logps.append(lp.unsqueeze(1))
             alphas.append(alpha)
             if constraint is not None:
                 constraint.advance(t.tolist())
@@ -228,4 +241,22 @@ class Seq2Seq(nn.Module):
             tok = t.unsqueeze(1)
             if bool(done.all()):
                 break
-        return torch.cat(ids, 1), torch.cat(logps, 1), torch.cat(alphas, 1)
+        allowed = torch.stack(masks, 1) if masks else None
+        return torch.cat(ids, 1), allowed, torch.cat(alphas, 1)
+
+    def log_probs(self, enc: torch.Tensor, mask: torch.Tensor, state: torch.Tensor, ids: torch.Tensor,
+                  allowed: torch.Tensor | None = None) -> torch.Tensor:
+        """[B, T] log-probability of each token of ``ids`` (decodings: PAD after <END>) under teacher
+        forcing from an encoding (``encode``'s states, ``mask`` the non-PAD inputs), of the softmax over
+        the tokens ``allowed`` at that step ([B, T, V] bool; None: every token but PAD and START); 0 at
+        the PAD positions. Differentiable."""
+        start = torch.full((ids.shape[0], 1), START, dtype=torch.long, device=ids.device)
+        logits, _, _ = self._step(enc, mask, torch.cat([start, ids[:, :-1]], 1), state)
+        ok = torch.ones(logits.shape[-1], dtype=torch.bool, device=logits.device)
+        ok[PAD] = ok[START] = False
+        ok = ok.expand_as(logits) if allowed is None else allowed & ok
+        live = ids != PAD
+        # a finished row's step may allow nothing: its logits are zeroed, not -inf everywhere (no NaN in backward)
+        logits = logits.masked_fill(~ok, float("-inf")).masked_fill(~live.unsqueeze(-1), 0.0)
+        lp = logits.log_softmax(-1).gather(-1, ids.unsqueeze(-1)).squeeze(-1)
+        return lp.masked_fill(~live, 0.0)
