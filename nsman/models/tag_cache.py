@@ -47,7 +47,8 @@ def decoding_digest() -> str:
 
 
 def cache_path(checkpoint: str | Path) -> Path:
-    p = Path(checkpoint)
+    """``<stem>.tags.jsonl`` beside the checkpoint file (a symlink's target: its cache is the file's)."""
+    p = Path(checkpoint).resolve()
     return p.with_name(p.stem + ".tags.jsonl")
 
 

@@ -143,6 +143,21 @@ def _state_graph(max_depth: int) -> tuple[frozenset, dict]:
     return frozenset(succ), pred
 
 
+@lru_cache(maxsize=8)
+def _ends_index(max_depth: int) -> tuple[tuple, dict]:
+    """(the final states of :func:`_state_graph`: one value, every slot kind bound; per state, the terminal
+    step signatures that may follow it), computed once per depth for every answer-type set."""
+    states, _ = _state_graph(max_depth)
+    sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS if o in TERMINAL}, key=str)
+    finals = tuple(st for st in states if len(st[0]) == 1 and not any(st[1]))
+    steps = {}
+    for st in states:
+        ok = frozenset(sig for sig in sigs if _step(st[0], st[1], sig, max_depth) is not None)
+        if ok:
+            steps[st] = ok
+    return finals, steps
+
+
 @lru_cache(maxsize=64)
 def _completable_states(max_depth: int, ends: Ends | None = None) -> frozenset:
     """Every abstract state from which a one-value, all-bound program (ending as ``ends`` allows, None:
@@ -151,15 +166,15 @@ def _completable_states(max_depth: int, ends: Ends | None = None) -> frozenset:
     which step it was, so with ``ends`` the search starts from the states one allowed terminal step
     before it, and the final states themselves are added after (nothing follows a terminal value)."""
     states, pred = _state_graph(max_depth)
-
-    def final(st) -> bool:
-        return len(st[0]) == 1 and not any(st[1])
-
+    finals, terminal_steps = _ends_index(max_depth)
     if ends is None:
-        good = {st for st in states if final(st)}
+        good = set(finals)
     else:
-        good = {st for st in states if final(st) and st[0][0] not in TERMINAL and st[0][0] in ends.types}
-        good |= {st for st in states if any(_step(st[0], st[1], sig, max_depth) is not None for sig in ends.kind_sigs)}
+        good = {st for st in finals if st[0][0] not in TERMINAL and st[0][0] in ends.types}
+        good |= {st for st, ok in terminal_steps.items() if not ok.isdisjoint(ends.kind_sigs)}
+        other = [sig for sig in ends.kind_sigs if sig[1] not in TERMINAL]  # none from ends_of; kept general
+        if other:
+            good |= {st for st in states if any(_step(st[0], st[1], sig, max_depth) is not None for sig in other)}
     queue = list(good)
     while queue:
         for p in pred.get(queue.pop(), ()):
@@ -167,7 +182,7 @@ def _completable_states(max_depth: int, ends: Ends | None = None) -> frozenset:
                 good.add(p)
                 queue.append(p)
     if ends is not None:
-        good |= {st for st in states if final(st) and st[0][0] in TERMINAL and st[0][0] in ends.types}
+        good |= {st for st in finals if st[0][0] in TERMINAL and st[0][0] in ends.types}
     return frozenset(good)
 
 
@@ -209,11 +224,18 @@ class DecodeConstraint:
         ]
         # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
         self._rows = _row_cache(tuple(self.tokens), max_depth)
+        self._all: torch.Tensor | None = None
 
     def allowed(self, b: int) -> list[bool]:
         """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
+        return self._row(b)[0].tolist()
+
+    def _row(self, b: int) -> torch.Tensor:
+        """[1, V] bool: :meth:`allowed` as a tensor, cached per grammar state."""
         if self.done[b]:
-            return [True] * len(self.tokens)
+            if self._all is None:
+                self._all = torch.ones((1, len(self.tokens)), dtype=torch.bool)
+            return self._all
         key = (self.stacks[b], self.left[b], self.answers[b])
         row = self._rows.get(key)
         if row is None:
@@ -229,12 +251,14 @@ class DecodeConstraint:
                 out[i] = nxt is not None and (nxt[0], _flags(nxt[1])) in good
             done = len(stack) == 1 and not any(left) and (ends is None or stack[0] in ends.types)
             out[self.end] = done or not any(out)
-            row = self._rows[key] = out
-        return list(row)
+            row = self._rows[key] = torch.tensor([out], dtype=torch.bool)
+        return row
 
     def mask(self, device=None) -> torch.Tensor:
         """[B, V] bool: True where the token is allowed next."""
-        return torch.tensor([self.allowed(b) for b in range(len(self.stacks))], dtype=torch.bool, device=device)
+        if not self.stacks:
+            return torch.zeros((0, len(self.tokens)), dtype=torch.bool, device=device)
+        return torch.cat([self._row(b) for b in range(len(self.stacks))]).to(device)
 
     def reorder(self, rows) -> None:
         """Row ``i`` takes the state of row ``rows[i]`` (beam search keeps the best continuations)."""
