@@ -264,3 +264,24 @@ def test_completable_states_are_those_of_a_search_per_answer_type():
             good |= new
             changed = bool(new)
         assert g._completable_states(3, ends) == frozenset(good), answers
+
+
+def test_teacher_forcing_over_rows_of_different_lengths_gives_each_rows_own_decoding():
+    """A padded batch's valid positions have the logits, attention and gradients of decoding each row alone,
+    unpadded (REINFORCE scores its samples and the supervised term its programs this way)."""
+    torch.manual_seed(2)
+    net = Seq2Seq(12, len(TOKENS), hidden=16, embed=8).eval()
+    src = torch.tensor([[4, 5, 6, 7, 8, 9, 0, 0], [4, 5, 10, 7, 8, 9, 11, 9]])
+    lengths = torch.tensor([6, 8])
+    tgt_in = torch.tensor([[1, 5, 6, 7, 8, 9, 10], [1, 7, 8, 0, 0, 0, 0]])
+    logits, alpha = net(src, lengths, tgt_in)
+    (logits[0].sum() + logits[1, :3].sum()).backward()
+    grads = {n: p.grad.clone() for n, p in net.named_parameters() if p.grad is not None}
+    net.zero_grad()
+    one = [net(src[i:i + 1, : int(lengths[i])], lengths[i:i + 1], tgt_in[i:i + 1, :n]) for i, n in ((0, 7), (1, 3))]
+    assert torch.allclose(logits[0], one[0][0][0], atol=1e-6) and torch.allclose(logits[1, :3], one[1][0][0], atol=1e-6)
+    assert torch.allclose(alpha[1, :3, :8], one[1][1][0], atol=1e-6)
+    (one[0][0].sum() + one[1][0].sum()).backward()
+    for n, p in net.named_parameters():
+        if n in grads:
+            assert torch.allclose(grads[n], p.grad, atol=1e-5), n

@@ -75,3 +75,14 @@ def test_a_line_cut_short_is_tagged_again(tagger_and_ckpt):
     assert m.tag_cache.skipped == 1 and len(m.tag_cache) == 3
     calls = _counting(m)
     assert m.predict_tags(QUESTIONS) == plain and calls == [1]
+
+
+def test_a_symlinked_checkpoint_shares_its_files_cache(tagger_and_ckpt, tmp_path):
+    m, ckpt = tagger_and_ckpt
+    m.use_tag_cache(ckpt)
+    m.predict_tags(QUESTIONS)
+    link_dir = tmp_path / "run"
+    link_dir.mkdir()
+    (link_dir / "tagger.ckpt").symlink_to(ckpt)
+    assert cache_path(link_dir / "tagger.ckpt") == cache_path(ckpt)
+    assert len(TagCache(link_dir / "tagger.ckpt")) == 4
