@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
 import os
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -29,6 +30,7 @@ from pathlib import Path
 _DECODING_SOURCES = ("models/lit_tagger.py", "models/components/tagger.py", "models/components/concept_types.py",
                      "models/components/tags.py", "models/components/text_models.py", "domain/colour_names.py")
 FORMAT = 1
+log = logging.getLogger(__name__)
 
 
 def _digest(path: Path) -> str:
@@ -63,11 +65,19 @@ class TagCache:
         self._new: list[tuple[tuple[str, ...], list[str]]] = []
         self._valid_file = False
         self.skipped = 0  # unreadable lines of the file (a write cut short): their questions are tagged again
+        self.unwritable: str | None = None  # why the file cannot be written (then the tags stay in memory only)
         self._load()
 
     def _load(self) -> None:
         if not self.path.is_file():
             return
+        try:
+            self._read()
+        except (OSError, UnicodeDecodeError) as e:  # unreadable: tagged afresh, rewritten on save
+            log.warning("tag cache %s unreadable (%s): tagging afresh", self.path, e)
+            self._tags, self._valid_file = {}, False
+
+    def _read(self) -> None:
         with open(self.path, encoding="utf-8") as f:
             first = f.readline()
             try:
@@ -103,9 +113,18 @@ class TagCache:
                 self._new.append((key, list(tags)))
 
     def save(self) -> None:
-        """Append the tags added since the last save (a stale or missing file is rewritten whole)."""
-        if not self._new and self._valid_file:
+        """Append the tags added since the last save (a stale or missing file is rewritten whole). A file
+        that cannot be written (a read-only checkpoint folder) is named once in a warning; the tags then
+        stay in this process's memory."""
+        if (not self._new and self._valid_file) or self.unwritable:
             return
+        try:
+            self._write()
+        except OSError as e:
+            self.unwritable = str(e)
+            log.warning("tag cache %s cannot be written (%s): the tags are kept in memory only", self.path, e)
+
+    def _write(self) -> None:
         lines = "".join(json.dumps({"w": list(w), "t": t}) + "\n" for w, t in
                         (self._new if self._valid_file else list(self._tags.items())))
         self.path.parent.mkdir(parents=True, exist_ok=True)
@@ -114,8 +133,11 @@ class TagCache:
                 f.write(lines)
         else:
             tmp = self.path.with_name(f"{self.path.name}.{os.getpid()}.tmp")
-            tmp.write_text(json.dumps(self.header) + "\n" + lines, encoding="utf-8")
-            os.replace(tmp, self.path)
+            try:
+                tmp.write_text(json.dumps(self.header) + "\n" + lines, encoding="utf-8")
+                os.replace(tmp, self.path)
+            finally:
+                tmp.unlink(missing_ok=True)
             self._valid_file = True
         self._new = []
 

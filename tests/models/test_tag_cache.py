@@ -86,3 +86,16 @@ def test_a_symlinked_checkpoint_shares_its_files_cache(tagger_and_ckpt, tmp_path
     (link_dir / "tagger.ckpt").symlink_to(ckpt)
     assert cache_path(link_dir / "tagger.ckpt") == cache_path(ckpt)
     assert len(TagCache(link_dir / "tagger.ckpt")) == 4
+
+
+def test_a_cache_file_that_cannot_be_written_or_read_leaves_tagging_working(tagger_and_ckpt, caplog):
+    m, ckpt = tagger_and_ckpt
+    plain = m.predict_tags(QUESTIONS)
+    cache_path(ckpt).mkdir()  # a directory where the file should be: neither readable nor writable as a file
+    m.use_tag_cache(ckpt)
+    with caplog.at_level("WARNING"):
+        assert m.predict_tags(QUESTIONS) == plain
+    assert m.tag_cache.unwritable and "cannot be written" in caplog.text
+    assert [p.name for p in ckpt.parent.iterdir() if p.name.endswith(".tmp")] == []  # no temporary file left
+    calls = _counting(m)
+    assert m.predict_tags(QUESTIONS) == plain and calls == []  # kept in memory
