@@ -123,7 +123,9 @@ class NeuralBackend:
             self._rival_towers[key] = tower
         return self._rival_towers[key]
 
-    SCENE_CACHE = 4096  # scenes whose scores are kept (least recently bound dropped first)
+    # scenes whose scores are kept, least recently bound dropped first: ~110 KB each on mini (scores ~73 KB +
+    # the features they hold ~36 KB), so ~110 MB at most for a long app / robot session; every mini scene fits
+    SCENE_CACHE = 1024
 
     def scene_scores(self, feats: SceneFeatures) -> SceneScores:
         """What the groundings of one scene's detections computed (object embeddings, similarities, relation
