@@ -197,6 +197,11 @@ class NeuralBackend:
         return NeuralGrounding(self, feats, program if self.batched else None, embeddings or {})
 
 
+def _rel_key(word: str, location: bool) -> str:
+    """The key of a word's relation logits: ``L:`` a location argument (``locate``), ``R:`` a relation."""
+    return ("L:" if location else "R:") + word
+
+
 class SceneScores:
     """What the groundings of one scene computed, kept by :meth:`NeuralBackend.scene_scores` for the next
     program on that scene: the objects' standardised features and embeddings per attribute, the relation
@@ -312,12 +317,12 @@ class NeuralGrounding:
             if query:
                 values, tower = self.b.query_tower(a)
                 self.query_pred[a] = (obj @ tower.T).argmax(1).numpy()
-        keys = [k for k in dict.fromkeys(rels) if ("L:" if k[1] else "R:") + k[0] not in self.rel_logits]
+        keys = [k for k in dict.fromkeys(rels) if _rel_key(*k) not in self.rel_logits]
         if keys:
             e = torch.stack([self._relation_embedding(w, loc) for w, loc in keys])
             logits = self.g.relation(self._relfeats(), e).numpy()
             for i, (w, loc) in enumerate(keys):
-                self.rel_logits[("L:" if loc else "R:") + w] = logits[i]
+                self.rel_logits[_rel_key(w, loc)] = logits[i]
         hk = [w for w in dict.fromkeys(hyps) if w not in self.hyp_logits]
         if hk:
             e = torch.stack([self._embed(("hyper",), w) for w in hk])
@@ -344,11 +349,11 @@ class NeuralGrounding:
 
     @torch.inference_mode()
     def _rel(self, word: str, location: bool) -> np.ndarray:
-        hit = self.rel_logits.get(("L:" if location else "R:") + word)
+        hit = self.rel_logits.get(_rel_key(word, location))
         if hit is not None:
             return hit
         e = self._relation_embedding(word, location)[None]
-        out = self.rel_logits[("L:" if location else "R:") + word] = self.g.relation(self._relfeats(), e)[0].numpy()
+        out = self.rel_logits[_rel_key(word, location)] = self.g.relation(self._relfeats(), e)[0].numpy()
         return out
 
     @torch.inference_mode()

@@ -70,7 +70,7 @@ def ends_of(answers: frozenset | None) -> Ends | None:
         else:
             types.add(a)
             names.update(ROOTS.get(a, ()))
-    kinds = frozenset((i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in map(_signature, map(PRIMITIVES.get, names)))
+    kinds = frozenset(_kind_sig(_signature(PRIMITIVES[n])) for n in names)
     return Ends(frozenset(types), kinds, frozenset(names))
 
 
@@ -103,6 +103,12 @@ _KIND_OF_TAG = {"CAT": 0, "COL": 0, "MAT": 0, "LOC": 1, "REL": 2, "HREL": 3}
 _TAG_KIND = tuple(_KIND_OF_TAG[t] for t in CONCEPT_TAGS)
 
 
+def _kind_sig(sig: Sig) -> Sig:
+    """A signature with its slot by kind (:data:`_TAG_KIND`) instead of by tag, as :func:`_state_graph` steps."""
+    i, o, t = sig
+    return i, o, _TAG_KIND[t] if t >= 0 else -1
+
+
 def _flags(left: tuple[int, ...]) -> tuple[int, ...]:
     """Per slot kind, 1 when some phrase of that kind is still unbound."""
     out = [0] * 4
@@ -118,7 +124,7 @@ def _state_graph(max_depth: int) -> tuple[frozenset, dict]:
     still have unbound phrases), for any answer type. A step is :func:`_step` on the kind flags; a slot
     kind with phrases left may, after one more slot step, have some left (the flag stays) or none
     (``_step``'s decrement)."""
-    sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS}, key=str)
+    sigs = sorted({_kind_sig(s) for s in _SIGS}, key=str)
     succ: dict = {}
     todo = [((), tuple(m >> i & 1 for i in range(4))) for m in range(16)]
     while todo:
@@ -148,7 +154,7 @@ def _ends_index(max_depth: int) -> tuple[tuple, dict]:
     """(the final states of :func:`_state_graph`: one value, every slot kind bound; per state, the terminal
     step signatures that may follow it), computed once per depth for every answer-type set."""
     states, _ = _state_graph(max_depth)
-    sigs = sorted({(i, o, _TAG_KIND[t] if t >= 0 else -1) for i, o, t in _SIGS if o in TERMINAL}, key=str)
+    sigs = sorted({_kind_sig(s) for s in _SIGS if s[1] in TERMINAL}, key=str)
     finals = tuple(st for st in states if len(st[0]) == 1 and not any(st[1]))
     steps = {}
     for st in states:
@@ -171,10 +177,7 @@ def _completable_states(max_depth: int, ends: Ends | None = None) -> frozenset:
         good = set(finals)
     else:
         good = {st for st in finals if st[0][0] not in TERMINAL and st[0][0] in ends.types}
-        good |= {st for st, ok in terminal_steps.items() if not ok.isdisjoint(ends.kind_sigs)}
-        other = [sig for sig in ends.kind_sigs if sig[1] not in TERMINAL]  # none from ends_of; kept general
-        if other:
-            good |= {st for st in states if any(_step(st[0], st[1], sig, max_depth) is not None for sig in other)}
+        good |= {st for st, ok in terminal_steps.items() if not ok.isdisjoint(ends.kind_sigs)}  # all terminal (ends_of)
     queue = list(good)
     while queue:
         for p in pred.get(queue.pop(), ()):
@@ -218,9 +221,10 @@ class DecodeConstraint:
         self.done = [False] * len(queries)
         if answers is not None and len(answers) != len(queries):
             raise ValueError(f"answers: {len(answers)} entries for {len(queries)} queries")
-        self.answers: list[Ends | None] = [
-            None if a is None or not completable((), left, max_depth, frozenset(a)) else ends_of(frozenset(a))
-            for a, left in zip(answers if answers is not None else [None] * len(queries), self.left)
+        ends = [None if a is None else ends_of(frozenset(a)) for a in (answers if answers is not None else [None] * len(queries))]
+        self.answers: list[Ends | None] = [  # a set this query cannot end in restricts nothing
+            None if e is None or ((), _flags(left)) not in _completable_states(max_depth, e) else e
+            for e, left in zip(ends, self.left)
         ]
         # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
         self._rows = _row_cache(tuple(self.tokens), max_depth)
