@@ -61,6 +61,8 @@ class DepthSegmenter:
     jump: float = 0.012  # m: depth discontinuity between neighbouring pixels that splits objects
     jump_rel: float = 0.012  # ... or this fraction of the depth, whichever is larger
     min_area: int = 40  # px: smaller components are merged into their neighbours or dropped
+    thin_area: int = 20  # px: ... except a whole component the opening removes (a pen): kept from this size (0: off)
+    detached: float = 0.04  # m: ... when farther than this from every core
     margin: float = 0.05  # m outside the workspace still counted
     enclosed: float = 0.6  # a component whose surrounding ring is mostly one other component joins it
     overlap: float = 0.1  # ... or one whose top-down points lie this much inside a neighbour's footprint
@@ -117,24 +119,70 @@ class DepthSegmenter:
         edge[:, :-1] |= dx
         edge[1:, :] |= dy
         edge[:-1, :] |= dy
-        core = (fg & ~edge).astype(np.uint8)
-        core = cv2.morphologyEx(core, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+        raw = (fg & ~edge).astype(np.uint8)
+        core = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
         n, lab, stats, _ = cv2.connectedComponentsWithStats(core, connectivity=4)
         keep = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= self.min_area]
-        if not keep:
-            return Segmentation(np.zeros((0, *d.shape), bool), np.zeros(0))
         remap = np.zeros(n, np.int32)
         remap[keep] = np.arange(1, len(keep) + 1)
-        lab = self._merge_enclosed(remap[lab], len(keep), fg, pts)
+        lab, thin = self._thin_cores(remap[lab], raw, pts, fg)
+        if lab.max() == 0:
+            return Segmentation(np.zeros((0, *d.shape), bool), np.zeros(0))
+        lab = self._merge_enclosed(lab, int(lab.max()), fg, pts)
         keep = [k for k in range(1, lab.max() + 1)]
         full = self._assign_rest(lab, fg, pts)
         masks = np.stack([full == k for k in keep])
         area = masks.reshape(len(masks), -1).sum(1)
-        ok = area >= self.min_area
+        ok = (area >= self.min_area) | ((area >= self.thin_area) & masks[:, thin].any(1))
         masks = masks[ok]
         # score: share of the component's pixels that stand clearly above the table
         scores = np.array([float((h[mk] > 2 * min_height).mean()) for mk in masks])
         return Segmentation(masks, scores)
+
+    def _thin_cores(self, lab: np.ndarray, raw: np.ndarray, pts: np.ndarray, fg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Objects the opening removes whole: a pen or a marker 1-2 px wide, a pair of scissors' blades and rings.
+
+        A candidate is an 8-connected component of ``raw`` (foreground off the depth jumps, before the opening)
+        with no pixel in a kept core and at least ``thin_area`` pixels. It becomes a core of its own when its
+        foreground component (itself + the jump pixels around it) lies farther than ``detached`` (3D) from
+        every core and from all foreground outside the candidates: a piece near other foreground may be part
+        of it (a scissors' blade apart from its rings' core) and joins the nearest component as before, and
+        without this rule a lone pen's pixels joined the component nearest in 3D, another object centimetres
+        away. Candidates within ``line_gap`` of each other (a scissors' blades and rings) are one core.
+        Returns the labels (new cores numbered after the others) and the (H, W) mask of the new cores' pixels."""
+        import cv2
+
+        thin = np.zeros(lab.shape, bool)
+        if not self.thin_area:
+            return lab, thin
+        nr, rlab, rstats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
+        has_core = np.zeros(nr, bool)
+        has_core[rlab[lab > 0]] = True
+        new = [r for r in range(1, nr) if not has_core[r] and rstats[r, cv2.CC_STAT_AREA] >= self.thin_area]
+        if not new:
+            return lab, thin
+        from scipy.spatial import cKDTree
+
+        _, flab = cv2.connectedComponents(fg.astype(np.uint8), connectivity=8)
+        comps = {r: flab == flab[rlab == r][0] for r in new}
+        other = (fg & ~np.logical_or.reduce(list(comps.values()))) | (lab > 0)
+        if other.any():
+            tree = cKDTree(pts[other])
+            new = [r for r in new if tree.query(pts[comps[r]], distance_upper_bound=self.detached)[0].min() > self.detached]
+        group = list(range(len(new)))  # single linkage within line_gap
+        for i in range(len(new)):
+            for j in range(i):
+                if group[i] != group[j] and _min_dist(pts[rlab == new[i]], pts[rlab == new[j]]) < self.line_gap:
+                    gi = group[i]
+                    group = [group[j] if g == gi else g for g in group]
+        nxt = int(lab.max())
+        ids = {g: nxt + 1 + k for k, g in enumerate(dict.fromkeys(group))}
+        lab = lab.copy()
+        for r, g in zip(new, group):
+            px = rlab == r
+            lab[px] = ids[g]
+            thin |= px
+        return lab, thin
 
     def table_noise(self, h: np.ndarray, valid: np.ndarray) -> float:
         """Robust standard deviation (m) of the heights of the valid pixels within ``noise_band`` of the table
