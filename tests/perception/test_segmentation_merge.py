@@ -72,3 +72,49 @@ def test_cores_keep_their_largest_3d_cluster_and_rest_joins_nearest_in_3d():
     assert (full[:, 8:] == 2).all() and (full[:, :7] == 1).all()
     img = DepthSegmenter(assign="image")._assign_rest(lab, np.ones((H, W), bool), pts)
     assert img[2, 8] == 1  # the image-nearest rule keeps the leak
+
+
+def _flat_scene(H=40, W=60, px=0.004):
+    """World points of a flat table patch seen from above: pixel (y, x) at (x * px, 0.3 + y * px, 0)."""
+    pts = np.zeros((H, W, 3))
+    pts[..., 0] = np.arange(W)[None, :] * px
+    pts[..., 1] = 0.3 + np.arange(H)[:, None] * px
+    return pts
+
+
+def test_a_lone_pen_the_opening_removed_becomes_its_own_core():
+    seg = DepthSegmenter()
+    pts = _flat_scene()
+    fg = np.zeros(pts.shape[:2], bool)
+    fg[5:25, 5:20] = True  # a laptop, kept as core 1
+    fg[30, 30:58] = True  # a pen 1 px wide, 28 px, 4 cm+ from the laptop (0.4 cm a pixel)
+    pts[fg, 2] = 0.01
+    lab = np.where(fg & (np.arange(60)[None, :] < 25), 1, 0).astype(np.int32)  # the opening kept the laptop only
+    out, thin = seg._thin_cores(lab, fg.astype(np.uint8), pts, fg)
+    assert out.max() == 2 and (out[30, 30:58] == 2).all() and thin.sum() == 28
+    assert (out[5:25, 5:20] == 1).all()
+    off, none = DepthSegmenter(thin_area=0)._thin_cores(lab, fg.astype(np.uint8), pts, fg)
+    assert off.max() == 1 and not none.any()
+    short, _ = DepthSegmenter(thin_area=30)._thin_cores(lab, fg.astype(np.uint8), pts, fg)
+    assert short.max() == 1  # under thin_area: left to the nearest component as before
+
+
+def test_a_thin_piece_near_other_foreground_stays_with_it_and_thin_pieces_near_each_other_are_one():
+    seg = DepthSegmenter()
+    pts = _flat_scene()
+    fg = np.zeros(pts.shape[:2], bool)
+    fg[5:25, 5:20] = True
+    fg[10, 22:50] = True  # a blade 2 px (0.8 cm) from the core's foreground: part of it, not an object
+    pts[fg, 2] = 0.01
+    lab = np.where(fg & (np.arange(60)[None, :] < 20), 1, 0).astype(np.int32)
+    out, thin = seg._thin_cores(lab, fg.astype(np.uint8), pts, fg)
+    assert out.max() == 1 and not thin.any()
+    # scissors alone: a blade and a ring piece 1 cm apart, far from everything else -> one new core
+    fg2 = np.zeros(pts.shape[:2], bool)
+    fg2[5:25, 5:10] = True
+    fg2[30, 30:55] = True
+    fg2[33, 30:55] = True  # 3 px = 1.2 cm below the first piece
+    pts[fg2, 2] = 0.01
+    lab2 = np.where(fg2 & (np.arange(60)[None, :] < 10), 1, 0).astype(np.int32)
+    out2, thin2 = seg._thin_cores(lab2, fg2.astype(np.uint8), pts, fg2)
+    assert out2.max() == 2 and (out2[30, 30:55] == 2).all() and (out2[33, 30:55] == 2).all()
