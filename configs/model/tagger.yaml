@@ -24,6 +24,7 @@ compound_gate: 3.0         # decoding: unseen words join a touching category phr
 lexicon_types: true        # decoding: a one-word training concept word keeps its vocabulary types ("glass" material, "closest" location); "one(s)" O
 hyper_than: true           # decoding: a hyper-relation ("closer to m than k") needs a free "than" after it
 trim_articles: true        # decoding: no concept phrase ends in an article ("behind the" -> "behind")
+relation_anchor: true      # decoding: a relation with nothing after it in its clause is a location ("the cup on the left.")
 # type_words / seen_words: set by the module at setup (the vocabulary's training concept words per tag, the training
 # split's words) and stored in the checkpoint's config; not keys here, so that a stored checkpoint's filled values
 # count as "what the module added", not as other settings (train.py experiment=... reuses it); +model.type_words=...

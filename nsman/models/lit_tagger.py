@@ -24,12 +24,14 @@ Unseen words (``type_prior``, docs/parser.md "Unseen words"): a word outside eve
 type (``type_words``: the vocabulary's non-held-out words, also stored), weighted by ``type_weight``,
 in the Viterbi decoding, plus ``type_colour_lexicon`` z units of colour for a word the colour-name
 lexicon knows (a decoding setting: a checkpoint trained before it gets it too); ``forbid_repeat``
-forbids two adjacent phrases of one type. Four more decoding settings (``DECODING_DEFAULTS``: a checkpoint
+forbids two adjacent phrases of one type. Five more decoding settings (``DECODING_DEFAULTS``: a checkpoint
 without them runs with them; :mod:`nsman.models.components.tagger`): ``compound_gate`` joins unseen words into
 the category phrase they touch unless the prior backs the type the tagger gave them (``join_compounds``: "tall
 cup", "juice package"), ``lexicon_types`` keeps a one-word training concept word to its vocabulary types and
-"one(s)" to ``O`` (``lexicon_mask``), ``hyper_than`` lets a hyper-relation stand only before a free "than"
-(``hyper_mask``), ``trim_articles`` ends no phrase in an article (``trim_articles``).
+"one(s)" and the workspace words ("table", "camera") to ``O`` (``lexicon_mask``), ``hyper_than`` lets a
+hyper-relation stand only before a free "than" (``hyper_mask``), ``trim_articles`` ends no phrase in an article
+(``trim_articles``), ``relation_anchor`` makes a relation with nothing after it in its clause a location
+(``anchor_relations``: "the cup on the far left.").
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from nsman.models.base import NSManModule
 from nsman.models.components.tagger import (
     COMPOUND_GATE,
     TAGGERS,
+    anchor_relations,
     decode,
     hyper_mask,
     join_compounds,
@@ -58,9 +61,10 @@ from nsman.models.components.tags import CONCEPT_TAGS, TAGS, EntityF1, spans_of,
 DEFAULT_LR = {"transformer": 1.5e-4, "gru": 3e-3}
 # Decoding settings added after taggers were trained, with the value a checkpoint without them runs with (train.py's
 # reuse check counts such a checkpoint as trained with them): compound_gate (join_compounds), type_colour_lexicon,
-# lexicon_types (lexicon_mask), hyper_than (hyper_mask), trim_articles (trim_articles).
+# lexicon_types (lexicon_mask), hyper_than (hyper_mask), trim_articles (trim_articles), relation_anchor
+# (anchor_relations).
 DECODING_DEFAULTS = {"compound_gate": COMPOUND_GATE, "type_colour_lexicon": 3.0, "lexicon_types": True,
-                     "hyper_than": True, "trim_articles": True}
+                     "hyper_than": True, "trim_articles": True, "relation_anchor": True}
 UNSEEN_AUGMENT = ("CAT", "COL", "MAT", "LOC")  # open-class phrase types augment_unseen replaces (not relations)
 
 
@@ -97,6 +101,7 @@ class LitTagger(NSManModule):
         lexicon_types: bool = DECODING_DEFAULTS["lexicon_types"],
         hyper_than: bool = DECODING_DEFAULTS["hyper_than"],
         trim_articles: bool = DECODING_DEFAULTS["trim_articles"],
+        relation_anchor: bool = DECODING_DEFAULTS["relation_anchor"],
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -231,10 +236,13 @@ class LitTagger(NSManModule):
                           forbid_repeat=bool(self.hparams.get("forbid_repeat", True)), allowed=allowed)
             gate = float(self._decoding("compound_gate"))
             if prior is not None and gate:
-                tags = [join_compounds(w, t, prior[0][j], prior[1][j].tolist(), gate)
+                bonus = float(self._decoding("type_colour_lexicon"))
+                tags = [join_compounds(w, t, prior[0][j], prior[1][j].tolist(), gate, bonus)
                         for j, (w, t) in enumerate(zip(chunk, tags))]
             if self._decoding("trim_articles"):
                 tags = [trim_articles(w, t) for w, t in zip(chunk, tags)]
+            if self._decoding("relation_anchor"):
+                tags = [anchor_relations(w, t) for w, t in zip(chunk, tags)]
             for i, t in zip(idx, tags):
                 out[i] = t
         return out

@@ -330,6 +330,28 @@ def test_join_compounds(words, tags, unseen, z, want):
     assert join_compounds(w, t, zt, un, gate=3.0) == want.split()
 
 
+def test_a_colour_named_after_a_thing_and_the_noun_can_join_the_name():
+    from nsman.domain.colour_names import colour_rgb
+    from nsman.models.components.tagger import join_compounds
+
+    assert colour_rgb("cranberry") is not None and colour_rgb("magenta") is not None
+    # the lexicon's 3 z lift cranberry to colour (4.2); without it the prior puts it nearer a category (3.3 > 1.2)
+    w, t, z, un = _compound_case("the cranberry juice ?", "O B-COL B-CAT O", ("cranberry",),
+                                 {"cranberry": {"CAT": 3.3, "COL": 4.2}})
+    assert join_compounds(w, t, z, un, gate=3.0, colour_bonus=3.0) == "O B-CAT I-CAT O".split()
+    assert join_compounds(w, t, z, un, gate=3.0) == t  # the prior's 4.2 taken as it is: a colour
+    w, t, z, un = _compound_case("the magenta cup ?", "O B-COL B-CAT O", ("magenta",),
+                                 {"magenta": {"CAT": 0.9, "COL": 7.6}})
+    assert join_compounds(w, t, z, un, gate=3.0, colour_bonus=3.0) == t  # a colour word: stays
+    # "can": a modal verb in the templates, the head of "soda can" at a noun phrase's end
+    for text, tags, want in [("is there a soda can ?", "O O O B-CAT O O", "O O O B-CAT I-CAT O"),
+                             ("the soda cans left of the mug", "O B-CAT O B-REL I-REL O B-CAT",
+                              "O B-CAT I-CAT B-REL I-REL O B-CAT"),
+                             ("how many mugs can you see ?", "O O B-CAT O O O O", "O O B-CAT O O O O")]:
+        w, t, z, un = _compound_case(text, tags, (), {})
+        assert join_compounds(w, t, z, un, gate=3.0) == want.split(), text
+
+
 def test_compound_gate_zero_and_seen_words_keep_the_viterbi_tags():
     from nsman.models.components.tagger import join_compounds
 
@@ -383,6 +405,17 @@ def test_lexicon_mask_keeps_one_word_concept_words_to_their_types_and_pro_forms_
     assert masked[1] == "B-LOC" and masked[2] == "O" and masked[4] == "O" and masked[6] == "B-COL"
 
 
+def test_lexicon_mask_keeps_the_workspace_and_the_viewpoint_o_unless_the_vocabulary_names_them():
+    from nsman.models.components.tagger import lexicon_mask, word_types
+
+    words = [["does", "the", "table", "hold", "mugs", "closest", "to", "the", "camera"]]
+    mask = lexicon_mask(words, word_types({"CAT": ["mug"]}), 9)
+    assert mask[0, 2].tolist() == [t == "O" for t in TAGS] and mask[0, 8].tolist() == [t == "O" for t in TAGS]
+    assert mask[0, 3].all()  # "hold": any tag
+    named = lexicon_mask(words, word_types({"CAT": ["table"]}), 9)  # a vocabulary with a table object
+    assert {t for t, ok in zip(TAGS, named[0, 2].tolist()) if ok} == {"O", "B-CAT", "I-CAT"}
+
+
 def test_hyper_mask_needs_a_free_than_after_a_hyper_relation():
     from nsman.models.components.tagger import hyper_mask
 
@@ -406,3 +439,22 @@ def test_trim_articles_ends_no_phrase_in_an_article():
     inner = "O O B-REL I-REL I-REL I-REL O O O O O O O O".split()  # "behind the mug or": no article at its end
     assert trim_articles(words, inner) == inner
     assert trim_articles(["the"], ["B-CAT"]) == ["B-CAT"]  # a one-word phrase is left as it is
+
+
+def test_a_relation_with_nothing_after_it_in_its_clause_is_a_location():
+    from nsman.models.components.tagger import anchor_relations
+
+    words = "lift the cup on the far left .".split()
+    assert anchor_relations(words, "O O B-CAT B-REL I-REL I-REL I-REL O".split()) == \
+        "O O B-CAT B-LOC I-LOC I-LOC I-LOC O".split()
+    words = "the red object on the left , what is it ?".split()
+    tags = "O B-COL O B-REL I-REL I-REL O O O O O".split()
+    assert anchor_relations(words, tags)[3:6] == ["B-LOC", "I-LOC", "I-LOC"]
+    words = "grab the mug that is furthest right".split()  # no punctuation: the end of the query ends the clause
+    assert anchor_relations(words, "O O B-CAT O O B-LOC B-REL".split())[5:] == ["B-LOC", "I-LOC"]  # joins the location
+    assert anchor_relations("lift the cup to the left of the mug .".split(), "O O B-CAT B-REL I-REL I-REL I-REL O B-CAT O".split()) \
+        == "O O B-CAT B-REL I-REL I-REL I-REL O B-CAT O".split()
+    assert anchor_relations("are more things left of it than right of it ?".split(),
+                            "O O O B-REL I-REL O O B-REL I-REL O O".split()) == "O O O B-REL I-REL O O B-REL I-REL O O".split()
+    its = "the thing to its right ?".split()  # the pronoun is the anchor
+    assert anchor_relations(its, "O O O O B-REL O".split()) == "O O O O B-REL O".split()

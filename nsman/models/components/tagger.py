@@ -174,10 +174,12 @@ OBJECT_TYPES, SPATIAL_TYPES = ("CAT", "COL", "MAT"), ("REL", "LOC", "HREL")
 THING_MARGIN = 1.0  # z units by which an unseen word tagged O must lean to the object types to join a name
 AMPERSANDS = frozenset({"&", "'n'"})  # joins two words inside one name ("hot & spicy pringles")
 ATTRIBUTE_TYPES = ("COL", "MAT", "LOC")  # phrase types that may stand right before a noun
+NOUN_HOMOGRAPHS = frozenset({"can", "cans"})  # function words of the templates that also head names ("soda can")
 COMPOUND_GATE = 3.0  # join_compounds' default gate (z units: 3 background standard deviations, as the colour lexicon)
 
 
-def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: list[bool], gate: float) -> list[str]:
+def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: list[bool], gate: float,
+                   colour_bonus: float = 0.0) -> list[str]:
     """Noun compounds around a category phrase (decoding, after the Viterbi): instance names are compounds whose
     other words are neither colours nor materials ("tall cup", "hexagonal cup", "juice package", "sour cream
     pringles"), which the tagger's context alone reads as an attribute before the noun or leaves out.
@@ -198,19 +200,34 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
       colour, material) than the spatial ones by ``THING_MARGIN`` ("the soda product that ..." but not "the
       banana anywhere", "the mugs away"); the same test for an O word after a determiner, before the phrase.
 
-    Seen words are never moved, so a query of training words keeps its tags exactly."""
+    A colour phrase is weak too when the text prior alone (without the colour-name lexicon's ``colour_bonus``, the
+    z it added to a name it knows) puts its words nearer the category type: a colour named after a thing names a
+    kind before or after a noun ("cranberry juice", "strawberry juice", "citrus juice"; "cyan" and "magenta" have
+    no such pull).
+    And a noun homograph (``NOUN_HOMOGRAPHS``: "can", a modal verb in the templates) tagged O right after a
+    category phrase and at the noun phrase's end is part of the name ("the soda can ?", "soda cans left of ...";
+    not "how many mugs can you see").
+
+    Other seen words are never moved, so a query of training words keeps its tags exactly."""
     from nsman.models.components.tags import CONCEPT_TAGS, spans_of
 
     tags = list(tags)
 
+    from nsman.domain.colour_names import colour_rgb
+
     objects, spatial = [CONCEPT_TAGS.index(t) for t in OBJECT_TYPES], [CONCEPT_TAGS.index(t) for t in SPATIAL_TYPES]
+    cat, col = CONCEPT_TAGS.index("CAT"), CONCEPT_TAGS.index("COL")
 
     def weak(s: int, e: int, kind: str) -> bool:
         if not all(unseen[s:e]):
             return False
         if kind == "O":  # a noun, by the prior: closer to the object types' words than to the spatial ones
             return all(float(z[i, objects].max()) - float(z[i, spatial].max()) >= THING_MARGIN for i in range(s, e))
-        return max(float(z[i, CONCEPT_TAGS.index(kind)]) for i in range(s, e)) < gate
+        if max(float(z[i, CONCEPT_TAGS.index(kind)]) for i in range(s, e)) < gate:
+            return True
+        return kind == "COL" and all(  # a colour named after a thing ("cranberry", "citrus")
+            float(z[i, cat]) > float(z[i, col]) - (colour_bonus if colour_rgb(words[i]) is not None else 0.0)
+            for i in range(s, e))
 
     def phrase_start(i: int) -> int:  # the first word of the phrase word i is in
         while i > 0 and tags[i].startswith("I-"):
@@ -260,8 +277,9 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
                     changed = True
                     break
                 nxt = words[e + 1] if e + 1 < len(words) else None
-                if k == "O" and weak(e, e + 1, "O") and (nxt is None or not any(c.isalnum() for c in nxt)
-                                                         or tags[e + 1].startswith("B-") or nxt in PHRASE_ENDS):
+                ends = nxt is None or not any(c.isalnum() for c in nxt) or tags[e + 1].startswith("B-") \
+                    or nxt in PHRASE_ENDS
+                if k == "O" and (weak(e, e + 1, "O") or words[e] in NOUN_HOMOGRAPHS) and ends:
                     retag(s, e + 1)
                     changed = True
                     break
@@ -270,6 +288,9 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
 
 # Pro-forms: words that stand for a noun already named ("the blue ones", "the rightmost one"); never a concept.
 PRO_FORMS = frozenset({"one", "ones"})
+# The workspace and the viewpoint ("the objects on the table", "does the table hold ...", "closest to the camera"):
+# no object of the scene, so never a concept unless the vocabulary makes it one.
+SCENE_WORDS = frozenset({"table", "tabletop", "camera"})
 
 
 def word_types(type_words: dict[str, list[str]]) -> dict[str, set[str]]:
@@ -285,7 +306,8 @@ def word_types(type_words: dict[str, list[str]]) -> dict[str, set[str]]:
 def lexicon_mask(words: list[list[str]], types: dict[str, set[str]], n: int) -> torch.Tensor | None:
     """``[B, n, K]`` bool over ``TAGS``: a training concept word of one word may only carry the types the vocabulary
     gives it (``types``: :func:`word_types`; "glass" a material, "closest" a location, "orange" a category or a
-    colour), a pro-form only ``O``; every other word any tag. In the mini questions' gold tags (train, val,
+    colour), a pro-form or a word for the workspace (``SCENE_WORDS``, unless the vocabulary has it) only ``O``;
+    every other word any tag. In the mini questions' gold tags (train, val,
     gen_test) no word breaks it. None when no word is constrained."""
     from nsman.models.components.tags import TAGS
 
@@ -294,7 +316,7 @@ def lexicon_mask(words: list[list[str]], types: dict[str, set[str]], n: int) -> 
     hit = False
     for b, ws in enumerate(words):
         for i, w in enumerate(ws):
-            if w in PRO_FORMS:
+            if w in PRO_FORMS or (w in SCENE_WORDS and w not in types):
                 out[b, i, 1:] = False
                 hit = True
             elif w in types:
@@ -326,6 +348,26 @@ def hyper_mask(words: list[list[str]], comparatives: set[str], n: int) -> torch.
 
 
 ARTICLES = frozenset({"the", "a", "an"})
+CLAUSE_END = frozenset("?.;!,")
+ANAPHORS = frozenset({"it", "its", "them", "their", "this", "that"})  # an anchor inside the phrase: "to its right"
+
+
+def anchor_relations(words: list[str], tags: list[str]) -> list[str]:
+    """A relation needs an anchor after it ("left of *the mug*", "right of *it*"): a relation phrase followed by
+    nothing up to the end of its clause (the end of the query or a punctuation mark) is a location ("the cup on
+    the far left.", "the red object on the left, what is it?"), and one right after a location phrase joins it
+    ("furthest:LOC to the left:REL" -> one location); a phrase with a pronoun in it or right before it has its
+    anchor ("to its right"). In mini's gold tags every relation has a word after it."""
+    from nsman.models.components.tags import spans_of
+
+    tags = list(tags)
+    spans = spans_of(tags)
+    for k, (s, e, t) in enumerate(spans):
+        if t != "REL" or (e < len(words) and words[e] not in CLAUSE_END) or ANAPHORS & set(words[max(s - 1, 0):e]):
+            continue
+        joins = k > 0 and spans[k - 1][2] == "LOC" and spans[k - 1][1] == s
+        tags[s:e] = ["I-LOC" if joins else "B-LOC"] + ["I-LOC"] * (e - s - 1)
+    return tags
 
 
 def trim_articles(words: list[str], tags: list[str]) -> list[str]:
