@@ -28,6 +28,7 @@ from nsman.domain.vocabulary import vocabulary
 from nsman.domain.words import content_words, split_words
 from nsman.dsl.program import Program, ProgramParseError, program_of
 from nsman.models.components.arg_binder import bind, slot_tag
+from nsman.models.components.references import resolve_references
 from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.components.text_models import embed_phrases
 from nsman.questions.text import pluralise
@@ -47,6 +48,9 @@ class ParseResult:
     alternatives: list[Program] = field(default_factory=list)
     # typed words read as another (word index -> (typed, read as)); see nsman.models.components.spelling
     corrections: dict[int, tuple[str, str]] = field(default_factory=dict)
+    # references read on the tagged words (what was written, how it is read): "it" -> "the mug" in "left of the
+    # mug than right of it", "closer to me than" -> "closer than"; see nsman.models.components.references
+    rewrites: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -164,7 +168,7 @@ class Parser:
         todo: list[ParseResult] = []
         for r, t in zip(live, given):
             try:
-                r.tags = list(t)
+                r.words, r.tags, r.rewrites = resolve_references(r.words, list(t))
                 r.query = abstract(r.words, r.tags)
             except TagError as e:
                 r.error = f"bad tags: {e}"
