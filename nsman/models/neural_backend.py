@@ -56,6 +56,7 @@ from nsman.models.components.grounders import Grounders, location_scores
 from nsman.perception.relation_features import relation_features
 from nsman.scene.graph import SceneGraph
 
+SPATIAL_KINDS = frozenset({"location", "relation", "hyper"})  # kinds whose phrases read by their own words first
 GROUNDED = ("visual", "spatial")  # primitive groups whose argument the grounders ground (readings replace it)
 
 
@@ -153,7 +154,14 @@ class NeuralBackend:
         (most similar first), or None when the memory has no concept of those kinds."""
         key = (kinds, word, self.memory.version)  # a concept taught later (ConceptMemory.add) changes them
         if key not in self._nearest:
-            self._nearest[key] = [v for _, v in self.memory.most_similar(kinds, word, self.n_readings)] or None
+            near = [v for _, v in self.memory.most_similar(kinds, word, self.n_readings)]
+            if set(kinds) <= SPATIAL_KINDS and " " in word:
+                # text embeddings put spatial antonyms side by side ("on the far right" is nearest to left):
+                # a spatial phrase reads first as the concepts its own words name, the last word first
+                # ("furthest to the left" -> left, then further), then by embedding
+                named = [hit[1] for w in reversed(word.split()) if (hit := self.memory.resolve(kinds, w))]
+                near = list(dict.fromkeys(named + near))[: self.n_readings]
+            self._nearest[key] = near or None
         return self._nearest[key]
 
     def readings(self, program: Program, knows=None) -> list[Program]:

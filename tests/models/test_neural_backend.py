@@ -109,6 +109,19 @@ def test_unknown_words_read_as_their_nearest_concepts(setup):
         NeuralBackend(backend.g, backend.features, unseen="guess")
 
 
+def test_a_spatial_phrase_reads_first_as_the_concepts_its_words_name(setup):
+    """Text embeddings put "on the far right" next to left; the phrase's own words decide first, the last first."""
+    backend, _, _, _ = setup
+    loc = ("location",)
+    assert backend.nearest_values(loc, "on the far right")[0] == "right"
+    far_left = backend.nearest_values(loc, "furthest to the left")
+    assert far_left[:2] == ["left", "further"] and len(far_left) == backend.n_readings == len(set(far_left))
+    plain = [v for _, v in backend.memory.most_similar(loc, "at the very back", backend.n_readings)]
+    assert backend.nearest_values(loc, "at the very back") == plain  # no word of it names a location
+    cat = ("category", "open")
+    assert backend.nearest_values(cat, "tall mug") == [v for _, v in backend.memory.most_similar(cat, "tall mug", 3)]
+
+
 def test_readings_follow_a_concept_taught_later(setup):
     """The nearest concepts are recomputed when the memory changes (a concept taught in a dialogue)."""
     from nsman.dsl.program import parse_program
