@@ -32,12 +32,13 @@ from typing import Any
 import torch
 from torchmetrics import MeanMetric
 
-from nsman.checkpoint import CONFIG_KEY, MissingInput, load_module
+from nsman.checkpoint import CONFIG_KEY, MissingInput
 from nsman.dsl.program import canonical_program
 from nsman.models.base import NSManModule
 from nsman.models.lit_parser import example_of
 from nsman.models.parser import Parser
 from nsman.models.reinforce_policy import DropInParser, policy_parser
+from nsman.models.tag_cache import frozen_tagger
 
 MAKE_SOURCE = "python train.py stage=parser (or stage=reinforce)"
 
@@ -90,13 +91,8 @@ class LitParserManip(DropInParser, NSManModule):
         if self.hparams.tagger_ckpt is None:
             tags = [r["tags"] for r in todo]
         else:
-            if "tagger" not in self._frozen:
-                from nsman.checkpoint import require_file
-
-                ckpt = require_file(self.hparams.tagger_ckpt, "model.tagger_ckpt", "train it first: python train.py stage=tagger")
-                self._frozen["tagger"] = load_module(ckpt)
-                self._frozen["tagger"].use_tag_cache(ckpt)  # shared with REINFORCE and eval (same checkpoint)
-            tags = self._frozen["tagger"].predict_tags([r["words"] for r in todo])
+            tagger = frozen_tagger(self._frozen, self.hparams.tagger_ckpt, "train it first: python train.py stage=tagger")
+            tags = tagger.predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):
             self._tags[r["id"]] = list(t)
 

@@ -61,6 +61,7 @@ from nsman.models.neural_backend import NeuralBackend
 from nsman.models.nsman import NSMAN
 from nsman.models.parser import Parser
 from nsman.models.reinforce_policy import DropInParser, KeepBestParser, policy_parser
+from nsman.models.tag_cache import frozen_tagger
 from nsman.scene.dataset import load_questions
 
 
@@ -150,13 +151,9 @@ class LitReinforce(DropInParser, KeepBestParser, NSManModule):
         if self.hparams.use_gold_tags:
             tags = [r["tags"] for r in todo]
         else:
-            ckpt = require_file(self.hparams.tagger_ckpt, "model.tagger_ckpt",
-                                "train it first: python train.py stage=tagger (or model.use_gold_tags=true)")
-            tagger = self._frozen.get("tagger")
-            if tagger is None:
-                tagger = self._frozen["tagger"] = load_module(ckpt)
-                if self.hparams.tag_cache:  # a rerun with this tagger does not tag again
-                    tagger.use_tag_cache(ckpt)
+            tagger = frozen_tagger(self._frozen, self.hparams.tagger_ckpt,
+                                   "train it first: python train.py stage=tagger (or model.use_gold_tags=true)",
+                                   cache=bool(self.hparams.tag_cache))  # a rerun with this tagger does not tag again
             tags = tagger.predict_tags([r["words"] for r in todo])
         for r, t in zip(todo, tags):
             self._tags[r["id"]] = list(t)

@@ -142,4 +142,20 @@ class TagCache:
         self._new = []
 
 
-__all__ = ["TagCache", "cache_path", "decoding_digest"]
+def frozen_tagger(frozen: dict, ckpt, hint: str, cache: bool = True):
+    """The tagger a training stage tags with, loaded once into ``frozen["tagger"]`` (the stage's dict of frozen
+    modules) from ``ckpt`` (``model.tagger_ckpt``; a missing file is one error naming the key and ``hint``) and,
+    with ``cache``, tagging through this module's cache beside the checkpoint (shared by REINFORCE, parser_manip
+    and eval.py: same checkpoint, same tags)."""
+    tagger = frozen.get("tagger")
+    if tagger is None:
+        from nsman.checkpoint import load_module, require_file
+
+        path = require_file(ckpt, "model.tagger_ckpt", hint)
+        tagger = frozen["tagger"] = load_module(path)
+        if cache:
+            tagger.use_tag_cache(path)
+    return tagger
+
+
+__all__ = ["TagCache", "cache_path", "decoding_digest", "frozen_tagger"]
