@@ -53,6 +53,7 @@ from nsman.models.components.tagger import (
     hyper_mask,
     join_compounds,
     lexicon_mask,
+    relation_heads,
     trim_articles,
     word_types,
 )
@@ -242,7 +243,8 @@ class LitTagger(NSManModule):
             if self._decoding("trim_articles"):
                 tags = [trim_articles(w, t) for w, t in zip(chunk, tags)]
             if self._decoding("relation_anchor"):
-                tags = [anchor_relations(w, t) for w, t in zip(chunk, tags)]
+                heads = relation_heads(dict(self.hparams.type_words)) if self.hparams.get("type_words") else frozenset()
+                tags = [anchor_relations(w, t, heads, self._seen) for w, t in zip(chunk, tags)]
             for i, t in zip(idx, tags):
                 out[i] = t
         return out

@@ -458,3 +458,19 @@ def test_a_relation_with_nothing_after_it_in_its_clause_is_a_location():
                             "O O O B-REL I-REL O O B-REL I-REL O O".split()) == "O O O B-REL I-REL O O B-REL I-REL O O".split()
     its = "the thing to its right ?".split()  # the pronoun is the anchor
     assert anchor_relations(its, "O O O O B-REL O".split()) == "O O O O B-REL O".split()
+
+
+def test_a_relation_needs_a_spatial_word():
+    from nsman.models.components.tagger import anchor_relations, relation_heads
+
+    heads = relation_heads({"REL": ["to the left of", "behind", "closer to"], "HREL": ["closer to"]})
+    assert heads == {"left", "behind", "closer"}
+    words = "point to the leftmost object .".split()
+    seen = frozenset(words) | {"left"}
+    assert anchor_relations(words, "O B-REL O B-LOC O O".split(), heads, seen) == "O O O B-LOC O O".split()
+    near = "the cup near the mug".split()  # a user's own relation word (unseen) may be one
+    assert anchor_relations(near, "O B-CAT B-REL O B-CAT".split(), heads, frozenset({"the", "cup", "mug"})) \
+        == "O B-CAT B-REL O B-CAT".split()
+    left = "the cup to the left of the mug".split()
+    tags = "O B-CAT B-REL I-REL I-REL I-REL O B-CAT".split()
+    assert anchor_relations(left, tags, heads, frozenset(left)) == tags

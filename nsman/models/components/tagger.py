@@ -349,18 +349,37 @@ def hyper_mask(words: list[list[str]], comparatives: set[str], n: int) -> torch.
 
 ARTICLES = frozenset({"the", "a", "an"})
 CLAUSE_END = frozenset("?.;!,")
+RELATION_FUNCTION_WORDS = frozenset({"to", "of", "the", "on", "in", "from", "than", "side", "a", "an"})
 ANAPHORS = frozenset({"it", "its", "them", "their", "this", "that"})  # an anchor inside the phrase: "to its right"
 
 
-def anchor_relations(words: list[str], tags: list[str]) -> list[str]:
-    """A relation needs an anchor after it ("left of *the mug*", "right of *it*"): a relation phrase followed by
-    nothing up to the end of its clause (the end of the query or a punctuation mark) is a location ("the cup on
-    the far left.", "the red object on the left, what is it?"), and one right after a location phrase joins it
-    ("furthest:LOC to the left:REL" -> one location); a phrase with a pronoun in it or right before it has its
-    anchor ("to its right"). In mini's gold tags every relation has a word after it."""
+def relation_heads(type_words: dict[str, list[str]]) -> frozenset[str]:
+    """The spatial words of the training relation phrases ("left" of "to the left of", "closer" of "closer to"):
+    their words without the function words every relation phrase shares."""
+    words = {w for tag in ("REL", "HREL") for p in type_words.get(tag, ()) for w in p.split()}
+    return frozenset(words - RELATION_FUNCTION_WORDS)
+
+
+def anchor_relations(words: list[str], tags: list[str], heads: frozenset[str] = frozenset(),
+                     seen: frozenset[str] = frozenset()) -> list[str]:
+    """A relation needs a spatial word and an anchor after it ("left of *the mug*", "right of *it*").
+
+    - A relation phrase of training words (``seen``) none of which is a spatial word (``heads``:
+      :func:`relation_heads`) is no relation: ``O`` ("point:O to:REL the leftmost object"). A user's own word
+      (unseen: "near", "atop") may be one.
+    - A relation phrase followed by nothing up to the end of its clause (the end of the query or a punctuation mark)
+      is a location ("the cup on the far left.", "the red object on the left, what is it?"), and one right after a
+      location phrase joins it ("furthest:LOC to the left:REL" -> one location); a phrase with a pronoun in it or
+      right before it has its anchor ("to its right").
+
+    In mini's gold tags every relation has a spatial word and a word after it."""
     from nsman.models.components.tags import spans_of
 
     tags = list(tags)
+    if heads:
+        for s, e, t in spans_of(tags):
+            if t in ("REL", "HREL") and all(w in seen and w not in heads for w in words[s:e]):
+                tags[s:e] = ["O"] * (e - s)
     spans = spans_of(tags)
     for k, (s, e, t) in enumerate(spans):
         if t != "REL" or (e < len(words) and words[e] not in CLAUSE_END) or ANAPHORS & set(words[max(s - 1, 0):e]):
