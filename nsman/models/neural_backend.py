@@ -58,6 +58,7 @@ from nsman.scene.graph import SceneGraph
 
 SPATIAL_KINDS = frozenset({"location", "relation", "hyper"})  # kinds whose phrases read by their own words first
 GROUNDED = ("visual", "spatial")  # primitive groups whose argument the grounders ground (readings replace it)
+READ = GROUNDED + ("action",)  # ... and those whose unknown argument is read as a concept (pick_and_place's side)
 
 
 class NeuralBackend:
@@ -165,7 +166,7 @@ class NeuralBackend:
         return self._nearest[key]
 
     def readings(self, program: Program, knows=None) -> list[Program]:
-        """``program`` itself when every grounded argument is known, else its readings: each unknown
+        """``program`` itself when every grounded argument (and pick_and_place's side) is known, else its readings: each unknown
         argument replaced by one of its nearest concept values, ordered by the sum of the ranks (the
         all-nearest reading first), at most ``MAX_READINGS``; with ``unseen="embed"`` the program itself
         (the word's own embedding grounds it). ``knows(kinds, word)`` says which words are known (default
@@ -177,7 +178,7 @@ class NeuralBackend:
         slots = []
         for i, s in enumerate(program.steps):
             prim = PRIMITIVES[s.name]
-            if prim.group not in GROUNDED or s.arg is None or knows(prim.arg_kinds, s.arg):
+            if prim.group not in READ or s.arg is None or knows(prim.arg_kinds, s.arg):
                 continue
             # locate's kinds are (location, relation): a relation word is a known argument ("locate[left
             # of]"), an unknown one reads as a location concept

@@ -120,6 +120,13 @@ def test_a_spatial_phrase_reads_first_as_the_concepts_its_words_name(setup):
     assert backend.nearest_values(loc, "at the very back") == plain  # no word of it names a location
     cat = ("category", "open")
     assert backend.nearest_values(cat, "tall mug") == [v for _, v in backend.memory.most_similar(cat, "tall mug", 3)]
+    # pick_and_place's side is read too ("drop it on the left of the book")
+    from nsman.dsl.program import parse_program
+
+    place = parse_program("scene filter_category[pen] unique scene filter_category[book] unique pick_and_place[on the left of]")
+    assert str(backend.readings(place)[0]).endswith("pick_and_place[left]")
+    known = parse_program("scene filter_category[pen] unique scene filter_category[book] unique pick_and_place[left of]")
+    assert backend.readings(known) == [known]
 
 
 def test_readings_follow_a_concept_taught_later(setup):
