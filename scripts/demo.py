@@ -167,55 +167,66 @@ def run_steps(todo: list[Step], jobs: int, force: bool | set[str], log_dir: Path
     env = {**os.environ, "HF_HUB_OFFLINE": os.environ.get("HF_HUB_OFFLINE", "1"), "PYTHONUNBUFFERED": "1"}
     env.setdefault("MUJOCO_GL", "egl")
     t_all = time.perf_counter()
+
+    def stamp() -> str:
+        return f"[{time.perf_counter() - t_all:6.0f} s]"
+
+    def start(s: Step) -> None:
+        """Skip ``s`` when its outputs exist (and it is not forced), else launch it; a skip counts as done."""
+        forced = force if isinstance(force, bool) else s.name in force
+        why = s.missing() if s.outputs else "no outputs"
+        if why is None and not forced:
+            print(f"{stamp()} {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
+                  f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
+            done[s.name] = 0.0
+            return
+        if s.outputs and all(p.exists() for p in s.outputs) and why and not forced:
+            print(f"{stamp()} {s.name}: outputs incomplete ({why}); rerunning", flush=True)
+        log = log_dir / f"{s.name.replace(' ', '_')}.log"
+        print(f"{stamp()} {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
+              f"  (log {log.relative_to(ROOT)})", flush=True)
+        f = open(log, "w")  # noqa: SIM115 - closed when the process ends
+        proc = subprocess.Popen(s.argv, cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
+        running[s.name] = (proc, time.perf_counter(), log, s)
+
+    def start_ready() -> None:
+        """Start every step whose dependencies are done, up to ``jobs`` at once; a skipped step can free its
+        dependants, so scan again until nothing more starts."""
+        while True:
+            ready = [s for s in pending if all(d in done for d in s.deps)]
+            if not ready or len(running) >= jobs:
+                return
+            s = ready[0]
+            pending.remove(s)
+            start(s)
+
+    def finish(name: str, rc: int, t0: float, log: Path, s: Step) -> None:
+        dt = time.perf_counter() - t0
+        del running[name]
+        text = log.read_text(errors="replace")
+        if rc != 0:
+            for other, *_ in running.values():
+                other.terminate()
+            tail = "\n".join(text.splitlines()[-25:])
+            raise SystemExit(f"\ndemo: step '{name}' failed (exit {rc}) after {dt:.0f} s; last lines of {log}:\n{tail}\n\n"
+                             f"rerun it alone: {' '.join(s.argv)}")
+        done[name] = dt
+        summary = [ln for ln in text.splitlines() if ln.startswith(("final metrics", "REINFORCE:", "done:"))]
+        print(f"{stamp()} {name}: done in {dt:.0f} s" + ("".join(f"\n    {ln}" for ln in summary[-3:]) if summary else ""),
+              flush=True)
+        if s.show:
+            print("\n" + _tables(text) + "\n", flush=True)
+
     while pending or running:
-        rescan = True
-        while rescan:  # a skipped step can free its dependants: scan again before waiting or giving up
-            rescan = False
-            for s in list(pending):
-                if len(running) >= jobs:
-                    break
-                if any(d not in done for d in s.deps):
-                    continue
-                pending.remove(s)
-                forced = force if isinstance(force, bool) else s.name in force
-                why = s.missing() if s.outputs else "no outputs"
-                if why is None and not forced:
-                    print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: skipped (exists: {s.outputs[0].relative_to(ROOT)}"
-                          f"{' ...' if len(s.outputs) > 1 else ''}; --force reruns it)", flush=True)
-                    done[s.name] = 0.0
-                    rescan = True
-                    continue
-                if s.outputs and all(p.exists() for p in s.outputs) and why and not forced:
-                    print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: outputs incomplete ({why}); rerunning", flush=True)
-                log = log_dir / f"{s.name.replace(' ', '_')}.log"
-                print(f"[{time.perf_counter() - t_all:6.0f} s] {s.name}: {' '.join(Path(a).name if i == 0 else a for i, a in enumerate(s.argv))}"
-                      f"  (log {log.relative_to(ROOT)})", flush=True)
-                f = open(log, "w")  # noqa: SIM115 - closed when the process ends
-                proc = subprocess.Popen(s.argv, cwd=ROOT, env=env, stdout=f, stderr=subprocess.STDOUT)
-                running[s.name] = (proc, time.perf_counter(), log, s)
+        start_ready()
         if not running and pending:
             missing = {d for s in pending for d in s.deps if d not in done}
             raise SystemExit(f"demo: cannot schedule {', '.join(s.name for s in pending)} (waiting on {missing})")
         time.sleep(0.5)
         for name, (proc, t0, log, s) in list(running.items()):
             rc = proc.poll()
-            if rc is None:
-                continue
-            dt = time.perf_counter() - t0
-            del running[name]
-            text = log.read_text(errors="replace")
-            if rc != 0:
-                for other, *_ in running.values():
-                    other.terminate()
-                tail = "\n".join(text.splitlines()[-25:])
-                raise SystemExit(f"\ndemo: step '{name}' failed (exit {rc}) after {dt:.0f} s; last lines of {log}:\n{tail}\n\n"
-                                 f"rerun it alone: {' '.join(s.argv)}")
-            done[name] = dt
-            summary = [ln for ln in text.splitlines() if ln.startswith(("final metrics", "REINFORCE:", "done:"))]
-            print(f"[{time.perf_counter() - t_all:6.0f} s] {name}: done in {dt:.0f} s"
-                  + ("".join(f"\n    {ln}" for ln in summary[-3:]) if summary else ""), flush=True)
-            if s.show:
-                print("\n" + _tables(text) + "\n", flush=True)
+            if rc is not None:
+                finish(name, rc, t0, log, s)
     return done
 
 

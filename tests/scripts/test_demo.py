@@ -71,3 +71,14 @@ def test_demo_schedules_a_step_freed_by_a_skipped_one_with_one_job(tmp_path, mon
     todo = [demo.Step("b", py, [], deps=["c"]), demo.Step("a", py, []), demo.Step("c", py, [done_file])]
     times = demo.run_steps(todo, jobs=1, force=False, log_dir=tmp_path / "logs")
     assert set(times) == {"a", "b", "c"} and times["c"] == 0.0
+
+
+def test_demo_a_failed_step_stops_with_its_log_tail_and_command(tmp_path, monkeypatch):
+    monkeypatch.setattr(demo, "ROOT", tmp_path)
+    bad = [sys.executable, "-c", "print('the reason'); raise SystemExit(3)"]
+    todo = [demo.Step("a", [sys.executable, "-c", "pass"], []), demo.Step("b", bad, [], deps=["a"]),
+            demo.Step("c", [sys.executable, "-c", "pass"], [], deps=["b"])]
+    with pytest.raises(SystemExit) as e:
+        demo.run_steps(todo, jobs=2, force=False, log_dir=tmp_path / "logs")
+    msg = str(e.value)
+    assert "step 'b' failed (exit 3)" in msg and "the reason" in msg and "rerun it alone" in msg
