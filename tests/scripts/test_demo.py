@@ -7,6 +7,8 @@ import json
 import shutil
 import sys
 
+import pytest
+
 from tests.compose import ROOT
 
 spec = importlib.util.spec_from_file_location("demo_script", ROOT / "scripts" / "demo.py")
@@ -53,8 +55,6 @@ def test_demo_seed_trains_into_its_own_folders():
 
 
 def test_demo_rejects_a_negative_seed():
-    import pytest
-
     from nsman.checkpoint import ConfigError
 
     with pytest.raises((ConfigError, SystemExit)):
