@@ -19,13 +19,13 @@ from __future__ import annotations
 
 from functools import cache
 
+from nsman.domain.words import PUNCT
 from nsman.models.components.tags import spans_of
 
 PRONOUNS = frozenset({"it", "them"})
 VIEWPOINTS = (("me",), ("you",), ("us",), ("the", "camera"))  # the viewer, as the questions name it
 VIEWER = frozenset({"closer", "further"})  # measured from the viewer's edge of the table (nsman/scene/relations.py)
 JOINERS = frozenset({"than", "and", "or"})
-CLAUSE_BREAKS = frozenset("?.;!,")
 MAX_ANCHOR = 6  # words of an anchor noun phrase copied for a pronoun
 
 
@@ -71,7 +71,7 @@ def _anchor(words, tags, start) -> tuple[int, int] | None:
     for s, e, t in spans_of(tags):
         if s < start:
             continue
-        if t in ("REL", "HREL") or e - start > MAX_ANCHOR or any(w in CLAUSE_BREAKS for w in words[start:e]):
+        if t in ("REL", "HREL") or e - start > MAX_ANCHOR or any(w in PUNCT for w in words[start:e]):
             return None
         if t == "CAT":
             return start, e
@@ -92,7 +92,7 @@ def _parallel_pronouns(words, tags, rewrites):
             continue
         s0, e0 = earlier[-1]
         between = words[e0:here[0]]
-        if any(w in CLAUSE_BREAKS for w in between) or not JOINERS & set(between):
+        if any(w in PUNCT for w in between) or not JOINERS & set(between):
             continue
         np_ = _anchor(words, tags, e0)
         if np_ is None:

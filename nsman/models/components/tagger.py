@@ -14,6 +14,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from nsman.domain.words import PUNCT
 from nsman.models.components import text_models
 from nsman.models.components.tags import TAGS
 
@@ -209,11 +210,10 @@ def join_compounds(words: list[str], tags: list[str], z: torch.Tensor, unseen: l
     not "how many mugs can you see").
 
     Other seen words are never moved, so a query of training words keeps its tags exactly."""
+    from nsman.domain.colour_names import colour_rgb
     from nsman.models.components.tags import CONCEPT_TAGS, spans_of
 
     tags = list(tags)
-
-    from nsman.domain.colour_names import colour_rgb
 
     objects, spatial = [CONCEPT_TAGS.index(t) for t in OBJECT_TYPES], [CONCEPT_TAGS.index(t) for t in SPATIAL_TYPES]
     cat, col = CONCEPT_TAGS.index("CAT"), CONCEPT_TAGS.index("COL")
@@ -348,7 +348,6 @@ def hyper_mask(words: list[list[str]], comparatives: set[str], n: int) -> torch.
 
 
 ARTICLES = frozenset({"the", "a", "an"})
-CLAUSE_END = frozenset("?.;!,")
 RELATION_FUNCTION_WORDS = frozenset({"to", "of", "the", "on", "in", "from", "than", "side", "a", "an"})
 ANAPHORS = frozenset({"it", "its", "them", "their", "this", "that"})  # an anchor inside the phrase: "to its right"
 
@@ -382,7 +381,7 @@ def anchor_relations(words: list[str], tags: list[str], heads: frozenset[str] = 
                 tags[s:e] = ["O"] * (e - s)
     spans = spans_of(tags)
     for k, (s, e, t) in enumerate(spans):
-        if t != "REL" or (e < len(words) and words[e] not in CLAUSE_END) or ANAPHORS & set(words[max(s - 1, 0):e]):
+        if t != "REL" or (e < len(words) and words[e] not in PUNCT) or ANAPHORS & set(words[max(s - 1, 0):e]):
             continue
         joins = k > 0 and spans[k - 1][2] == "LOC" and spans[k - 1][1] == s
         tags[s:e] = ["I-LOC" if joins else "B-LOC"] + ["I-LOC"] * (e - s - 1)
