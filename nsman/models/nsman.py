@@ -56,6 +56,8 @@ class Result:
     error: str | None = None  # parse / scene error (user-facing); execution failures are in execution.failure
     scene: SceneGraph | None = None
     source: Program | None = None  # the parsed program ``program`` reads (words the grounders do not know read as concepts)
+    # what the parser read differently from what was typed: spelling corrections and references ("it" -> "the mug")
+    rewrites: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def failure(self) -> Failure | None:
@@ -116,6 +118,8 @@ class Result:
         if self.words:
             lines.append("tags:     " + " ".join(f"{w}/{t}" if t != "O" else w for w, t in zip(self.words, self.tags))
                          if self.tags else "words:    " + " ".join(self.words))
+        if self.rewrites:
+            lines.append("reading:  " + ", ".join(f"'{a}' as '{b}'" for a, b in self.rewrites))
         if self.program is not None:
             lines.append(f"program:  {self.program}")
         if self.readings:
@@ -260,7 +264,8 @@ class NSMAN:
     def run(self, parsed: ParseResult, scene: SceneLike, trace: bool = True, guided: bool = True) -> Result:
         """Execute one parse on its scene: with ``guided`` the first program of the beam that executes
         (:meth:`execute_first`), else the most probable program only (under its nearest reading)."""
-        r = Result(parsed.text, parsed.words, list(parsed.tags), parsed.program, error=parsed.error)
+        r = Result(parsed.text, parsed.words, list(parsed.tags), parsed.program, error=parsed.error,
+                   rewrites=[*parsed.corrections.values(), *parsed.rewrites])
         if r.error is None and r.program is not None:
             if guided:
                 r.program, r.execution, r.scene, r.error, r.source = self.execute_first(parsed, scene, trace=trace)

@@ -199,3 +199,21 @@ def test_neural_path_on_features_and_missing_features(scene, neural_backend):
     assert obj.kind in ("object", "failure") and obj.message
     missing = model.answer("val_999999", "How many things are there?")
     assert missing.kind == "failure" and "no cached features" in missing.message and "extract_features" in missing.message
+
+
+def test_the_trace_shows_what_the_parser_read_differently(scene):
+    """Spelling corrections and references (ParseResult.corrections / rewrites) are in the Result and its trace."""
+    progs, lone, _ = _programs(scene)
+
+    class Rewriting(StubParser):
+        def parse_batch(self, texts, tags=None, n_best=1):
+            out = super().parse_batch(texts, tags, n_best)
+            for r in out:
+                r.corrections, r.rewrites = {2: ("thigns", "things")}, [("it", "the mug")]
+            return out
+
+    r = NSMAN(Rewriting(progs), SymbolicBackend()).answer(scene, "How many things are there?")
+    assert r.ok and r.rewrites == [("thigns", "things"), ("it", "the mug")]
+    assert "reading:  'thigns' as 'things', 'it' as 'the mug'" in r.format()
+    plain = NSMAN(StubParser(progs), SymbolicBackend()).answer(scene, "How many things are there?")
+    assert plain.rewrites == [] and "reading:" not in plain.format()
