@@ -169,18 +169,18 @@ class DepthSegmenter:
         if other.any():
             tree = cKDTree(pts[other])
             new = [r for r in new if tree.query(pts[comps[r]], distance_upper_bound=self.detached)[0].min() > self.detached]
-        group = list(range(len(new)))  # single linkage within line_gap
+        from scipy.sparse.csgraph import connected_components
+
+        near = np.zeros((len(new), len(new)), bool)  # single linkage within line_gap, as _clean_cores links points
         for i in range(len(new)):
             for j in range(i):
-                if group[i] != group[j] and _min_dist(pts[rlab == new[i]], pts[rlab == new[j]]) < self.line_gap:
-                    gi = group[i]
-                    group = [group[j] if g == gi else g for g in group]
-        nxt = int(lab.max())
-        ids = {g: nxt + 1 + k for k, g in enumerate(dict.fromkeys(group))}
+                near[i, j] = _min_dist(pts[rlab == new[i]], pts[rlab == new[j]]) < self.line_gap
+        _, group = connected_components(near, directed=False)  # labels in order of each group's first piece
         lab = lab.copy()
+        nxt = int(lab.max()) + 1
         for r, g in zip(new, group):
             px = rlab == r
-            lab[px] = ids[g]
+            lab[px] = nxt + g
             thin |= px
         return lab, thin
 
