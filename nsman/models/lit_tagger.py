@@ -129,6 +129,7 @@ class LitTagger(NSManModule):
         self._compound_words: list[str] | None = None  # augment_compound's pool
         self._word_types: dict[str, set[str]] | None = None  # lexicon_types: the one-word concept words' types
         self._comparatives: set[str] = set()  # hyper_than: "smaller" of the relation "smaller than"
+        self._heads: frozenset[str] | None = None  # relation_anchor: the training relation phrases' spatial words
 
     def setup(self, stage: str | None = None) -> None:
         """Record what the decoding's unseen-word prior needs: the training split's words and the training
@@ -143,6 +144,7 @@ class LitTagger(NSManModule):
         words = self.hparams.get("type_words") or training_type_words()
         self.hparams.seen_words, self.hparams.type_words = seen, words
         self._seen = frozenset(seen)
+        self._word_types = self._heads = None  # built from the type words on first use
         if self.run_config is not None:
             self.run_config = {**self.run_config,
                                "module": {**self.run_config["module"], "seen_words": seen, "type_words": words}}
@@ -243,11 +245,17 @@ class LitTagger(NSManModule):
             if self._decoding("trim_articles"):
                 tags = [trim_articles(w, t) for w, t in zip(chunk, tags)]
             if self._decoding("relation_anchor"):
-                heads = relation_heads(dict(self.hparams.type_words)) if self.hparams.get("type_words") else frozenset()
-                tags = [anchor_relations(w, t, heads, self._seen) for w, t in zip(chunk, tags)]
+                tags = [anchor_relations(w, t, self._relation_heads(), self._seen) for w, t in zip(chunk, tags)]
             for i, t in zip(idx, tags):
                 out[i] = t
         return out
+
+    def _relation_heads(self) -> frozenset[str]:
+        """``relation_anchor``'s spatial words (:func:`relation_heads` of the type words), built once."""
+        if self._heads is None:
+            tw = self.hparams.get("type_words")
+            self._heads = relation_heads(dict(tw)) if tw else frozenset()
+        return self._heads
 
     def _allowed(self, words: list[list[str]], n: int) -> torch.Tensor | None:
         """The tags each word may take (``[B, n, K]`` bool) under ``lexicon_types`` and ``hyper_than``; None: all."""
