@@ -28,7 +28,8 @@ from pathlib import Path
 
 # the code that decides a tag from the network's logits (the network itself is the checkpoint)
 _DECODING_SOURCES = ("models/lit_tagger.py", "models/components/tagger.py", "models/components/concept_types.py",
-                     "models/components/tags.py", "models/components/text_models.py", "domain/colour_names.py")
+                     "models/components/tags.py", "models/components/text_models.py", "domain/colour_names.py",
+                     "domain/words.py")
 FORMAT = 1
 log = logging.getLogger(__name__)
 
