@@ -166,10 +166,10 @@ class NeuralBackend:
         return self._nearest[key]
 
     def readings(self, program: Program, knows=None) -> list[Program]:
-        """``program`` itself when every grounded argument (and pick_and_place's side) is known, else its readings: each unknown
-        argument replaced by one of its nearest concept values, ordered by the sum of the ranks (the
-        all-nearest reading first), at most ``MAX_READINGS``; with ``unseen="embed"`` the program itself
-        (the word's own embedding grounds it). ``knows(kinds, word)`` says which words are known (default
+        """``program`` itself when every grounded argument (and pick_and_place's side) is known, else its
+        readings: each unknown argument replaced by one of its nearest concept values, ordered by the sum of
+        the ranks (the all-nearest reading first), at most ``MAX_READINGS``; with ``unseen="embed"`` the
+        program itself (the word's own embedding grounds it). ``knows(kinds, word)`` says which words are known (default
         :meth:`knows`; NSMAN passes the SymbolicBackend's for GT perception, which also knows the
         vocabulary's held-out words)."""
         if self.unseen == "embed":
