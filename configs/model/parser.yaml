@@ -13,3 +13,6 @@ answer_floor: 0.1
 answer_roots: true         # the head's classes also name a Bool / Action program's last primitive (greater vs less, exist, grasp ...)
 eval_splits: [val, gen_test]
 num_threads: 1
+prior_weight: 2.0          # beam search: reorder by log p + weight x the program prior of the training examples (0: off; docs/parser.md)
+prior_k: 20                # the prior's nearest training examples (MiniLM sentence cosine, concept phrases as one word per tag)
+prior_temperature: 0.05    # softmax temperature of their votes

@@ -31,6 +31,7 @@ from torchmetrics import MeanMetric
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import AnswerTypeHead, answer_class, set_nll
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
+from nsman.models.components.exemplars import ExemplarPrior, exemplar_of
 from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
@@ -61,6 +62,7 @@ class ParsedAbstract:
     bindings: list[Binding]
     attention: np.ndarray  # [len(tokens), len(query)]
     error: str | None = None
+    score: float | None = None  # beam search: log p(tokens | query); + weight * log-prior when the beam was reordered
 
     def spans(self, query: Abstracted) -> dict[int, tuple[int, int]]:
         return {b.step: query.spans[b.position] for b in self.bindings}
@@ -84,6 +86,10 @@ class LitParser(NSManModule):
         answer_roots: bool = False,
         eval_splits: tuple[str, ...] | list[str] = ("val", "gen_test"),
         num_threads: int | None = 1,
+        exemplars: list | None = None,
+        prior_weight: float = 2.0,
+        prior_k: int = 20,
+        prior_temperature: float = 0.05,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -97,6 +103,7 @@ class LitParser(NSManModule):
         self.in_vocab: Vocab | None = None
         self.net: Seq2Seq | None = None
         self.answer_head: AnswerTypeHead | None = None
+        self._prior: ExemplarPrior | None = None
         if in_vocab is not None:
             self._build(list(in_vocab))
 
@@ -115,8 +122,40 @@ class LitParser(NSManModule):
         words = sorted({t for r in records for t in example_of(r).query.tokens} - set(CONCEPT_TAGS))
         tokens = list(SPECIALS) + list(CONCEPT_TAGS) + words
         self._build(tokens)
-        if self.run_config is not None:  # the checkpoint must rebuild this vocabulary
-            self.run_config = {**self.run_config, "module": {**self.run_config["module"], "in_vocab": tokens}}
+        self.hparams.exemplars = []
+        self.add_exemplars(records)
+        if self.run_config is not None:  # the checkpoint must rebuild this vocabulary and its program prior
+            self.run_config = {**self.run_config, "module": {**self.run_config["module"], "in_vocab": tokens,
+                                                             "exemplars": list(self.hparams.exemplars)}}
+
+    # ------------------------------------------------------------------ program prior
+    def add_exemplars(self, records: list[dict]) -> int:
+        """Append supervised records (their abstract query and program) to the examples of the program
+        prior (:class:`~nsman.models.components.exemplars.ExemplarPrior`); ``hparams.exemplars`` follows.
+        Returns how many were added (an example already there is not added twice)."""
+        have = [list(e) for e in (self.hparams.get("exemplars") or [])]
+        seen = {tuple(e) for e in have}
+        for r in records:
+            e = exemplar_of(example_of(r).query.tokens, r["program_abstract"])
+            if tuple(e) not in seen:
+                seen.add(tuple(e))
+                have.append(e)
+        added = len(have) - len(self.hparams.get("exemplars") or [])
+        self.hparams.exemplars = have
+        self._prior = None
+        return added
+
+    @property
+    def prior(self) -> ExemplarPrior | None:
+        """The program prior the beam is reordered by, or None (``prior_weight`` 0, or no examples: a
+        checkpoint written before the prior existed)."""
+        h = self.hparams
+        if not h.get("exemplars") or float(h.get("prior_weight") or 0.0) <= 0.0:
+            return None
+        if self._prior is None:
+            self._prior = ExemplarPrior(h.exemplars, k=int(h.get("prior_k", 20)),
+                                        temperature=float(h.get("prior_temperature", 0.05)))
+        return self._prior
 
     def grow_vocabulary(self, words: list[str], init: str = "mean") -> list[str]:
         """Append the ``words`` the input vocabulary lacks (returned, in order): the input embedding
@@ -250,7 +289,9 @@ class LitParser(NSManModule):
 
     @torch.no_grad()
     def parse_abstract_nbest(self, queries: list[Abstracted], k: int, batch_size: int = 128) -> list[list[ParsedAbstract]]:
-        """Beam search of width ``k``: per query its (at most k) distinct decodings, most probable first."""
+        """Beam search of width ``k``: per query its (at most k) distinct decodings, most probable first;
+        with a program prior (:attr:`prior`) "most probable" is ``log p(program | query) + prior_weight *
+        log-prior(program | query)`` (each ``ParsedAbstract.score``)."""
         assert self.net is not None, "the parser has no vocabulary yet (train it, or load a checkpoint)"
         out: list[list[ParsedAbstract]] = []
         for i in range(0, len(queries), batch_size):
@@ -260,23 +301,40 @@ class LitParser(NSManModule):
             c = self.constraint(rep, [a for a in self.answer_sets(chunk) for _ in range(k)])
             ids, scores, alpha = self.net.beam(src, lengths, k, self.hparams.max_len, c)
             ids, scores, alpha = ids.cpu().tolist(), scores.cpu(), alpha.cpu().numpy()
+            beams: list[list[ParsedAbstract]] = []
             for b, q in enumerate(chunk):
-                cands = [self._parsed(q, ids[b][j], alpha[b, j]) for j in range(k) if not torch.isinf(scores[b, j])]
+                cands = [self._parsed(q, ids[b][j], alpha[b, j], float(scores[b, j])) for j in range(k)
+                         if not torch.isinf(scores[b, j])]
                 seen, uniq = set(), []
                 for p in cands:
                     if tuple(p.tokens) not in seen:
                         seen.add(tuple(p.tokens))
                         uniq.append(p)
-                out.append(uniq)
+                beams.append(uniq)
+            out.extend(self._reorder(chunk, beams))
         return out
 
-    def _parsed(self, q: Abstracted, ids: list[int], alpha: np.ndarray) -> ParsedAbstract:
+    def _parsed(self, q: Abstracted, ids: list[int], alpha: np.ndarray, score: float | None = None) -> ParsedAbstract:
         toks = self.out_vocab.decode(ids)
         att = alpha[: len(toks), : len(q.tokens)]
         try:
-            return ParsedAbstract(toks, bind(toks, q.tokens, att), att)
+            return ParsedAbstract(toks, bind(toks, q.tokens, att), att, score=score)
         except BindingError as e:
-            return ParsedAbstract(toks, [], att, str(e))
+            return ParsedAbstract(toks, [], att, str(e), score=score)
+
+    def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]]) -> list[list[ParsedAbstract]]:
+        """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable)."""
+        prior = self.prior
+        live = [i for i, b in enumerate(beams) if len(b) > 1]
+        if prior is None or not live:
+            return beams
+        w = float(self.hparams.prior_weight)
+        logp = prior.log_prior([queries[i].tokens for i in live], [[p.tokens for p in beams[i]] for i in live])
+        for i, row in zip(live, logp):
+            for p, lp in zip(beams[i], row):
+                p.score = p.score + w * lp
+            beams[i] = sorted(beams[i], key=lambda p: -p.score)
+        return beams
 
     # ------------------------------------------------------------------ lightning
     def training_step(self, batch: list[dict], _):

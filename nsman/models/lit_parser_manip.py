@@ -118,9 +118,10 @@ class LitParserManip(DropInParser, NSManModule):
             self.acc_before[split] = sum(ok) / max(len(ok), 1)
         words = sorted({t for r in dm.train_records for t in example_of(r).query.tokens})
         self.new_words = self.grow_parser_vocabulary(words)
+        added = self.add_parser_exemplars(dm.train_records)  # the program prior knows what the parser is taught
         print(f"parser_manip: from {self.source}; {len(dm.pairs)} pairs + {len(dm.replayed)} replayed questions; "
               f"vocabulary +{len(self.new_words)} words ({', '.join(self.new_words[:12])}"
-              f"{' ...' if len(self.new_words) > 12 else ''}); before: "
+              f"{' ...' if len(self.new_words) > 12 else ''}); program prior +{added} examples; before: "
               + ", ".join(f"{s} {100 * a:.1f}% ({len(dm.eval_records[s])})" for s, a in self.acc_before.items()), flush=True)
 
     def on_train_epoch_start(self) -> None:

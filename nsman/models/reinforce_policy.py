@@ -60,12 +60,25 @@ class CarriesParserConfig:
         """Grow ``self.parser``'s input vocabulary by ``words`` (:meth:`~nsman.models.lit_parser.LitParser.grow_vocabulary`)
         and write the grown vocabulary into the parser config this stage's checkpoint carries; the new words."""
         new = self.parser.grow_vocabulary(words, init=init)
-        if new and self._parser_module is not None:
-            self._parser_module = {**self._parser_module, "in_vocab": list(self.parser.in_vocab.tokens)}
+        if new:
+            self._write_parser_config(in_vocab=list(self.parser.in_vocab.tokens))
+        return new
+
+    def add_parser_exemplars(self, records: list[dict]) -> int:
+        """Add supervised ``records`` to ``self.parser``'s program prior
+        (:meth:`~nsman.models.lit_parser.LitParser.add_exemplars`) and to the parser config this stage's
+        checkpoint carries; how many were new."""
+        added = self.parser.add_exemplars(records)
+        if added:
+            self._write_parser_config(exemplars=list(self.parser.hparams.exemplars))
+        return added
+
+    def _write_parser_config(self, **fields) -> None:
+        if self._parser_module is not None:
+            self._parser_module = {**self._parser_module, **fields}
             run = getattr(self, "run_config", None)
             if run is not None:
                 self.run_config = {**run, "module": {**run["module"], "parser_module": self._parser_module}}
-        return new
 
 
 class DropInParser(CarriesParserConfig):

@@ -8,9 +8,10 @@ from pathlib import Path
 import pytest
 import torch
 
-from nsman.checkpoint import load_module
+from nsman.checkpoint import CONFIG_KEY, load_module
 from nsman.domain.words import split_words
 from nsman.dsl import execute
+from nsman.dsl.primitives import PRIMITIVES
 from nsman.models.lit_parser import LitParser, example_of
 from nsman.models.parser import Parser
 from nsman.pipelines.evaluate import run as run_eval
@@ -45,6 +46,31 @@ def test_stages_train_and_checkpoints_rebuild_alone(trained, tiny_dataset):
     parser = load_module(par["checkpoint"])
     assert isinstance(parser, LitParser) and parser.in_vocab is not None and "COL" in parser.in_vocab.tokens
     assert parser.net.encoder.bidirectional and parser.net.encoder.num_layers == 2 and parser.net.decoder.num_layers == 2
+    # the program prior's examples: each supervised record's abstract query and steps, once each
+    ex = parser.hparams.exemplars
+    assert ex and parser.prior is not None and len(parser.prior) == len(ex) == len({tuple(e) for e in ex})
+    assert all(set(steps.split()) <= set(PRIMITIVES) for _, steps in ex)
+
+
+def test_add_exemplars_script_rebuilds_what_the_stage_wrote(trained, tiny_dataset, tmp_path):
+    import importlib.util
+    import shutil
+
+    spec = importlib.util.spec_from_file_location("add_exemplars", ROOT / "scripts" / "add_exemplars.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    root, _, par = trained
+    wrote = load_module(par["checkpoint"]).hparams.exemplars
+    old = tmp_path / "old"
+    old.mkdir()
+    ck = torch.load(par["checkpoint"], map_location="cpu", weights_only=False)
+    del ck[CONFIG_KEY]["module"]["exemplars"]  # as written before the prior
+    ck["hyper_parameters"].pop("exemplars", None)
+    torch.save(ck, old / "parser.ckpt")
+    assert load_module(old / "parser.ckpt").prior is None
+    script.add(old, str(tiny_dataset))
+    assert load_module(old / "parser.ckpt").hparams.exemplars == wrote
+    shutil.rmtree(old)
 
 
 def test_parser_binds_words_and_gives_clear_messages(trained, tiny_dataset):

@@ -88,6 +88,10 @@ def test_stage_fine_tunes_from_the_parser_checkpoint_and_grows_the_vocabulary(ma
     assert after > before, ft  # the held-out pairs' phrasings are learnt
     assert out["metrics"]["manip/acc"] == pytest.approx(after)
     assert "put" in ft["new_words"] and "put" in ck[CONFIG_KEY]["module"]["parser_module"]["in_vocab"]
+    # the program prior learns the pairs' and replayed questions' programs (the source parser had no examples)
+    ex = ck[CONFIG_KEY]["module"]["parser_module"]["exemplars"]
+    assert len(ex) == len({tuple(e) for e in ex}) and any(steps.endswith("pick_and_place") for _, steps in ex)
+    assert any(steps.endswith(("count", "exist")) for _, steps in ex)  # a replayed question
 
 
 def test_checkpoint_rebuilds_alone_as_a_drop_in_parser(manip_run):

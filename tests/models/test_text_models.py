@@ -10,6 +10,7 @@ from nsman.models.components.text_models import (
     load_glove,
     load_tokenizer,
     phrase_embedder,
+    sentence_embedder,
 )
 
 
@@ -26,6 +27,24 @@ def test_minilm_phrase_embeddings_are_cached_and_context_free():
     assert embed_phrases(["metal"]).abs().sum() > 0
     with pytest.raises(TextModelError, match="empty"):
         embed_phrases(["  "])
+
+
+def test_sentence_embeddings_are_unit_norm_cached_and_match_fp32():
+    torch.set_num_threads(1)
+    texts = ["how many mug are there ?", "could you count the mug for me ?", "pick up the left mug ."]
+    e = sentence_embedder()(texts)
+    assert e.shape == (3, 384) and torch.allclose(e.norm(dim=1), torch.ones(3), atol=1e-5)
+    fp32 = torch.nn.functional.normalize(embed_phrases(texts), dim=-1)  # the same mean pooling, fp32
+    assert (e * fp32).sum(1).min() > 0.999  # bf16 changes the ranking of nothing the prior compares
+    assert (e[0] @ e[1]) > (e[0] @ e[2])  # counting is nearer counting than picking up
+    again = sentence_embedder()(["How many  mug are there ?"])
+    assert torch.equal(again[0], e[0])  # normalised text, cached
+    again[0].zero_()
+    assert sentence_embedder()([texts[0]]).abs().sum() > 0  # a copy, not the cache
+    with pytest.raises(TextModelError, match="empty"):
+        sentence_embedder()([" "])
+    with pytest.raises(TextModelError, match="glove"):
+        sentence_embedder("glove")
 
 
 def test_static_mode_and_glove():

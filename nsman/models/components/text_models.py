@@ -237,3 +237,48 @@ def embed_phrases(phrases: list[str] | tuple[str, ...], text_model: str = MINILM
 
 def embedding_dim(text_model: str = MINILM) -> int:
     return phrase_embedder(text_model).dim
+
+
+class SentenceEmbedder:
+    """Mean-pooled, L2-normalised sentence embeddings of a transformer text model, for comparing whole
+    queries (the program prior, :mod:`nsman.models.components.exemplars`): length-sorted batches under
+    bf16 autocast (~5x faster than :class:`PhraseEmbedder`'s fp32 on this AMX CPU; cosine to fp32 >=
+    0.9999), cached per sentence for the process. Not for concept phrases: those stay fp32, as the
+    grounders were trained on them."""
+
+    BATCH = 64
+
+    def __init__(self, text_model: str = MINILM, bf16: bool = True):
+        if text_model == GLOVE:
+            raise TextModelError("sentence embeddings need a transformer text model, not glove")
+        self.text_model, self.bf16 = text_model, bool(bf16)
+        self._tok = load_tokenizer(text_model)
+        self._enc = load_encoder(text_model).eval()
+        self.dim = int(self._enc.config.hidden_size)
+        self._cache: dict[str, torch.Tensor] = {}
+
+    @torch.no_grad()
+    def __call__(self, sentences: list[str] | tuple[str, ...]) -> torch.Tensor:
+        """[len(sentences), dim] float32, unit norm."""
+        keys = [" ".join(str(s).lower().split()) for s in sentences]
+        if any(not k for k in keys):
+            raise TextModelError("cannot embed an empty sentence")
+        todo = sorted({k for k in keys if k not in self._cache}, key=lambda k: (len(k.split()), k))
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+            for i in range(0, len(todo), self.BATCH):
+                chunk = todo[i:i + self.BATCH]
+                enc = self._tok(chunk, padding=True, truncation=True, return_tensors="pt")
+                states = self._enc(**enc).last_hidden_state.float()
+                m = enc["attention_mask"].unsqueeze(-1).float()
+                vecs = torch.nn.functional.normalize((states * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)
+                for k, v in zip(chunk, vecs):
+                    self._cache[k] = v.clone()
+        if not keys:
+            return torch.zeros(0, self.dim)
+        return torch.stack([self._cache[k] for k in keys])
+
+
+@cache
+def sentence_embedder(text_model: str = MINILM) -> SentenceEmbedder:
+    """One shared sentence embedder per text model."""
+    return SentenceEmbedder(text_model)
