@@ -31,11 +31,13 @@ def test_minilm_phrase_embeddings_are_cached_and_context_free():
 
 def test_sentence_embeddings_are_unit_norm_cached_and_match_fp32():
     torch.set_num_threads(1)
-    texts = ["how many mug are there ?", "could you count the mug for me ?", "pick up the left mug ."]
-    e = sentence_embedder()(texts)
-    assert e.shape == (3, 384) and torch.allclose(e.norm(dim=1), torch.ones(3), atol=1e-5)
+    texts = ["how many mug are there ?", "could you count the mug for me ?", "pick up the left mug .", "is there a red bowl ?"]
+    e = sentence_embedder()(texts)  # 4 new sentences: bf16 (SentenceEmbedder.BF16_FROM)
+    assert e.shape == (4, 384) and torch.allclose(e.norm(dim=1), torch.ones(4), atol=1e-5)
     fp32 = torch.nn.functional.normalize(embed_phrases(texts), dim=-1)  # the same mean pooling, fp32
     assert (e * fp32).sum(1).min() > 0.999  # bf16 changes the ranking of nothing the prior compares
+    alone = sentence_embedder()(["where is the green cup ?"])  # one new sentence: fp32
+    assert (alone[0] @ torch.nn.functional.normalize(embed_phrases(["where is the green cup ?"]), dim=-1)[0]) > 0.99999
     assert (e[0] @ e[1]) > (e[0] @ e[2])  # counting is nearer counting than picking up
     again = sentence_embedder()(["How many  mug are there ?"])
     assert torch.equal(again[0], e[0])  # normalised text, cached

@@ -241,12 +241,14 @@ def embedding_dim(text_model: str = MINILM) -> int:
 
 class SentenceEmbedder:
     """Mean-pooled, L2-normalised sentence embeddings of a transformer text model, for comparing whole
-    queries (the program prior, :mod:`nsman.models.components.exemplars`): length-sorted batches under
-    bf16 autocast (~5x faster than :class:`PhraseEmbedder`'s fp32 on this AMX CPU; cosine to fp32 >=
-    0.9999), cached per sentence for the process. Not for concept phrases: those stay fp32, as the
-    grounders were trained on them."""
+    queries (the program prior, :mod:`nsman.models.components.exemplars`): length-sorted batches, under
+    bf16 autocast from ``BF16_FROM`` sentences on (on this AMX CPU, per sentence: 3.3 ms in batches of 32
+    against 11 ms fp32; a lone sentence is faster in fp32, ~20 against ~35 ms; cosine to fp32 >= 0.9999),
+    cached per sentence for the process. Not for concept phrases: those stay fp32, as the grounders were
+    trained on them."""
 
     BATCH = 64
+    BF16_FROM = 4
 
     def __init__(self, text_model: str = MINILM, bf16: bool = True):
         if text_model == GLOVE:
@@ -264,7 +266,7 @@ class SentenceEmbedder:
         if any(not k for k in keys):
             raise TextModelError("cannot embed an empty sentence")
         todo = sorted({k for k in keys if k not in self._cache}, key=lambda k: (len(k.split()), k))
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16):
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16 and len(todo) >= self.BF16_FROM):
             for i in range(0, len(todo), self.BATCH):
                 chunk = todo[i:i + self.BATCH]
                 enc = self._tok(chunk, padding=True, truncation=True, return_tensors="pt")
