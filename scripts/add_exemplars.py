@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from nsman.checkpoint import CONFIG_KEY, read_checkpoint  # noqa: E402
-from nsman.models.components.exemplars import exemplar_of  # noqa: E402
+from nsman.models.components.exemplars import extend_exemplars  # noqa: E402
 from nsman.models.lit_parser import example_of  # noqa: E402
 
 
@@ -40,14 +40,7 @@ def records_of(dm_cfg: dict, dataset: str) -> list[dict]:
 
 def exemplars_of(records: list[dict], have: list | None = None) -> list[list[str]]:
     """As :meth:`nsman.models.lit_parser.LitParser.add_exemplars`: the examples, in order, once each."""
-    out = [list(e) for e in have or []]
-    seen = {tuple(e) for e in out}
-    for r in records:
-        e = exemplar_of(example_of(r).query.tokens, r["program_abstract"])
-        if tuple(e) not in seen:
-            seen.add(tuple(e))
-            out.append(e)
-    return out
+    return extend_exemplars(have, ((example_of(r).query.tokens, r["program_abstract"]) for r in records))
 
 
 def _parser_cfg(cfg: dict) -> dict:

@@ -31,7 +31,7 @@ from torchmetrics import MeanMetric
 from nsman.models.base import NSManModule
 from nsman.models.components.answer_type import AnswerTypeHead, answer_class, set_nll
 from nsman.models.components.arg_binder import Binding, BindingError, bind, slot_tag
-from nsman.models.components.exemplars import ExemplarPrior, exemplar_of
+from nsman.models.components.exemplars import ExemplarPrior, extend_exemplars
 from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
@@ -133,14 +133,9 @@ class LitParser(NSManModule):
         """Append supervised records (their abstract query and program) to the examples of the program
         prior (:class:`~nsman.models.components.exemplars.ExemplarPrior`); ``hparams.exemplars`` follows.
         Returns how many were added (an example already there is not added twice)."""
-        have = [list(e) for e in (self.hparams.get("exemplars") or [])]
-        seen = {tuple(e) for e in have}
-        for r in records:
-            e = exemplar_of(example_of(r).query.tokens, r["program_abstract"])
-            if tuple(e) not in seen:
-                seen.add(tuple(e))
-                have.append(e)
-        added = len(have) - len(self.hparams.get("exemplars") or [])
+        before = self.hparams.get("exemplars") or []
+        have = extend_exemplars(before, ((example_of(r).query.tokens, r["program_abstract"]) for r in records))
+        added = len(have) - len(before)
         self.hparams.exemplars = have
         self._prior = None
         return added

@@ -61,6 +61,19 @@ def exemplar_of(query_tokens: Sequence[str], program_tokens: Sequence[str]) -> l
     return [" ".join(query_tokens), " ".join(step_names(program_tokens))]
 
 
+def extend_exemplars(have: Sequence[Sequence[str]] | None, pairs) -> list[list[str]]:
+    """``have`` (stored examples) followed by the new ones of ``pairs`` ((abstract query tokens, program
+    tokens) per supervised record), in order, each example once."""
+    out = [list(e) for e in have or []]
+    seen = {tuple(e) for e in out}
+    for query, program in pairs:
+        e = exemplar_of(query, program)
+        if tuple(e) not in seen:
+            seen.add(tuple(e))
+            out.append(e)
+    return out
+
+
 class ExemplarPrior:
     """kNN prior over programs' step counts (module docstring). ``exemplars``: ``[query, steps]`` pairs
     (:func:`exemplar_of`); the sentence embeddings are computed on first use."""
@@ -126,4 +139,4 @@ class ExemplarPrior:
         return out
 
 
-__all__ = ["FILLERS", "ExemplarPrior", "exemplar_of", "filled_text", "step_names"]
+__all__ = ["FILLERS", "ExemplarPrior", "exemplar_of", "extend_exemplars", "filled_text", "step_names"]
