@@ -95,6 +95,10 @@ def test_reinforce_stage_writes_a_drop_in_parser_checkpoint(curriculum):
     assert ckpt == root / "checkpoints" / "mini" / "reinforce.ckpt"
     module = load_module(ckpt)  # rebuilt alone: the parser's config travels inside
     assert isinstance(module, LitReinforce) and "parser_module" in module.run_config["module"]
+    # the program prior travels too: the parser stage's examples, the reinforce stage adds none
+    parser_ckpt = load_module(root / "checkpoints" / "mini" / "parser.ckpt")
+    assert module.run_config["module"]["parser_module"]["exemplars"] == parser_ckpt.hparams.exemplars
+    assert module.parser.prior is not None and len(module.parser.prior) == len(parser_ckpt.hparams.exemplars)
     parsed = Parser(None, module).parse("How many red things are there?", tags=["O", "O", "B-COL", "O", "O", "O", "O"])
     assert parsed.program is not None or parsed.error
 
