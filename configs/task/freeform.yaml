@@ -16,6 +16,7 @@ task:
                             # in turn until the program executes (snap); embed: the word's own text embedding, one reading
   readings: 3               # nearest concepts tried per unknown word (1: the nearest only; nsman/models/neural_backend.py)
   n_best: 4                 # beam width; the full pipeline answers with the first program that executes (as task=vqa)
+  prior_weight: null         # the program prior's weight in the beam (null: the parser checkpoint's, 2; 0: off)
   gt_guided: false          # GT perception with the most probable program (as task=vqa's GT row); true: execution-guided
   n_scenes: 5               # scenes per instruction: the first (sorted ids) where the reference program executes
   full_pipeline: true       # false: GT perception only (no grounders / feature cache needed)

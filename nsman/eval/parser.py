@@ -92,10 +92,19 @@ def make_backend(cfg: DictConfig):
 def make_parser(cfg: DictConfig, trained):
     """The language parser: the ``parser`` config group when chosen (``parser=llm``: a ``_target_`` config,
     :class:`nsman.models.llm_parser.LLMParser`), else ``trained()`` (the trained tagger + seq2seq from
-    ``task.tagger_ckpt`` / ``task.parser_ckpt``, whose files are checked only then)."""
+    ``task.tagger_ckpt`` / ``task.parser_ckpt``, whose files are checked only then), decoding with
+    ``task.prior_weight`` when it is set (null: the checkpoint's)."""
     spec = cfg.get("parser")
     if not spec:
-        return trained()
+        parser = trained()
+        weight = (cfg.get("task") or {}).get("prior_weight")
+        if weight is not None:  # task.prior_weight: the program prior's weight for this evaluation (0: off)
+            if float(weight) < 0:
+                from nsman.checkpoint import ConfigError
+
+                raise ConfigError(f"task.prior_weight must be >= 0 (0: no program prior), got {weight}")
+            parser.set_prior_weight(float(weight))
+        return parser
     from hydra.utils import instantiate
 
     return instantiate(spec)

@@ -124,6 +124,14 @@ class Parser:
             tagger.use_tag_cache(tagger_ckpt)
         return cls(tagger, load_module(parser_ckpt))
 
+    def set_prior_weight(self, weight: float) -> None:
+        """Decode the beam with this weight of the program prior (0: off; docs/parser.md "Program prior"),
+        instead of the checkpoint's ``prior_weight``."""
+        lit = getattr(self.parser, "parser", self.parser)  # a REINFORCE / parser_manip checkpoint wraps its LitParser
+        if not hasattr(lit, "prior") or float(weight) < 0:
+            raise ValueError(f"prior_weight={weight}: {type(lit).__name__} has no program prior, or the weight is negative")
+        lit.hparams.prior_weight = float(weight)
+
     def known_words(self) -> frozenset[str]:
         """Words the parser has met: its input vocabulary and the training concept words."""
         if self._known is None:

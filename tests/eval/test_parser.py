@@ -1,0 +1,44 @@
+"""``nsman.eval.parser.make_parser``: the evaluations' parser, with ``task.prior_weight`` overriding the
+checkpoint's program-prior weight (docs/parser.md "Program prior")."""
+
+import pytest
+from omegaconf import OmegaConf
+
+from nsman.checkpoint import ConfigError
+from nsman.eval.parser import make_parser
+from nsman.models.components.seq2seq import SPECIALS
+from nsman.models.components.tags import CONCEPT_TAGS
+from nsman.models.lit_parser import LitParser
+from nsman.models.parser import Parser
+
+RECORD = {"words": ["how", "many", "mugs", "are", "there", "?"], "tags": ["O", "O", "B-CAT", "O", "O", "O"],
+          "program_abstract": ["scene", "filter_category[CAT]", "count"], "args": [[2, 3, "category", "mug", 1]]}
+
+
+def _parser() -> Parser:
+    lit = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS) + ["how", "many", "are", "there", "?"],
+                    hidden=16, embed=8).eval()
+    lit.add_exemplars([RECORD])
+    return Parser(None, lit)
+
+
+def test_task_prior_weight_overrides_the_checkpoint_and_null_keeps_it():
+    kept = make_parser(OmegaConf.create({"task": {"prior_weight": None}}), _parser)
+    assert kept.parser.hparams.prior_weight == 2.0 and kept.parser.prior is not None  # LitParser's default
+    off = make_parser(OmegaConf.create({"task": {"prior_weight": 0}}), _parser)
+    assert off.parser.prior is None
+    assert make_parser(OmegaConf.create({"task": {"prior_weight": 5}}), _parser).parser.hparams.prior_weight == 5.0
+    with pytest.raises(ConfigError, match="task.prior_weight must be >= 0"):
+        make_parser(OmegaConf.create({"task": {"prior_weight": -1}}), _parser)
+
+
+def test_a_wrapped_parser_is_reached_and_a_parser_without_a_prior_is_an_error():
+    class Stage:  # a REINFORCE / parser_manip module: the LitParser is its .parser
+        def __init__(self, lit):
+            self.parser = lit
+
+    inner = _parser().parser
+    Parser(None, Stage(inner)).set_prior_weight(0.5)
+    assert inner.hparams.prior_weight == 0.5
+    with pytest.raises(ValueError, match="no program prior"):
+        Parser(None, object()).set_prior_weight(1.0)
