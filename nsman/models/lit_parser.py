@@ -320,8 +320,10 @@ class LitParser(NSManModule):
     def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]]) -> list[list[ParsedAbstract]]:
         """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable)."""
         prior = self.prior
-        live = [i for i, b in enumerate(beams) if len(b) > 1]
-        if prior is None or not live:
+        if prior is None:
+            return beams
+        live = [i for i, b in enumerate(beams) if len(b) > 1 and prior.distinguishes([p.tokens for p in b])]
+        if not live:
             return beams
         w = float(self.hparams.prior_weight)
         logp = prior.log_prior([queries[i].tokens for i in live], [[p.tokens for p in beams[i]] for i in live])

@@ -81,3 +81,18 @@ def test_beam_is_reordered_by_log_probability_plus_weighted_prior(tiny_dataset):
             assert math.isclose(p.score, want[tuple(p.tokens)], rel_tol=1e-6, abs_tol=1e-4)
         moved += b0[0].tokens != b1[0].tokens
     assert moved > 0  # an untrained decoder's order is not the examples'
+
+
+def test_a_beam_the_prior_cannot_tell_apart_is_left_alone_without_embedding(monkeypatch):
+    prior = ExemplarPrior(EXAMPLES)
+    a = ["scene", "filter_color[COL]", "filter_material[MAT]", "count"]
+    b = ["scene", "filter_material[MAT]", "filter_color[COL]", "count"]  # the same steps in another order
+    assert not prior.distinguishes([a, b]) and prior.distinguishes([a, b[:-1] + ["exist"]])
+    lit = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS), hidden=16, embed=8)
+    lit.hparams.exemplars = EXAMPLES
+    monkeypatch.setattr(ExemplarPrior, "_embed", lambda self, t: (_ for _ in ()).throw(AssertionError("embedded")))
+    from nsman.models.lit_parser import ParsedAbstract
+
+    beam = [ParsedAbstract(a, [], None, score=-1.0), ParsedAbstract(b, [], None, score=-2.0)]
+    q = abstract(["how", "many", "red", "metal", "things", "?"], ["O", "O", "B-COL", "B-MAT", "O", "O"])
+    assert lit._reorder([q], [list(beam)]) == [beam] and [p.score for p in beam] == [-1.0, -2.0]

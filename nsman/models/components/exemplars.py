@@ -124,6 +124,12 @@ class ExemplarPrior:
         w = torch.softmax((top.values - top.values[:, :1]) / self.temperature, dim=1)
         return [(w[b], self.counts[top.indices[b]]) for b in range(len(query_tokens))]
 
+    def distinguishes(self, candidates: Sequence[Sequence[str]]) -> bool:
+        """Whether the prior can tell the candidate programs apart: their capped step counts differ (a beam
+        whose programs differ only in step order or bindings gets one log-prior for all, so it needs no
+        embedding: 15% of mini val's beams of 4)."""
+        return len({tuple(self._counts(step_names(t)).tolist()) for t in candidates}) > 1
+
     @torch.no_grad()
     def log_prior(self, query_tokens: Sequence[Sequence[str]], candidates: Sequence[Sequence[Sequence[str]]]
                   ) -> list[list[float]]:
