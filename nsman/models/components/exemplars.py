@@ -6,13 +6,13 @@ The seq2seq reads a query as its tag-abstracted words, so a phrasing none of its
 same_color`` between the mug and its location). A sentence encoder knows these phrasings are close to
 training questions ("Pick up the rightmost mug."). :class:`ExemplarPrior` keeps the training examples the
 parser was supervised on (the parser stage's programs, and the manipulation pairs and replayed questions
-of ``parser_manip``): each as its abstract query, with every concept phrase replaced by one fixed word of
+of ``parser_manip``): each as its abstract query, with every concept phrase replaced by a filler word of
 its tag (:data:`FILLERS`: "how many CAT are there" -> "how many mug are there", "a CAT or a CAT" -> "a mug
-or a bowl", so the encoder compares the sentence, not the concepts), and its program's step counts. For a new query, the ``k`` examples
-nearest in the text model's sentence space (cosine, MiniLM by default, the one that embeds the concept
-words) vote with softmax weights (``temperature``) on how many times each primitive occurs (counts capped
-at ``cap``), and a candidate program's log-prior is the sum over primitives of ``log(eps + (1 - 2 eps) *
-agreement)``. :meth:`nsman.models.lit_parser.LitParser.parse_abstract_nbest` reorders the beam by
+or a bowl", so the encoder compares the sentence, not the concepts), and its program's step counts. For a
+new query, the ``k`` examples nearest in the text model's sentence space (cosine, MiniLM by default, the
+one that embeds the concept words) vote with softmax weights (``temperature``) on how many times each
+primitive occurs (counts capped at ``cap``), and a candidate program's log-prior is the sum over
+primitives of ``log(eps + (1 - 2 eps) * agreement)``. :meth:`nsman.models.lit_parser.LitParser.parse_abstract_nbest` reorders the beam by
 ``log p(program | query) + weight * log-prior``. No phrasing is special-cased: the prior knows only the
 training examples and the sentence encoder.
 """

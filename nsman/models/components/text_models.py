@@ -171,6 +171,9 @@ def load_glove() -> GloVe:
 class PhraseEmbedder:
     """Context-free embeddings of concept phrases, cached per phrase (inputs are never mutated)."""
 
+    BATCH = 256
+    KIND = "phrase"  # what an error message calls one input
+
     def __init__(self, text_model: str = MINILM, mode: str = "contextual"):
         if mode not in ("static", "contextual"):
             raise ValueError(f"mode must be 'static' or 'contextual', got {mode!r}")
@@ -205,20 +208,26 @@ class PhraseEmbedder:
             mask = mask.masked_fill(special, 0)
             states = self._enc.get_input_embeddings()(ids)
         else:
-            states = self._enc(**enc).last_hidden_state
+            states = self._enc(**enc).last_hidden_state.float()  # fp32 pooling under autocast too
         m = mask.unsqueeze(-1).to(states.dtype)
         return (states * m).sum(1) / m.sum(1).clamp_min(1.0)
+
+    def _order(self, todo: set[str]) -> list[str]:
+        """The order the uncached inputs are embedded in (batches of ``BATCH``)."""
+        return sorted(todo)
+
+    def _fill(self, todo: list[str]) -> None:
+        for i in range(0, len(todo), self.BATCH):
+            chunk = todo[i:i + self.BATCH]
+            for k, v in zip(chunk, self._compute(chunk)):
+                self._cache[k] = v.detach().clone()
 
     def __call__(self, phrases: list[str] | tuple[str, ...]) -> torch.Tensor:
         """[len(phrases), dim] float32 embeddings (normalised-whitespace, lower-case phrases)."""
         keys = [" ".join(str(p).lower().split()) for p in phrases]
         if any(not k for k in keys):
-            raise TextModelError("cannot embed an empty phrase")
-        todo = sorted({k for k in keys if k not in self._cache})
-        for i in range(0, len(todo), 256):
-            chunk = todo[i:i + 256]
-            for k, v in zip(chunk, self._compute(chunk)):
-                self._cache[k] = v.detach().clone()
+            raise TextModelError(f"cannot embed an empty {self.KIND}")
+        self._fill(self._order({k for k in keys if k not in self._cache}))
         if not keys:
             return torch.zeros(0, self.dim)
         return torch.stack([self._cache[k] for k in keys])
@@ -239,45 +248,34 @@ def embedding_dim(text_model: str = MINILM) -> int:
     return phrase_embedder(text_model).dim
 
 
-class SentenceEmbedder:
+class SentenceEmbedder(PhraseEmbedder):
     """Mean-pooled, L2-normalised sentence embeddings of a transformer text model, for comparing whole
-    queries (the program prior, :mod:`nsman.models.components.exemplars`): length-sorted batches, under
-    bf16 autocast from ``BF16_FROM`` sentences on (on this AMX CPU, per sentence: 3.3 ms in batches of 32
-    against 11 ms fp32; a lone sentence is faster in fp32, ~20 against ~35 ms; cosine to fp32 >= 0.9999),
-    cached per sentence for the process. Not for concept phrases: those stay fp32, as the grounders were
-    trained on them."""
+    queries (the program prior, :mod:`nsman.models.components.exemplars`): :class:`PhraseEmbedder`'s
+    contextual pooling and cache, in length-sorted batches, under bf16 autocast from ``BF16_FROM`` sentences
+    on (on this AMX CPU, per sentence: 3.3 ms in batches of 32 against 11 ms fp32; a lone sentence is faster
+    in fp32, ~20 against ~35 ms; cosine to fp32 >= 0.9999). Not for concept phrases: those stay fp32, as
+    the grounders were trained on them."""
 
     BATCH = 64
     BF16_FROM = 4
+    KIND = "sentence"
 
     def __init__(self, text_model: str = MINILM, bf16: bool = True):
         if text_model == GLOVE:
             raise TextModelError("sentence embeddings need a transformer text model, not glove")
-        self.text_model, self.bf16 = text_model, bool(bf16)
-        self._tok = load_tokenizer(text_model)
-        self._enc = load_encoder(text_model).eval()
-        self.dim = int(self._enc.config.hidden_size)
-        self._cache: dict[str, torch.Tensor] = {}
+        super().__init__(text_model, "contextual")
+        self.bf16 = bool(bf16)
+
+    def _order(self, todo: set[str]) -> list[str]:
+        return sorted(todo, key=lambda k: (len(k.split()), k))  # little padding per batch
+
+    def _fill(self, todo: list[str]) -> None:
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16 and len(todo) >= self.BF16_FROM):
+            super()._fill(todo)
 
     @torch.no_grad()
-    def __call__(self, sentences: list[str] | tuple[str, ...]) -> torch.Tensor:
-        """[len(sentences), dim] float32, unit norm."""
-        keys = [" ".join(str(s).lower().split()) for s in sentences]
-        if any(not k for k in keys):
-            raise TextModelError("cannot embed an empty sentence")
-        todo = sorted({k for k in keys if k not in self._cache}, key=lambda k: (len(k.split()), k))
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self.bf16 and len(todo) >= self.BF16_FROM):
-            for i in range(0, len(todo), self.BATCH):
-                chunk = todo[i:i + self.BATCH]
-                enc = self._tok(chunk, padding=True, truncation=True, return_tensors="pt")
-                states = self._enc(**enc).last_hidden_state.float()
-                m = enc["attention_mask"].unsqueeze(-1).float()
-                vecs = torch.nn.functional.normalize((states * m).sum(1) / m.sum(1).clamp_min(1.0), dim=-1)
-                for k, v in zip(chunk, vecs):
-                    self._cache[k] = v.clone()
-        if not keys:
-            return torch.zeros(0, self.dim)
-        return torch.stack([self._cache[k] for k in keys])
+    def _compute(self, phrases: list[str]) -> torch.Tensor:
+        return torch.nn.functional.normalize(super()._compute(phrases), dim=-1)
 
 
 @cache
