@@ -93,17 +93,19 @@ def make_parser(cfg: DictConfig, trained):
     """The language parser: the ``parser`` config group when chosen (``parser=llm``: a ``_target_`` config,
     :class:`nsman.models.llm_parser.LLMParser`), else ``trained()`` (the trained tagger + seq2seq from
     ``task.tagger_ckpt`` / ``task.parser_ckpt``, whose files are checked only then), decoding with
-    ``task.prior_weight`` when it is set (null: the checkpoint's)."""
+    ``task.prior_weight`` / ``task.prior_candidates`` when set (null: the checkpoint's)."""
     spec = cfg.get("parser")
     if not spec:
         parser = trained()
-        weight = (cfg.get("task") or {}).get("prior_weight")
-        if weight is not None:  # task.prior_weight: the program prior's weight for this evaluation (0: off)
-            if float(weight) < 0:
+        task = cfg.get("task") or {}
+        weight, candidates = task.get("prior_weight"), task.get("prior_candidates")
+        for key, v in (("prior_weight", weight), ("prior_candidates", candidates)):
+            if v is not None and float(v) < 0:  # 0: no program prior / no retrieved candidates
                 from nsman.checkpoint import ConfigError
 
-                raise ConfigError(f"task.prior_weight must be >= 0 (0: no program prior), got {weight}")
-            parser.set_prior_weight(float(weight))
+                raise ConfigError(f"task.{key} must be >= 0 (0: off), got {v}")
+        if weight is not None or candidates is not None:  # this evaluation's settings (null: the checkpoint's)
+            parser.set_prior(None if weight is None else float(weight), None if candidates is None else int(candidates))
         return parser
     from hydra.utils import instantiate
 

@@ -37,6 +37,9 @@ from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
 
+PRIOR_CANDIDATES = 4  # the nearest examples' programs scored into the beam (a checkpoint without the setting: this)
+
+
 @dataclass(frozen=True)
 class Example:
     query: Abstracted
@@ -90,6 +93,7 @@ class LitParser(NSManModule):
         prior_weight: float = 2.0,
         prior_k: int = 20,
         prior_temperature: float = 0.05,
+        prior_candidates: int = PRIOR_CANDIDATES,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -306,7 +310,7 @@ class LitParser(NSManModule):
                         seen.add(tuple(p.tokens))
                         uniq.append(p)
                 beams.append(uniq)
-            out.extend(self._reorder(chunk, beams))
+            out.extend(self._reorder(chunk, beams, k))
         return out
 
     def _parsed(self, q: Abstracted, ids: list[int], alpha: np.ndarray, score: float | None = None) -> ParsedAbstract:
@@ -317,21 +321,66 @@ class LitParser(NSManModule):
         except BindingError as e:
             return ParsedAbstract(toks, [], att, str(e), score=score)
 
-    def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]]) -> list[list[ParsedAbstract]]:
-        """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable)."""
+    def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]], k: int | None = None
+                 ) -> list[list[ParsedAbstract]]:
+        """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable). With
+        ``k`` and ``prior_candidates`` m > 0, the programs of the query's nearest training examples (at most
+        m, :meth:`ExemplarPrior.programs`) join the beam first, scored by the seq2seq itself
+        (:meth:`_retrieved`), and the best ``k`` are kept."""
         prior = self.prior
         if prior is None:
             return beams
-        live = [i for i, b in enumerate(beams) if len(b) > 1 and prior.distinguishes([p.tokens for p in b])]
+        m = int(self.hparams.get("prior_candidates", PRIOR_CANDIDATES) or 0) if k else 0  # older checkpoints: the default
+        live = [i for i, b in enumerate(beams) if m > 0 or (len(b) > 1 and prior.distinguishes([p.tokens for p in b]))]
         if not live:
             return beams
+        near = prior.neighbours([queries[i].tokens for i in live])
+        if m > 0:
+            self._retrieved(queries, beams, dict(zip(live, (prior.programs(nb, m) for nb in near))))
         w = float(self.hparams.prior_weight)
-        logp = prior.log_prior([queries[i].tokens for i in live], [[p.tokens for p in beams[i]] for i in live])
-        for i, row in zip(live, logp):
-            for p, lp in zip(beams[i], row):
+        for i, nb in zip(live, near):
+            for p, lp in zip(beams[i], prior.score(nb, [p.tokens for p in beams[i]])):
                 p.score = p.score + w * lp
-            beams[i] = sorted(beams[i], key=lambda p: -p.score)
+            beams[i] = sorted(beams[i], key=lambda p: -p.score)[:k]
         return beams
+
+    def _retrieved(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]],
+                   programs: dict[int, list[list[str]]]) -> None:
+        """Append to ``beams[i]`` each step sequence of ``programs[i]`` it lacks, as the seq2seq scores it
+        under teacher forcing with the decoding grammar (log-probability and attention, as the beam would
+        give it; bound by the same binder): a program the grammar or the answer-type head rules out for
+        the query is not added."""
+        slot = {t.split("[", 1)[0]: t for t in self.out_vocab.tokens}
+        rows: list[tuple[int, list[str]]] = []
+        for i, progs in programs.items():
+            have = {tuple(p.tokens) for p in beams[i]}
+            for steps in progs:
+                toks = [slot.get(n) for n in steps]
+                if None in toks or tuple(toks) in have:
+                    continue
+                have.add(tuple(toks))  # type: ignore[arg-type]
+                rows.append((i, toks))  # type: ignore[arg-type]
+        if not rows:
+            return
+        qs = [queries[i] for i, _ in rows]
+        seqs = [self.out_vocab.encode(t) + [END] for _, t in rows]
+        ids = torch.full((len(seqs), max(map(len, seqs))), PAD, dtype=torch.long)
+        for b, r in enumerate(seqs):
+            ids[b, : len(r)] = torch.tensor(r)
+        allowed = None
+        c = self.constraint(qs)
+        if c is not None:
+            masks = []
+            for t in range(ids.shape[1]):
+                masks.append(c.mask())
+                c.advance(ids[:, t].tolist())
+            allowed = torch.stack(masks, 1)
+        src, lengths = self._src(qs)
+        total, alpha = self.net.score(src, lengths, ids.to(self.device), None if allowed is None else allowed.to(self.device))
+        alpha = alpha.cpu().numpy()
+        for b, (i, _) in enumerate(rows):
+            if not torch.isinf(total[b]):
+                beams[i].append(self._parsed(queries[i], seqs[b], alpha[b], float(total[b])))
 
     # ------------------------------------------------------------------ lightning
     def training_step(self, batch: list[dict], _):

@@ -1,5 +1,6 @@
 """``nsman.eval.parser.make_parser``: the evaluations' parser, with ``task.prior_weight`` overriding the
-checkpoint's program-prior weight (docs/parser.md "Program prior")."""
+checkpoint's program-prior weight and ``task.prior_candidates`` its retrieved candidates (docs/parser.md
+"Program prior")."""
 
 import pytest
 from omegaconf import OmegaConf
@@ -32,13 +33,24 @@ def test_task_prior_weight_overrides_the_checkpoint_and_null_keeps_it():
         make_parser(OmegaConf.create({"task": {"prior_weight": -1}}), _parser)
 
 
+def test_task_prior_candidates_overrides_the_checkpoint_and_null_keeps_it():
+    kept = make_parser(OmegaConf.create({"task": {"prior_weight": None, "prior_candidates": None}}), _parser)
+    assert kept.parser.hparams.prior_candidates == LitParser().hparams.prior_candidates
+    got = make_parser(OmegaConf.create({"task": {"prior_candidates": 0}}), _parser)
+    assert got.parser.hparams.prior_candidates == 0 and got.parser.hparams.prior_weight == 2.0
+    with pytest.raises(ConfigError, match="task.prior_candidates must be >= 0"):
+        make_parser(OmegaConf.create({"task": {"prior_candidates": -2}}), _parser)
+
+
 def test_a_wrapped_parser_is_reached_and_a_parser_without_a_prior_is_an_error():
     class Stage:  # a REINFORCE / parser_manip module: the LitParser is its .parser
         def __init__(self, lit):
             self.parser = lit
 
     inner = _parser().parser
-    Parser(None, Stage(inner)).set_prior_weight(0.5)
+    Parser(None, Stage(inner)).set_prior(0.5)
     assert inner.hparams.prior_weight == 0.5
+    Parser(None, Stage(inner)).set_prior(candidates=3)
+    assert inner.hparams.prior_weight == 0.5 and inner.hparams.prior_candidates == 3
     with pytest.raises(ValueError, match="no program prior"):
-        Parser(None, object()).set_prior_weight(1.0)
+        Parser(None, object()).set_prior(1.0)

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from nsman.models.components.exemplars import ExemplarPrior, exemplar_of, filled_text, step_names
-from nsman.models.components.seq2seq import SPECIALS
+from nsman.models.components.seq2seq import END, SPECIALS
 from nsman.models.components.tags import CONCEPT_TAGS, abstract
 from nsman.models.lit_parser import LitParser
 
@@ -52,10 +52,11 @@ def test_bad_settings_and_no_examples_are_clear_errors():
         ExemplarPrior(EXAMPLES, temperature=0.0)
 
 
-def _lit(weight: float, records: list[dict]) -> LitParser:
+def _lit(weight: float, records: list[dict], candidates: int = 0) -> LitParser:
     words = sorted({t for r in records for t in abstract(r["words"], r["tags"]).tokens} - set(CONCEPT_TAGS))
     torch.manual_seed(0)
-    lit = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS) + words, hidden=32, embed=16, prior_weight=weight).eval()
+    lit = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS) + words, hidden=32, embed=16, prior_weight=weight,
+                    prior_candidates=candidates).eval()
     assert lit.add_exemplars(records) == len(records) and lit.add_exemplars(records) == 0  # once each
     return lit
 
@@ -96,3 +97,64 @@ def test_a_beam_the_prior_cannot_tell_apart_is_left_alone_without_embedding(monk
     beam = [ParsedAbstract(a, [], None, score=-1.0), ParsedAbstract(b, [], None, score=-2.0)]
     q = abstract(["how", "many", "red", "metal", "things", "?"], ["O", "O", "B-COL", "B-MAT", "O", "O"])
     assert lit._reorder([q], [list(beam)]) == [beam] and [p.score for p in beam] == [-1.0, -2.0]
+
+
+def test_retrieved_programs_are_the_nearest_examples_with_the_querys_phrases():
+    prior = ExemplarPrior(EXAMPLES, k=4)
+    q = ["count", "all", "the", "CAT", "please", "."]
+    (near,) = prior.neighbours([q])
+    assert near.tags.tolist() == [1 if t == "CAT" else 0 for t in CONCEPT_TAGS]
+    got = prior.programs(near, 3)
+    # only the examples of one CAT phrase can bind this query; the counting one is nearest
+    assert got[0] == ["scene", "filter_category", "count"]
+    assert len(got) == 2 and ["scene", "filter_category", "sort"] in got
+    assert prior.programs(near, 1) == got[:1]
+    (none,) = prior.neighbours([["is", "there", "a", "HREL", "thing", "?"]])
+    assert prior.programs(none, 3) == []  # no example has that query's phrases
+
+
+def test_seq2seq_scores_a_decoding_as_the_beam_does():
+    from nsman.models.components.seq2seq import Seq2Seq
+
+    torch.manual_seed(0)
+    net = Seq2Seq(12, 9, 16, 8, 2, 0.0).eval()
+    src = torch.tensor([[5, 6, 7, 4], [8, 9, 4, 0]])
+    lengths = torch.tensor([4, 3])
+    ids, scores, alpha = net.beam(src, lengths, 3, max_len=6)
+    for j in range(3):
+        total, att = net.score(src, lengths, ids[:, j])
+        assert torch.allclose(total, scores[:, j], atol=1e-4)
+        live = ids[:, j] != 0
+        assert torch.allclose(att[live], alpha[:, j][live], atol=1e-5)
+
+
+def test_retrieved_candidates_join_the_beam_scored_by_the_seq2seq(tiny_dataset):
+    from nsman.scene.dataset import load_questions
+
+    records = load_questions(tiny_dataset, "train")[:60]
+    queries = [abstract(r["words"], r["tags"]) for r in records[:12]]
+    lit = _lit(2.0, records)
+    base = lit.parse_abstract_nbest(queries, 2)
+    lit.hparams.prior_candidates = 4
+    beams = lit.parse_abstract_nbest(queries, 2)
+    prior = lit.prior
+    added = 0
+    for q, b0, b1, near in zip(queries, base, beams, prior.neighbours([q.tokens for q in queries])):
+        assert 1 <= len(b1) <= 2 and [p.score for p in b1] == sorted((p.score for p in b1), reverse=True)
+        retrieved = [p for p in b1 if tuple(p.tokens) not in {tuple(x.tokens) for x in b0}]
+        allowed = {tuple(s) for s in prior.programs(near, 4)}
+        assert all(tuple(step_names(p.tokens)) in allowed for p in retrieved)  # a nearest example's program
+        added += len(retrieved)
+        for p in retrieved:  # its score: the seq2seq's own log-probability + 2 x the log-prior
+            src, lengths = lit._src([q])
+            c = lit.constraint([q])
+            seq = lit.out_vocab.encode(p.tokens) + [END]
+            ids = torch.tensor([seq])
+            masks = []
+            for t in range(ids.shape[1]):
+                masks.append(c.mask())
+                c.advance(ids[:, t].tolist())
+            lp, _ = lit.net.score(src, lengths, ids, torch.stack(masks, 1))
+            want = float(lp[0]) + 2.0 * prior.score(near, [p.tokens])[0]
+            assert math.isclose(p.score, want, rel_tol=1e-5, abs_tol=1e-3)
+    assert added > 0  # an untrained decoder's beam lacks some of the examples' programs

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import torch
 
@@ -74,6 +75,15 @@ def extend_exemplars(have: Sequence[Sequence[str]] | None, pairs) -> list[list[s
     return out
 
 
+class Neighbours(NamedTuple):
+    """One query's view of the examples (:meth:`ExemplarPrior.neighbours`)."""
+
+    weights: torch.Tensor  # [k] softmax weights of the k nearest, nearest first
+    indices: torch.Tensor  # [k] their rows
+    cos: torch.Tensor  # [N] cosine to every example
+    tags: torch.Tensor  # [tags] the query's concept phrases per tag (CONCEPT_TAGS order)
+
+
 class ExemplarPrior:
     """kNN prior over programs' step counts (module docstring). ``exemplars``: ``[query, steps]`` pairs
     (:func:`exemplar_of`); the sentence embeddings are computed on first use."""
@@ -86,11 +96,13 @@ class ExemplarPrior:
             raise ValueError(f"ExemplarPrior: need k >= 1, temperature > 0, 0 < eps < 0.5, cap >= 1; got k={k}, "
                              f"temperature={temperature}, eps={eps}, cap={cap}")
         self.queries = [str(q).split() for q, _ in exemplars]
+        self.steps = [str(st).split() for _, st in exemplars]
         self.k, self.temperature, self.eps, self.cap = int(k), float(temperature), float(eps), int(cap)
         self.text_model = text_model
         self.primitives = sorted(PRIMITIVES)
         self._index = {p: i for i, p in enumerate(self.primitives)}
-        self.counts = torch.stack([self._counts(str(s).split()) for _, s in exemplars])  # [N, P]
+        self.counts = torch.stack([self._counts(st) for st in self.steps])  # [N, P]
+        self.tags = torch.stack([self._tag_counts(q) for q in self.queries])  # [N, tags]: concept phrases per tag
         self._emb: torch.Tensor | None = None
 
     def __len__(self) -> int:
@@ -104,6 +116,10 @@ class ExemplarPrior:
                 c[i] = min(n, self.cap)
         return c
 
+    @staticmethod
+    def _tag_counts(query_tokens: Sequence[str]) -> torch.Tensor:
+        return torch.tensor([sum(t == c for t in query_tokens) for c in CONCEPT_TAGS], dtype=torch.long)
+
     def _embed(self, token_lists: Sequence[Sequence[str]]) -> torch.Tensor:
         from nsman.models.components.text_models import MINILM, sentence_embedder
 
@@ -116,13 +132,18 @@ class ExemplarPrior:
         return self._emb
 
     @torch.no_grad()
-    def agreement(self, query_tokens: Sequence[Sequence[str]]) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """Per query: (weights [k], the neighbours' step counts [k, P])."""
+    def neighbours(self, query_tokens: Sequence[Sequence[str]]) -> list[Neighbours]:
+        """Per query: its ``k`` nearest examples (softmax weights and indices, nearest first) and its
+        cosine to every example."""
         q = self._embed(query_tokens)
         cos = q @ self.embeddings.T
         top = torch.topk(cos, min(self.k, cos.shape[1]), dim=1)
         w = torch.softmax((top.values - top.values[:, :1]) / self.temperature, dim=1)
-        return [(w[b], self.counts[top.indices[b]]) for b in range(len(query_tokens))]
+        return [Neighbours(w[b], top.indices[b], cos[b], self._tag_counts(t)) for b, t in enumerate(query_tokens)]
+
+    def agreement(self, query_tokens: Sequence[Sequence[str]]) -> list[tuple[torch.Tensor, torch.Tensor]]:
+        """Per query: (weights [k], the neighbours' step counts [k, P])."""
+        return [(n.weights, self.counts[n.indices]) for n in self.neighbours(query_tokens)]
 
     def distinguishes(self, candidates: Sequence[Sequence[str]]) -> bool:
         """Whether the prior can tell the candidate programs apart: their capped step counts differ (a beam
@@ -130,19 +151,40 @@ class ExemplarPrior:
         embedding: 15% of mini val's beams of 4)."""
         return len({tuple(self._counts(step_names(t)).tolist()) for t in candidates}) > 1
 
+    def score(self, neighbours: Neighbours, candidates: Sequence[Sequence[str]]) -> list[float]:
+        """The log-prior of each candidate program (its tokens, slots allowed) given one query's
+        :meth:`neighbours`."""
+        w, nb = neighbours.weights, self.counts[neighbours.indices]
+        row = []
+        for tokens in candidates:
+            c = self._counts(step_names(tokens))
+            agree = (w[:, None] * (nb == c[None, :]).float()).sum(0)  # [P]
+            row.append(float(torch.log(self.eps + (1 - 2 * self.eps) * agree).sum()))
+        return row
+
     @torch.no_grad()
     def log_prior(self, query_tokens: Sequence[Sequence[str]], candidates: Sequence[Sequence[Sequence[str]]]
                   ) -> list[list[float]]:
         """Per query, per candidate program (its tokens, slots allowed: ``filter_color[COL]``): the log-prior."""
-        out: list[list[float]] = []
-        for (w, nb), cands in zip(self.agreement(query_tokens), candidates):
-            row = []
-            for tokens in cands:
-                c = self._counts(step_names(tokens))
-                agree = (w[:, None] * (nb == c[None, :]).float()).sum(0)  # [P]
-                row.append(float(torch.log(self.eps + (1 - 2 * self.eps) * agree).sum()))
-            out.append(row)
+        return [self.score(nb, cands) for nb, cands in zip(self.neighbours(query_tokens), candidates)]
+
+    def programs(self, neighbours: Neighbours, m: int) -> list[list[str]]:
+        """The step sequences of the ``m`` examples nearest to one query (:meth:`neighbours`, cosine) among
+        those whose query has the same concept phrases per tag (so that their program can bind this
+        query's phrases), each sequence once: the retrieved candidates of
+        :meth:`nsman.models.lit_parser.LitParser.parse_abstract_nbest`."""
+        same = (self.tags == neighbours.tags[None, :]).all(1)
+        cos = neighbours.cos.masked_fill(~same, float("-inf"))
+        out: list[list[str]] = []
+        seen: set[tuple[str, ...]] = set()
+        for i in torch.argsort(cos, descending=True)[: max(8 * m, 32)].tolist():
+            if len(out) >= m or torch.isinf(cos[i]):
+                break
+            key = tuple(self.steps[i])
+            if key not in seen:
+                seen.add(key)
+                out.append(list(key))
         return out
 
 
-__all__ = ["FILLERS", "ExemplarPrior", "exemplar_of", "extend_exemplars", "filled_text", "step_names"]
+__all__ = ["FILLERS", "ExemplarPrior", "Neighbours", "exemplar_of", "extend_exemplars", "filled_text", "step_names"]

@@ -250,8 +250,12 @@ class Seq2Seq(nn.Module):
         forcing from an encoding (``encode``'s states, ``mask`` the non-PAD inputs), of the softmax over
         the tokens ``allowed`` at that step ([B, T, V] bool; None: every token but PAD and START); 0 at
         the PAD positions. Differentiable."""
+        return self._teacher(enc, mask, state, ids, allowed)[0]
+
+    def _teacher(self, enc, mask, state, ids, allowed):
+        """:meth:`log_probs` and the attention of that pass ([B, T, S])."""
         start = torch.full((ids.shape[0], 1), START, dtype=torch.long, device=ids.device)
-        logits, _, _ = self._step(enc, mask, torch.cat([start, ids[:, :-1]], 1), state)
+        logits, alpha, _ = self._step(enc, mask, torch.cat([start, ids[:, :-1]], 1), state)
         ok = torch.ones(logits.shape[-1], dtype=torch.bool, device=logits.device)
         ok[PAD] = ok[START] = False
         ok = ok.expand_as(logits) if allowed is None else allowed & ok
@@ -259,4 +263,13 @@ class Seq2Seq(nn.Module):
         # a finished row's step may allow nothing: its logits are zeroed, not -inf everywhere (no NaN in backward)
         logits = logits.masked_fill(~ok, float("-inf")).masked_fill(~live.unsqueeze(-1), 0.0)
         lp = logits.log_softmax(-1).gather(-1, ids.unsqueeze(-1)).squeeze(-1)
-        return lp.masked_fill(~live, 0.0)
+        return lp.masked_fill(~live, 0.0), alpha
+
+    @torch.no_grad()
+    def score(self, src: torch.Tensor, lengths: torch.Tensor, ids: torch.Tensor, allowed: torch.Tensor | None = None):
+        """Teacher-forced scoring of given decodings (``ids`` [B, T], <END> included, PAD after; ``allowed``
+        as :meth:`log_probs`): (total log-probs [B], attention [B, T, S]), the figures :meth:`beam` gives
+        a decoding it finds."""
+        enc, state = self.encode(src, lengths)
+        lp, alpha = self._teacher(enc, src != PAD, state, ids, allowed)
+        return lp.sum(1), alpha
