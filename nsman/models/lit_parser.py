@@ -36,7 +36,6 @@ from nsman.models.components.grammar import DecodeConstraint, gold_masks
 from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2Seq, Vocab, program_vocabulary
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
-
 PRIOR_CANDIDATES = 4  # the nearest examples' programs scored into the beam (a checkpoint without the setting: this)
 
 
