@@ -188,6 +188,8 @@ def _ref(scene, oid, query, rng, variety: bool = False):
 
 
 PP_VERBS = ("put the", "place the", "move the", "set the", "pick up the {a} and put it")
+# the training pairs' further frames (``variety``; the trials' instructions keep PP_VERBS)
+PP_VARIETY = ("bring the", "drop the", "take the {a} and put it", "grab the {a} and place it", "pick up the {a} and set it")
 # sort needs no container word (the container is fixed); the trained tagger tags "box" / "container" as a
 # category (a juice box), which no sort program binds, so the phrasings avoid them
 SORT_SIMPLE = (("put away all the", "objects"), ("tidy up the", "objects"), ("put away every", "object"),
@@ -222,7 +224,8 @@ def pick_and_place_instruction(scene: SceneGraph, rng: random.Random, query: str
                 want = {"action": "pick_and_place", "targets": [a.id, b.id], "relation": rel}
                 if _run(" ".join(steps), scene) != want:
                     continue
-                verb = PP_VERBS[rng.randrange(len(PP_VERBS))]
+                verbs = PP_VERBS + PP_VARIETY if variety else PP_VERBS
+                verb = verbs[rng.randrange(len(verbs))]
                 if "{a}" in verb:
                     pre, post = verb.split("{a}")
                     toks = Expr.words(pre) + ra.toks + Expr.words(post)

@@ -63,13 +63,14 @@ def test_variety_phrasings_are_tagged_consistently_and_leave_the_default_alone(s
     without ``variety`` the generators give exactly what they gave before (the robot trials' instructions)."""
     from nsman.models.lit_parser import example_of
 
-    texts, programs = [], []
+    texts, programs, trial_texts = [], [], []
     for scene in scenes:
         for seed in range(4):
             for query in ("simple", "complex"):
                 for make in (ins.pick_and_place_instruction, ins.sort_instruction):
                     a, b = make(scene, random.Random(seed), query), make(scene, random.Random(seed), query)
                     assert (a is None) == (b is None) and (a is None or a.record == b.record)  # deterministic
+                    trial_texts += [] if a is None else [a.text.lower()]
                     i = make(scene, random.Random(seed), query, variety=True)
                     if i is None:
                         continue
@@ -85,3 +86,9 @@ def test_variety_phrasings_are_tagged_consistently_and_leave_the_default_alone(s
     assert any(" or sort" in p for p in programs) and any("relate[" in p and p.endswith("sort") for p in programs)
     assert any(t.endswith(("container.", "box.", "bin.", "basket.")) for t in texts)
     assert any(t.startswith(ins.SORT_PLURAL) for t in texts)
+    # placing verbs beyond the trials' ("bring the ...", "take the X and put it ..."), in the training pairs only
+    def new_frame(t: str) -> bool:
+        return t.startswith(("bring ", "drop ", "take ", "grab ")) or " and set it " in t or " and place it " in t
+
+    assert {v.split()[0] for v in ins.PP_VARIETY} == {"bring", "drop", "take", "grab", "pick"}
+    assert sum(map(new_frame, texts)) >= 5 and not any(map(new_frame, trial_texts))
