@@ -17,3 +17,4 @@ prior_weight: 2.0          # beam search: reorder by log p + weight x the progra
 prior_k: 20                # the prior's nearest training examples (MiniLM sentence cosine, concept phrases as one word per tag)
 prior_temperature: 0.05    # softmax temperature of their votes
 prior_candidates: 4        # programs of the nearest examples (with the query's phrases) scored into the beam by the seq2seq (0: none)
+prior_gate: 0.99           # ... unless its best program is at least this probable: left as decoded, no embedding (1: never)

@@ -18,6 +18,7 @@ task:
   n_best: 4                 # beam width; the full pipeline answers with the first program that executes (as task=vqa)
   prior_weight: null         # the program prior's weight in the beam (null: the parser checkpoint's, 2; 0: off)
   prior_candidates: null     # programs of the nearest training examples added to the beam, scored by the seq2seq (null: the checkpoint's; 0: none)
+  prior_gate: null           # a beam whose best program is at least this probable is left as decoded (null: the checkpoint's; 1: never)
   gt_guided: false          # GT perception with the most probable program (as task=vqa's GT row); true: execution-guided
   n_scenes: 5               # scenes per instruction: the first (sorted ids) where the reference program executes
   full_pipeline: true       # false: GT perception only (no grounders / feature cache needed)

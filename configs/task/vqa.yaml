@@ -19,6 +19,7 @@ task:
   n_best: 4                 # >1: beam search of this width; the first program that executes without a Failure answers
   prior_weight: null         # the program prior's weight in the beam (null: the parser checkpoint's, 2; 0: off)
   prior_candidates: null     # programs of the nearest training examples added to the beam, scored by the seq2seq (null: the checkpoint's; 0: none)
+  prior_gate: null           # a beam whose best program is at least this probable is left as decoded (null: the checkpoint's; 1: never)
   gt_tags_ablation: false   # also the "GT perception + GT tags" row on val (always on gen_test)
   n_questions: null         # evaluate the first N questions only (null: all)
   num_threads: 1

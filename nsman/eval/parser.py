@@ -93,19 +93,22 @@ def make_parser(cfg: DictConfig, trained):
     """The language parser: the ``parser`` config group when chosen (``parser=llm``: a ``_target_`` config,
     :class:`nsman.models.llm_parser.LLMParser`), else ``trained()`` (the trained tagger + seq2seq from
     ``task.tagger_ckpt`` / ``task.parser_ckpt``, whose files are checked only then), decoding with
-    ``task.prior_weight`` / ``task.prior_candidates`` when set (null: the checkpoint's)."""
+    ``task.prior_weight`` / ``task.prior_candidates`` / ``task.prior_gate`` when set (null: the checkpoint's)."""
     spec = cfg.get("parser")
     if not spec:
         parser = trained()
         task = cfg.get("task") or {}
-        weight, candidates = task.get("prior_weight"), task.get("prior_candidates")
-        for key, v in (("prior_weight", weight), ("prior_candidates", candidates)):
-            if v is not None and float(v) < 0:  # 0: no program prior / no retrieved candidates
+        weight, candidates, gate = task.get("prior_weight"), task.get("prior_candidates"), task.get("prior_gate")
+        for key, v, ok, want in (("prior_weight", weight, lambda x: x >= 0, ">= 0 (0: off)"),
+                                 ("prior_candidates", candidates, lambda x: x >= 0, ">= 0 (0: off)"),
+                                 ("prior_gate", gate, lambda x: 0 < x <= 1, "in (0, 1] (1: always consulted)")):
+            if v is not None and not ok(float(v)):
                 from nsman.checkpoint import ConfigError
 
-                raise ConfigError(f"task.{key} must be >= 0 (0: off), got {v}")
-        if weight is not None or candidates is not None:  # this evaluation's settings (null: the checkpoint's)
-            parser.set_prior(None if weight is None else float(weight), None if candidates is None else int(candidates))
+                raise ConfigError(f"task.{key} must be {want}, got {v}")
+        if weight is not None or candidates is not None or gate is not None:  # this evaluation's (null: the checkpoint's)
+            parser.set_prior(None if weight is None else float(weight), None if candidates is None else int(candidates),
+                             None if gate is None else float(gate))
         return parser
     from hydra.utils import instantiate
 

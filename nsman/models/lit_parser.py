@@ -20,6 +20,7 @@ run config (``module.in_vocab``), so the checkpoint rebuilds the module alone.
 
 from __future__ import annotations
 
+import math
 import random
 from dataclasses import dataclass
 
@@ -37,6 +38,7 @@ from nsman.models.components.seq2seq import END, PAD, SPECIALS, START, UNK, Seq2
 from nsman.models.components.tags import CONCEPT_TAGS, Abstracted, abstract
 
 PRIOR_CANDIDATES = 4  # the nearest examples' programs scored into the beam (a checkpoint without the setting: this)
+PRIOR_GATE = 0.99  # a beam whose best program is at least this probable is left as decoded (idem)
 
 
 @dataclass(frozen=True)
@@ -93,6 +95,7 @@ class LitParser(NSManModule):
         prior_k: int = 20,
         prior_temperature: float = 0.05,
         prior_candidates: int = PRIOR_CANDIDATES,
+        prior_gate: float = PRIOR_GATE,
     ):
         super().__init__()
         self.save_hyperparameters()
@@ -325,12 +328,16 @@ class LitParser(NSManModule):
         """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable). With
         ``k`` and ``prior_candidates`` m > 0, the programs of the query's nearest training examples (at most
         m, :meth:`ExemplarPrior.programs`) join the beam first, scored by the seq2seq itself
-        (:meth:`_retrieved`), and the best ``k`` are kept."""
+        (:meth:`_retrieved`), and the best ``k`` are kept. A beam whose most probable program has a probability
+        above ``prior_gate`` (the decoder is sure; 1: never) is left as decoded, without embedding its query."""
         prior = self.prior
         if prior is None:
             return beams
-        m = int(self.hparams.get("prior_candidates", PRIOR_CANDIDATES) or 0) if k else 0  # older checkpoints: the default
-        live = [i for i, b in enumerate(beams) if m > 0 or (len(b) > 1 and prior.distinguishes([p.tokens for p in b]))]
+        h = self.hparams
+        m = int(h.get("prior_candidates", PRIOR_CANDIDATES) or 0) if k else 0  # older checkpoints: the defaults
+        sure = math.log(float(h.get("prior_gate", PRIOR_GATE)))
+        live = [i for i, b in enumerate(beams) if b and b[0].score <= sure
+                and (m > 0 or (len(b) > 1 and prior.distinguishes([p.tokens for p in b])))]
         if not live:
             return beams
         near = prior.neighbours([queries[i].tokens for i in live])

@@ -124,19 +124,23 @@ class Parser:
             tagger.use_tag_cache(tagger_ckpt)
         return cls(tagger, load_module(parser_ckpt))
 
-    def set_prior(self, weight: float | None = None, candidates: int | None = None) -> None:
-        """Decode the beam with this weight of the program prior (0: off) and this many retrieved candidates
-        (the programs of the query's nearest training examples, scored by the seq2seq; 0: none; docs/parser.md
-        "Program prior"), instead of the checkpoint's ``prior_weight`` / ``prior_candidates`` (None: keep it)."""
+    def set_prior(self, weight: float | None = None, candidates: int | None = None, gate: float | None = None) -> None:
+        """Decode the beam with this weight of the program prior (0: off), this many retrieved candidates (the
+        programs of the query's nearest training examples, scored by the seq2seq; 0: none) and this gate (a beam
+        whose best program is at least this probable is left as decoded; 1: none is), instead of the
+        checkpoint's ``prior_weight`` / ``prior_candidates`` / ``prior_gate`` (None: keep it; docs/parser.md
+        "Program prior")."""
         lit = getattr(self.parser, "parser", self.parser)  # a REINFORCE / parser_manip checkpoint wraps its LitParser
         if not hasattr(lit, "prior") or (weight is not None and float(weight) < 0) \
-                or (candidates is not None and int(candidates) < 0):
-            raise ValueError(f"prior_weight={weight}, prior_candidates={candidates}: {type(lit).__name__} has no "
-                             "program prior, or a setting is negative")
+                or (candidates is not None and int(candidates) < 0) or (gate is not None and not 0 < float(gate) <= 1):
+            raise ValueError(f"prior_weight={weight}, prior_candidates={candidates}, prior_gate={gate}: "
+                             f"{type(lit).__name__} has no program prior, or a setting is out of range")
         if weight is not None:
             lit.hparams.prior_weight = float(weight)
         if candidates is not None:
             lit.hparams.prior_candidates = int(candidates)
+        if gate is not None:
+            lit.hparams.prior_gate = float(gate)
 
     def known_words(self) -> frozenset[str]:
         """Words the parser has met: its input vocabulary and the training concept words."""

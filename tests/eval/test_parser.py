@@ -1,6 +1,6 @@
 """``nsman.eval.parser.make_parser``: the evaluations' parser, with ``task.prior_weight`` overriding the
-checkpoint's program-prior weight and ``task.prior_candidates`` its retrieved candidates (docs/parser.md
-"Program prior")."""
+checkpoint's program-prior weight, ``task.prior_candidates`` its retrieved candidates and ``task.prior_gate``
+its gate (docs/parser.md "Program prior")."""
 
 import pytest
 from omegaconf import OmegaConf
@@ -40,6 +40,14 @@ def test_task_prior_candidates_overrides_the_checkpoint_and_null_keeps_it():
     assert got.parser.hparams.prior_candidates == 0 and got.parser.hparams.prior_weight == 2.0
     with pytest.raises(ConfigError, match="task.prior_candidates must be >= 0"):
         make_parser(OmegaConf.create({"task": {"prior_candidates": -2}}), _parser)
+
+
+def test_task_prior_gate_overrides_the_checkpoint_and_must_be_a_probability():
+    assert make_parser(OmegaConf.create({"task": {"prior_gate": None}}), _parser).parser.hparams.prior_gate == 0.99
+    assert make_parser(OmegaConf.create({"task": {"prior_gate": 1}}), _parser).parser.hparams.prior_gate == 1.0
+    for bad in (0, 1.5):
+        with pytest.raises(ConfigError, match="task.prior_gate must be in"):
+            make_parser(OmegaConf.create({"task": {"prior_gate": bad}}), _parser)
 
 
 def test_a_wrapped_parser_is_reached_and_a_parser_without_a_prior_is_an_error():

@@ -158,3 +158,29 @@ def test_retrieved_candidates_join_the_beam_scored_by_the_seq2seq(tiny_dataset):
             want = float(lp[0]) + 2.0 * prior.score(near, [p.tokens])[0]
             assert math.isclose(p.score, want, rel_tol=1e-5, abs_tol=1e-3)
     assert added > 0  # an untrained decoder's beam lacks some of the examples' programs
+
+
+def test_a_beam_the_decoder_is_sure_of_is_left_as_decoded_without_embedding(monkeypatch):
+    from nsman.models.lit_parser import ParsedAbstract
+
+    lit = LitParser(in_vocab=list(SPECIALS) + list(CONCEPT_TAGS), hidden=16, embed=8, prior_candidates=0)
+    lit.hparams.exemplars = EXAMPLES
+    q = abstract(["how", "many", "red", "metal", "things", "?"], ["O", "O", "B-COL", "B-MAT", "O", "O"])
+    count = ["scene", "filter_color[COL]", "filter_material[MAT]", "count"]
+    sort = count[:-1] + ["sort"]
+
+    def beam(best: float):
+        return [ParsedAbstract(sort, [], None, score=best), ParsedAbstract(count, [], None, score=best - 5.0)]
+
+    embedded = []
+    real = ExemplarPrior._embed
+    monkeypatch.setattr(ExemplarPrior, "_embed", lambda self, t: embedded.append(len(t)) or real(self, t))
+    sure = beam(math.log(0.995))  # above the default gate (0.99): as decoded, nothing embedded
+    assert lit._reorder([q], [list(sure)], 4) == [sure] and embedded == []
+    unsure = beam(math.log(0.9))
+    (got,) = lit._reorder([q], [list(unsure)], 4)
+    assert embedded and [p.score for p in got] == sorted((p.score for p in got), reverse=True)
+    assert got[0].score != math.log(0.9)  # the prior was added
+    lit.hparams.prior_gate = 1.0  # 1: every beam is consulted
+    (again,) = lit._reorder([q], [beam(math.log(0.995))], 4)
+    assert again[0].score != math.log(0.995)
