@@ -81,6 +81,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--ckpt-dir", default=None, help="tagger.ckpt + grounders.ckpt (default checkpoints/<data>)")
     ap.add_argument("--parser-ckpt", default=None, help="default <ckpt-dir>/reinforce.ckpt")
     ap.add_argument("--n-best", type=int, default=None, help="beam width (default: configs/task/vqa.yaml, as eval)")
+    ap.add_argument("--prior-gate", type=float, default=None,
+                    help="the program prior's gate (default: the checkpoint's; 1: every beam consulted)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
@@ -105,6 +107,8 @@ def main(argv: list[str]) -> int:
     n_best = args.n_best or eval_beam()
     try:
         model, enc_cfg, _ = load_model(ck, n_best=n_best, parser=parser_ckpt)
+        if args.prior_gate is not None:
+            model.parser.set_prior(gate=args.prior_gate)
         meta = load_meta(root)
         records = load_questions(root, args.split)
     except (MissingInput, ValueError) as e:

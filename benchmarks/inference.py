@@ -49,6 +49,8 @@ def main(argv: list[str]) -> int:
     ap.add_argument("--ckpt-dir", default=None, help="default checkpoints/<data>")
     ap.add_argument("--tagger-ckpt", default=None)
     ap.add_argument("--parser-ckpt", default=None)
+    ap.add_argument("--prior-gate", type=float, default=None,
+                    help="the program prior's gate (default: the checkpoint's; 1: every beam consulted)")
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
 
@@ -66,6 +68,12 @@ def main(argv: list[str]) -> int:
         print(f"error: {e}")
         return 2
     parser = Parser.from_checkpoints(tagger_ckpt, parser_ckpt)
+    if args.prior_gate is not None:
+        try:
+            parser.set_prior(gate=args.prior_gate)
+        except ValueError as e:
+            print(f"error: --prior-gate: {e}")
+            return 2
     models = []
     if args.backend in ("both", "symbolic"):
         scenes = load_scenes(root, args.split, {r["scene_id"] for r in records})
