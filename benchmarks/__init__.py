@@ -11,4 +11,5 @@ BENCHMARKS: dict[str, str] = {  # module benchmarks.<name> -> what it measures
     "features": "visual encoders: crops per second, fp32 and bf16",
     "inference": "parse + execute: queries per second and p50/p95 latency",
     "end_to_end": "new scene from RGB-D + NSMAN.answer (neural, beam): ms per scene + query, queries/s",
+    "prior": "the program prior's settings, one query at a time: parse ms p50 / p95 / mean, beams consulted",
 }

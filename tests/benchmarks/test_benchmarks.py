@@ -69,3 +69,25 @@ def test_end_to_end_benchmark():
     assert "2 mini/val scenes perceived from RGB-D" in r.stdout and "beam 4, NeuralBackend" in r.stdout
     assert "| scene + 1 query | 2 |" in r.stdout and "| scene + 2 queries | 4 |" in r.stdout
     assert "where the time goes:" in r.stdout and "segmentation" in r.stdout and "execute" in r.stdout
+
+
+def test_prior_benchmark_missing_checkpoint(tmp_path):
+    r = _run("prior", "--ckpt-dir", str(tmp_path), "--n", "2")
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "error:" in r.stdout and "tagger.ckpt does not exist" in r.stdout
+
+
+def test_prior_benchmark():
+    """Times the program prior's settings on mini val with the demo checkpoints; skipped without them."""
+    need = [ROOT / "checkpoints" / "mini" / f"{s}.ckpt" for s in ("tagger", "reinforce")]
+    need += [ROOT / "data" / "mini" / "questions" / "val.jsonl"]
+    missing = [str(p.relative_to(ROOT)) for p in need if not p.is_file()]
+    if missing:
+        pytest.skip(f"needs the mini demo data and checkpoints (make demo); missing {', '.join(missing)}")
+    r = _run("prior", "--n", "3")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "3 mini/val questions one at a time" in r.stdout
+    rows = {line.split("|")[1].strip(): line for line in r.stdout.splitlines() if line.startswith("| ") and "ms" not in line}
+    assert set(rows) == {"no prior", "prior", "prior + candidates", "prior + candidates + gate"}
+    assert rows["no prior"].rstrip().endswith("| 0 / 3 |")  # no prior: nothing embedded
+    assert rows["prior + candidates"].rstrip().endswith("| 3 / 3 |")  # gate 1 with candidates: every beam
