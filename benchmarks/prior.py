@@ -81,7 +81,7 @@ def main(argv: list[str]) -> int:
             return real(query_tokens)
         return neighbours
 
-    for name, s in SETTINGS.items():  # warm-up
+    for s in SETTINGS.values():  # warm-up
         parser.set_prior(**s)
         parser.parse_batch(texts[:4], n_best=args.n_best)
     lat: dict[str, list[float]] = {k: [] for k in SETTINGS}
