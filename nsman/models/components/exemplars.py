@@ -13,8 +13,10 @@ new query, the ``k`` examples nearest in the text model's sentence space (cosine
 one that embeds the concept words) vote with softmax weights (``temperature``) on how many times each
 primitive occurs (counts capped at ``cap``), and a candidate program's log-prior is the sum over
 primitives of ``log(eps + (1 - 2 eps) * agreement)``. :meth:`nsman.models.lit_parser.LitParser.parse_abstract_nbest` reorders the beam by
-``log p(program | query) + weight * log-prior``. No phrasing is special-cased: the prior knows only the
-training examples and the sentence encoder.
+``log p(program | query) + weight * log-prior``, after adding to it the programs of the nearest examples whose
+query has the same phrases per tag (:meth:`ExemplarPrior.programs`; the seq2seq scores them), unless the decoder
+is sure of its best program (``prior_gate``). No phrasing is special-cased: the prior knows only the training
+examples and the sentence encoder.
 """
 
 from __future__ import annotations
@@ -140,10 +142,6 @@ class ExemplarPrior:
         top = torch.topk(cos, min(self.k, cos.shape[1]), dim=1)
         w = torch.softmax((top.values - top.values[:, :1]) / self.temperature, dim=1)
         return [Neighbours(w[b], top.indices[b], cos[b], self._tag_counts(t)) for b, t in enumerate(query_tokens)]
-
-    def agreement(self, query_tokens: Sequence[Sequence[str]]) -> list[tuple[torch.Tensor, torch.Tensor]]:
-        """Per query: (weights [k], the neighbours' step counts [k, P])."""
-        return [(n.weights, self.counts[n.indices]) for n in self.neighbours(query_tokens)]
 
     def distinguishes(self, candidates: Sequence[Sequence[str]]) -> bool:
         """Whether the prior can tell the candidate programs apart: their capped step counts differ (a beam
