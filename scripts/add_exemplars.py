@@ -24,8 +24,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from nsman.checkpoint import CONFIG_KEY, read_checkpoint  # noqa: E402
-from nsman.models.components.exemplars import extend_exemplars  # noqa: E402
-from nsman.models.lit_parser import example_of  # noqa: E402
+from nsman.models.lit_parser import exemplars_of  # noqa: E402
 
 
 def records_of(dm_cfg: dict, dataset: str) -> list[dict]:
@@ -36,11 +35,6 @@ def records_of(dm_cfg: dict, dataset: str) -> list[dict]:
     dm = instantiate(OmegaConf.create({**dm_cfg, "dataset_dir": dataset}))
     dm.setup("fit")
     return list(dm.train_records)
-
-
-def exemplars_of(records: list[dict], have: list | None = None) -> list[list[str]]:
-    """As :meth:`nsman.models.lit_parser.LitParser.add_exemplars`: the examples, in order, once each."""
-    return extend_exemplars(have, ((example_of(r).query.tokens, r["program_abstract"]) for r in records))
 
 
 def _parser_cfg(cfg: dict) -> dict:

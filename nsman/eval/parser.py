@@ -99,16 +99,14 @@ def make_parser(cfg: DictConfig, trained):
         parser = trained()
         task = cfg.get("task") or {}
         weight, candidates, gate = task.get("prior_weight"), task.get("prior_candidates"), task.get("prior_gate")
-        for key, v, ok, want in (("prior_weight", weight, lambda x: x >= 0, ">= 0 (0: off)"),
-                                 ("prior_candidates", candidates, lambda x: x >= 0, ">= 0 (0: off)"),
-                                 ("prior_gate", gate, lambda x: 0 < x <= 1, "in (0, 1] (1: always consulted)")):
-            if v is not None and not ok(float(v)):
+        if weight is not None or candidates is not None or gate is not None:  # this evaluation's (null: the checkpoint's)
+            try:
+                parser.set_prior(None if weight is None else float(weight), None if candidates is None else int(candidates),
+                                 None if gate is None else float(gate))
+            except ValueError as e:  # a setting out of range, named
                 from nsman.checkpoint import ConfigError
 
-                raise ConfigError(f"task.{key} must be {want}, got {v}")
-        if weight is not None or candidates is not None or gate is not None:  # this evaluation's (null: the checkpoint's)
-            parser.set_prior(None if weight is None else float(weight), None if candidates is None else int(candidates),
-                             None if gate is None else float(gate))
+                raise ConfigError(f"task.{e}") from None
         return parser
     from hydra.utils import instantiate
 

@@ -58,6 +58,12 @@ def example_of(record: dict) -> Example:
     return Example(q, tuple(record["program_abstract"]), gold)
 
 
+def exemplars_of(records: list[dict], have: list | None = None) -> list[list[str]]:
+    """``have`` (stored examples of the program prior) followed by those of the supervised ``records`` (their
+    abstract query and program; :func:`~nsman.models.components.exemplars.extend_exemplars`), each once."""
+    return extend_exemplars(have, ((example_of(r).query.tokens, r["program_abstract"]) for r in records))
+
+
 @dataclass
 class ParsedAbstract:
     """The parser's output for one abstract query: primitive tokens, bindings, or why binding failed."""
@@ -102,6 +108,7 @@ class LitParser(NSManModule):
         if num_threads:
             torch.set_num_threads(num_threads)
         self.out_vocab = Vocab(program_vocabulary())
+        self._token_of = {t.split("[", 1)[0]: t for t in self.out_vocab.tokens}  # step name -> output token
         self.eval_splits = tuple(eval_splits)
         self.acc = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
         self.acc_prim = nn.ModuleDict({s: MeanMetric() for s in self.eval_splits})
@@ -140,7 +147,7 @@ class LitParser(NSManModule):
         prior (:class:`~nsman.models.components.exemplars.ExemplarPrior`); ``hparams.exemplars`` follows.
         Returns how many were added (an example already there is not added twice)."""
         before = self.hparams.get("exemplars") or []
-        have = extend_exemplars(before, ((example_of(r).query.tokens, r["program_abstract"]) for r in records))
+        have = exemplars_of(records, before)
         added = len(have) - len(before)
         self.hparams.exemplars = have
         self._prior = None
@@ -299,7 +306,8 @@ class LitParser(NSManModule):
             chunk = queries[i:i + batch_size]
             src, lengths = self._src(chunk)
             rep = [q for q in chunk for _ in range(k)]
-            c = self.constraint(rep, [a for a in self.answer_sets(chunk) for _ in range(k)])
+            answers = self.answer_sets(chunk)
+            c = self.constraint(rep, [a for a in answers for _ in range(k)])
             ids, scores, alpha = self.net.beam(src, lengths, k, self.hparams.max_len, c)
             ids, scores, alpha = ids.cpu().tolist(), scores.cpu(), alpha.cpu().numpy()
             beams: list[list[ParsedAbstract]] = []
@@ -312,7 +320,7 @@ class LitParser(NSManModule):
                         seen.add(tuple(p.tokens))
                         uniq.append(p)
                 beams.append(uniq)
-            out.extend(self._reorder(chunk, beams, k))
+            out.extend(self._reorder(chunk, beams, k, answers))
         return out
 
     def _parsed(self, q: Abstracted, ids: list[int], alpha: np.ndarray, score: float | None = None) -> ParsedAbstract:
@@ -323,12 +331,13 @@ class LitParser(NSManModule):
         except BindingError as e:
             return ParsedAbstract(toks, [], att, str(e), score=score)
 
-    def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]], k: int | None = None
-                 ) -> list[list[ParsedAbstract]]:
+    def _reorder(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]], k: int | None = None,
+                 answers: list[frozenset | None] | None = None) -> list[list[ParsedAbstract]]:
         """Each beam sorted by its log-probability plus ``prior_weight`` x the program prior (stable). With
         ``k`` and ``prior_candidates`` m > 0, the programs of the query's nearest training examples (at most
         m, :meth:`ExemplarPrior.programs`) join the beam first, scored by the seq2seq itself
-        (:meth:`_retrieved`), and the best ``k`` are kept. A beam whose most probable program has a probability
+        (:meth:`_retrieved`; ``answers``: the queries' :meth:`answer_sets`, computed when not given), and the best
+        ``k`` are kept. A beam whose most probable program has a probability
         above ``prior_gate`` (the decoder is sure; 1: never) is left as decoded, without embedding its query."""
         prior = self.prior
         if prior is None:
@@ -342,8 +351,8 @@ class LitParser(NSManModule):
             return beams
         near = prior.neighbours([queries[i].tokens for i in live])
         if m > 0:
-            self._retrieved(queries, beams, dict(zip(live, (prior.programs(nb, m) for nb in near))))
-        w = float(self.hparams.prior_weight)
+            self._retrieved(queries, beams, dict(zip(live, (prior.programs(nb, m) for nb in near))), answers)
+        w = float(h.prior_weight)
         for i, nb in zip(live, near):
             for p, lp in zip(beams[i], prior.score(nb, [p.tokens for p in beams[i]])):
                 p.score = p.score + w * lp
@@ -351,17 +360,16 @@ class LitParser(NSManModule):
         return beams
 
     def _retrieved(self, queries: list[Abstracted], beams: list[list[ParsedAbstract]],
-                   programs: dict[int, list[list[str]]]) -> None:
+                   programs: dict[int, list[list[str]]], answers: list[frozenset | None] | None = None) -> None:
         """Append to ``beams[i]`` each step sequence of ``programs[i]`` it lacks, as the seq2seq scores it
         under teacher forcing with the decoding grammar (log-probability and attention, as the beam would
         give it; bound by the same binder): a program the grammar or the answer-type head rules out for
         the query is not added."""
-        slot = {t.split("[", 1)[0]: t for t in self.out_vocab.tokens}
         rows: list[tuple[int, list[str]]] = []
         for i, progs in programs.items():
             have = {tuple(p.tokens) for p in beams[i]}
             for steps in progs:
-                toks = [slot.get(n) for n in steps]
+                toks = [self._token_of.get(n) for n in steps]
                 if None in toks or tuple(toks) in have:
                     continue
                 have.add(tuple(toks))  # type: ignore[arg-type]
@@ -373,14 +381,8 @@ class LitParser(NSManModule):
         ids = torch.full((len(seqs), max(map(len, seqs))), PAD, dtype=torch.long)
         for b, r in enumerate(seqs):
             ids[b, : len(r)] = torch.tensor(r)
-        allowed = None
-        c = self.constraint(qs)
-        if c is not None:
-            masks = []
-            for t in range(ids.shape[1]):
-                masks.append(c.mask())
-                c.advance(ids[:, t].tolist())
-            allowed = torch.stack(masks, 1)
+        c = self.constraint(qs, None if answers is None else [answers[i] for i, _ in rows])
+        allowed = None if c is None else c.masks_along(ids)
         src, lengths = self._src(qs)
         total, alpha = self.net.score(src, lengths, ids.to(self.device), None if allowed is None else allowed.to(self.device))
         alpha = alpha.cpu().numpy()

@@ -33,6 +33,13 @@ from nsman.models.components.tags import Abstracted, TagError, abstract
 from nsman.models.components.text_models import embed_phrases
 from nsman.questions.text import pluralise
 
+# the program prior's decoding settings (Parser.set_prior, task.prior_*): the valid values, and how to say them
+PRIOR_SETTINGS = {
+    "prior_weight": (lambda x: x >= 0, ">= 0 (0: off)"),
+    "prior_candidates": (lambda x: x >= 0, ">= 0 (0: off)"),
+    "prior_gate": (lambda x: 0 < x <= 1, "in (0, 1] (1: always consulted)"),
+}
+
 
 @dataclass
 class ParseResult:
@@ -130,11 +137,14 @@ class Parser:
         whose best program is at least this probable is left as decoded; 1: none is), instead of the
         checkpoint's ``prior_weight`` / ``prior_candidates`` / ``prior_gate`` (None: keep it; docs/parser.md
         "Program prior")."""
+        settings = {"prior_weight": weight, "prior_candidates": candidates, "prior_gate": gate}
+        for key, v in settings.items():
+            ok, want = PRIOR_SETTINGS[key]
+            if v is not None and not ok(float(v)):
+                raise ValueError(f"{key} must be {want}, got {v}")
         lit = getattr(self.parser, "parser", self.parser)  # a REINFORCE / parser_manip checkpoint wraps its LitParser
-        if not hasattr(lit, "prior") or (weight is not None and float(weight) < 0) \
-                or (candidates is not None and int(candidates) < 0) or (gate is not None and not 0 < float(gate) <= 1):
-            raise ValueError(f"prior_weight={weight}, prior_candidates={candidates}, prior_gate={gate}: "
-                             f"{type(lit).__name__} has no program prior, or a setting is out of range")
+        if not hasattr(lit, "prior"):
+            raise ValueError(f"{' / '.join(settings)}: {type(lit).__name__} has no program prior")
         if weight is not None:
             lit.hparams.prior_weight = float(weight)
         if candidates is not None:

@@ -271,6 +271,15 @@ class DecodeConstraint:
         self.answers = [self.answers[r] for r in rows]
         self.done = [self.done[r] for r in rows]
 
+    def masks_along(self, ids: torch.Tensor) -> torch.Tensor:
+        """[B, T, V] bool: the tokens allowed at each step of the given sequences (``ids`` [B, T], PAD after
+        <END>), consuming them (a token the grammar forbids is consumed all the same)."""
+        rows = []
+        for t in range(ids.shape[1]):
+            rows.append(self.mask())
+            self.advance(ids[:, t].tolist())
+        return torch.stack(rows, 1).to(ids.device)
+
     def advance(self, ids) -> None:
         """Consume one chosen token id per sequence."""
         for b, i in enumerate(ids):
@@ -290,16 +299,7 @@ def gold_masks(out_tokens: list[str], queries: list[Abstracted], targets: torch.
     A gold token the grammar would forbid (it cannot happen on the engine's data) is allowed, so the
     loss never sees an impossible target.
     """
-    c = DecodeConstraint(out_tokens, queries, max_depth)
-    pad = out_tokens.index(PAD_TOKEN)
-    rows = []
-    tl = targets.tolist()
-    for t in range(targets.shape[1]):
-        m = c.mask()
-        for b in range(len(queries)):
-            g = tl[b][t]
-            if g != pad:
-                m[b, g] = True
-        rows.append(m)
-        c.advance([g if g != pad else c.end for g in (tl[b][t] for b in range(len(queries)))])
-    return torch.stack(rows, 1).to(targets.device)
+    masks = DecodeConstraint(out_tokens, queries, max_depth).masks_along(targets)
+    b, t = (targets != out_tokens.index(PAD_TOKEN)).nonzero(as_tuple=True)
+    masks[b, t, targets[b, t]] = True
+    return masks
