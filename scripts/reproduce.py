@@ -242,30 +242,56 @@ def run_logged(cmd: list[str], log: Path) -> float:
     return seconds
 
 
+DETECTIONS = ("efficientnet_lite0", "depth")  # the detections NS-VQA's and NS-MAN's SynHOTS stages train on
+SPLITS = ("train", "val", "gen_test")
+
+
+def ensure_dataset(data: str, logs: Path, features: tuple[str, str] | None = None, splits: tuple[str, ...] = SPLITS) -> None:
+    """Generate ``data/<data>`` when a question file of ``splits`` is missing, and extract the ``features`` =
+    (encoder, segmentation) caches of ``splits`` that are missing, each with the command a user runs
+    (``python scripts/generate_data.py`` / ``scripts/extract_features.py``), logged under ``logs/``. What
+    exists is never made again (an incomplete dataset is reported by its loaders, naming the file)."""
+    from nsman.data.features import feature_cache_path
+
+    dataset = ROOT / "data" / data
+    if not all((dataset / "questions" / f"{s}.jsonl").is_file() for s in splits):
+        print(f"{rel(dataset)}: not generated yet; generating it (configs/data/{data}.yaml)", flush=True)
+        run_logged(["scripts/generate_data.py", f"data={data}"], logs / f"generate_{data}.log")
+    if features:
+        encoder, segmentation = features
+        missing = [s for s in splits if not feature_cache_path(dataset, encoder, segmentation, s).is_file()]
+        if missing:
+            run_logged(["scripts/extract_features.py", f"data={data}", f"encoder={encoder}", f"segmentation={segmentation}",
+                        f"splits=[{','.join(missing)}]", "progress=false"], logs / f"features_{data}_{encoder}-{segmentation}.log")
+
+
 def ensure_checkpoints(stages: list[str], data: str, retrain: bool | set[str], times: dict, logs: Path) -> None:
     """Train the missing checkpoints of ``stages`` (``retrain``: True for all, or a set of stage names),
-    logging each run to ``logs/``."""
+    logging each run to ``logs/``; the detections they train on (:data:`DETECTIONS`) are extracted first
+    when missing."""
     ckpt_dir = ROOT / "checkpoints" / data
-    for stage in [s for s in stages if s not in NSMAN]:
+    todo = [s for s in stages if s not in NSMAN
+            and (not (ckpt_dir / f"{s}.ckpt").is_file() or retrain is True or s in retrain)]
+    nsman = any(s in NSMAN for s in stages) and (retrain is True or "nsman" in retrain
+                                                 or not all((ckpt_dir / f"{s}.ckpt").is_file() for s in NSMAN))
+    if todo or nsman:
+        ensure_dataset(data, logs, DETECTIONS)
+    for stage in todo:
         ckpt = ckpt_dir / f"{stage}.ckpt"
-        if ckpt.is_file() and not (retrain is True or stage in retrain):
-            continue
         wall = run_logged(["train.py", f"stage={stage}", f"data={data}", "callbacks.progress=null"],
                           logs / f"{stage}_{data}.log")
         times[stage] = {"wall_seconds": round(wall, 1), "checkpoint": str(ckpt.relative_to(ROOT)),
                         "mtime": ckpt.stat().st_mtime, "command": f"python train.py stage={stage} data={data}"}
-    if any(s in NSMAN for s in stages):
-        missing = [s for s in NSMAN if not (ckpt_dir / f"{s}.ckpt").is_file()]
-        if missing or retrain is True or "nsman" in retrain:
-            from nsman.data.manip import pairs_path
+    if nsman:
+        from nsman.data.manip import pairs_path
 
-            if not pairs_path(ROOT / "data" / data, "train").is_file():  # the tagger learns from 100 of them
-                run_logged(["scripts/manip_pairs.py", f"data={data}"], logs / f"manip_pairs_{data}.log")
-            wall = run_logged(["train.py", "experiment=table2_nsman", f"data={data}", "callbacks.progress=null",
-                               *(["rerun=true"] if retrain is True or "nsman" in retrain else [])],
-                              logs / f"nsman_{data}.log")
-            times["nsman"] = {"wall_seconds": round(wall, 1), "checkpoint": str(ckpt_dir.relative_to(ROOT)),
-                              "command": f"python train.py experiment=table2_nsman data={data}"}
+        if not pairs_path(ROOT / "data" / data, "train").is_file():  # the tagger learns from 100 of them
+            run_logged(["scripts/manip_pairs.py", f"data={data}"], logs / f"manip_pairs_{data}.log")
+        wall = run_logged(["train.py", "experiment=table2_nsman", f"data={data}", "callbacks.progress=null",
+                           *(["rerun=true"] if retrain is True or "nsman" in retrain else [])],
+                          logs / f"nsman_{data}.log")
+        times["nsman"] = {"wall_seconds": round(wall, 1), "checkpoint": str(ckpt_dir.relative_to(ROOT)),
+                          "command": f"python train.py experiment=table2_nsman data={data}"}
 
 
 # ---------------------------------------------------------------------------------- evaluation
@@ -610,20 +636,10 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
     return "\n".join(lines) + "\n"
 
 
-def require_ref_questions(table: int, data: str, what: str, rest: str) -> None:
-    """The val / gen_test question files of ``data/<data>`` that the SynHOTS-REF columns read, else a MissingInput."""
-    for split in ("val", "gen_test"):
-        q = ROOT / "data" / data / "questions" / f"{split}.jsonl"
-        if not q.is_file():
-            raise MissingInput(f"table {table}: nothing computed: no {rel(q)}{' ' + what if what else ''} (generate "
-                               f"it: python scripts/generate_data.py data={data}); {rest}")
-
-
 def run_ref_table(table: int, args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
     notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table, args.get("clip_weights", ""))
     print_notes(f"Table {table}: not computable here (their cells read {NOT_COMPUTED}):", notes)
-    require_ref_questions(table, data, "for the SynHOTS-REF columns", "the other cells need the inputs above")
     models = {m for m in args.get("models", "").split(",") if m}
     stages = (list(NSVQA) if table == 7 and (not models or "nsvqa" in models) else [])
     stages += list(NSMAN) if not models or "nsman" in models else []
@@ -700,7 +716,6 @@ def run_grasp_table(args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
     notes = grasp_notes("")[:3]
     print_notes(f"Table 9: not computable here (their cells read {NOT_COMPUTED}):", notes)
-    require_ref_questions(9, data, "", "the OCID-VLG cells need the inputs above")
     models = [m for m in ("nsman", "nsvqa") if not args["models"] or m in args["models"].split(",")]
     stages = (list(NSMAN) if "nsman" in models else []) + (list(NSVQA) if "nsvqa" in models else [])
     train_missing(stages, args)
@@ -779,10 +794,13 @@ def run_hots_sim_table(args: dict) -> None:
             raise ConfigError(f"{k}={args[k]!r}: expected a {'positive' if k == 'epochs' else 'non-negative'} integer")
     if args["segmentation"] not in ("gt", "depth", "maskrcnn"):
         raise ConfigError(f"segmentation={args['segmentation']!r}: expected gt, depth or maskrcnn")
-    if not (ROOT / "data" / data / "questions" / "val.jsonl").is_file():
-        raise MissingInput(f"no dataset {rel(ROOT / 'data' / data)} (its questions/val.jsonl); generate it first: python scripts/generate_data.py data={data}")
+    ensure_dataset(data, out_dir / "logs", (args["encoder"], args["segmentation"]), ("train", "val"))
     ckpt_dir = Path(args["ckpt_dir"])
     ckpt_dir = ckpt_dir if ckpt_dir.is_absolute() else ROOT / ckpt_dir
+    source = ckpt_dir.name if ckpt_dir.parent == ROOT / "checkpoints" and ckpt_dir.name in data_presets() else None
+    if source and not all((ckpt_dir / f"{s}.ckpt").is_file() for s in NSMAN):  # the SynHOTS models, as Table 2 trains them
+        print(f"{rel(ckpt_dir)}: no SynHOTS {' / '.join(NSMAN)} checkpoints yet; training them on data={source}", flush=True)
+        train_missing(list(NSMAN), {**args, "data": source, "retrain": "false"})
     t0 = time.perf_counter()
     res = table3.run(ROOT, data, ckpt_dir, out_dir, run_logged, epochs=int(args["epochs"]), seed=int(args["seed"]),
                      encoder=args["encoder"], segmentation=args["segmentation"], n_questions=int(args["n_questions"]) if args["n_questions"] else None,
@@ -875,8 +893,10 @@ def write_table(out_dir: Path, table: int, data: str, md: str, payload: dict) ->
 
 
 def train_missing(stages: list[str], args: dict) -> dict:
-    """Train what ``stages`` lack (``retrain``), record the wall times in ``<out_dir>/train_seconds_<data>.json``."""
+    """Generate / extract what ``data/<data>`` lacks (:func:`ensure_dataset`), train what ``stages`` lack
+    (``retrain``), record the wall times in ``<out_dir>/train_seconds_<data>.json``."""
     data, out_dir = args["data"], out_dir_of(args)
+    ensure_dataset(data, out_dir / "logs")
     flag = args["retrain"].lower()
     retrain: bool | set[str] = True if flag in ("1", "true", "yes") else {s for s in flag.split(",") if s not in ("", "0", "false", "no")}
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -896,13 +916,6 @@ def run_vqa_table(table: int, args: dict) -> None:
     stages += [s for s in (HOLISTIC if table == 2 else ()) if not models or s in models]
     if not models or "nsman" in models:
         stages += list(NSMAN)
-    dataset = ROOT / "data" / data
-    if not (dataset / "meta.json").is_file():
-        raise MissingInput(f"no dataset {dataset}; generate it first: python scripts/generate_data.py data={data}")
-    detections = dataset / "features" / "efficientnet_lite0-depth" / "train.pt"
-    if not detections.is_file():
-        raise MissingInput(f"no {detections} (NS-VQA's and NS-MAN's detections); extract it first: python "
-                           f"scripts/extract_features.py data={data} encoder=efficientnet_lite0 segmentation=depth")
     times = train_missing(stages, args)
     rows = collect_rows(table, data, args["n_questions"], models, times)
     write_table(out_dir_of(args), table, data, markdown(table, data, rows),

@@ -135,10 +135,13 @@ def _ocid_root(tmp_path):
 def test_table9_names_what_is_missing(tmp_path, monkeypatch, capsys):
     _, err = _run_exit_2(["table=9", "ocid_vlg_root=/nowhere"], capsys)
     assert "ocid_vlg_root=/nowhere: no /nowhere/refer/novel-classes/train_expressions.json" in err
-    with monkeypatch.context() as m:  # data=mini (the default) without its dataset: the SynHOTS analogue's inputs
+    with monkeypatch.context() as m:  # data=mini (the default) without its dataset: the SynHOTS analogue generates it
         m.setattr(reproduce, "ROOT", tmp_path / "empty")
-        out, err = _run_exit_2(["table=9"], capsys)
-    assert "table 9: nothing computed: no data/mini/questions/val.jsonl" in err and "generate_data.py data=mini" in err
+        cmds = _record_commands(m)
+        with pytest.raises(_Stop):
+            reproduce.main(["table=9"])
+    assert cmds[0] == ["scripts/generate_data.py", "data=mini"] and cmds[-1][0] == "train.py"
+    out = capsys.readouterr().out
     assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out and "J@1 on OCID-VLG" in out
     _, err = _run_exit_2(["table=9", f"ocid_vlg_root={tmp_path}"], capsys)
     assert f"no {tmp_path}/refer/novel-classes/train_expressions.json" in err
@@ -146,15 +149,93 @@ def test_table9_names_what_is_missing(tmp_path, monkeypatch, capsys):
     assert "(3 train, 2 val, 1 test expressions, read by nsman.data.ocid_vlg)" in out and "no model" in out
 
 
+class _Stop(Exception):
+    """Raised by the recording run_logged at the first training run: what came before is the preparation."""
+
+
+def _record_commands(monkeypatch, stop_at: str = "train.py") -> list[list[str]]:
+    """Replace reproduce.run_logged by a recorder that makes the files each command would write (a question
+    file per split, an empty feature cache per split, the robot pairs) and stops at the first ``stop_at``."""
+    cmds: list[list[str]] = []
+
+    def fake(cmd, log):
+        cmds.append(list(cmd))
+        if cmd[0] == stop_at:
+            raise _Stop(" ".join(cmd))
+        opts = dict(a.split("=", 1) for a in cmd[1:] if "=" in a)
+        ds = reproduce.ROOT / "data" / opts["data"]
+        if cmd[0] == "scripts/generate_data.py":
+            for split in reproduce.SPLITS:
+                (ds / "questions").mkdir(parents=True, exist_ok=True)
+                (ds / "questions" / f"{split}.jsonl").write_text("")
+        elif cmd[0] == "scripts/extract_features.py":
+            for split in opts["splits"].strip("[]").split(","):
+                f = ds / "features" / f"{opts['encoder']}-{opts['segmentation']}" / f"{split}.pt"
+                f.parent.mkdir(parents=True, exist_ok=True)
+                f.write_bytes(b"")
+        elif cmd[0] == "scripts/manip_pairs.py":
+            (ds / "manip").mkdir(parents=True, exist_ok=True)
+            (ds / "manip" / "train.jsonl").write_text("")
+        return 0.0
+
+    monkeypatch.setattr(reproduce, "run_logged", fake)
+    return cmds
+
+
 @pytest.mark.parametrize("table", ["7", "8"])
-def test_tables_7_8_without_a_dataset_name_every_missing_input(table, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(reproduce, "ROOT", tmp_path)  # no data/, no checkpoints/
-    out, err = _run_exit_2([f"table={table}"], capsys)
-    assert f"table {table}: nothing computed: no data/mini/questions/val.jsonl" in err
-    assert "python scripts/generate_data.py data=mini" in err
+def test_tables_7_8_without_a_dataset_make_it_first(table, tmp_path, monkeypatch, capsys):
+    """On a fresh clone (no data/, no checkpoints/) a table generates the dataset, extracts the detections the
+    models train on, writes the robot pairs, then trains: each with the command a user would run."""
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    cmds = _record_commands(monkeypatch)
+    with pytest.raises(_Stop):
+        reproduce.main([f"table={table}", *(["models=nsman"] if table == "7" else [])])
+    assert cmds == [["scripts/generate_data.py", "data=mini"],
+                    ["scripts/extract_features.py", "data=mini", "encoder=efficientnet_lite0", "segmentation=depth",
+                     "splits=[train,val,gen_test]", "progress=false"],
+                    ["scripts/manip_pairs.py", "data=mini"],
+                    ["train.py", "experiment=table2_nsman", "data=mini", "callbacks.progress=null"]]
+    out = capsys.readouterr().out
     assert "set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp" in out
     assert ("gpt-4o" if table == "7" else "CLIP + SAM") in out
-    assert not (tmp_path / "outputs").exists()  # nothing computed, nothing written
+    assert "data/mini: not generated yet; generating it (configs/data/mini.yaml)" in out
+
+
+def test_what_exists_is_not_made_again(tmp_path, monkeypatch):
+    """A generated dataset with one feature cache missing: only that split is extracted, nothing generated."""
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    cmds = _record_commands(monkeypatch)
+    reproduce.ensure_dataset("mini", tmp_path / "logs", reproduce.DETECTIONS)
+    cmds.clear()
+    (tmp_path / "data" / "mini" / "features" / "efficientnet_lite0-depth" / "val.pt").unlink()
+    reproduce.ensure_dataset("mini", tmp_path / "logs", reproduce.DETECTIONS)
+    assert cmds == [["scripts/extract_features.py", "data=mini", "encoder=efficientnet_lite0", "segmentation=depth",
+                     "splits=[val]", "progress=false"]]
+    cmds.clear()
+    reproduce.ensure_dataset("mini", tmp_path / "logs")  # no features asked for: nothing to do
+    assert cmds == []
+
+
+def test_table3_on_a_fresh_clone_makes_its_inputs(tmp_path, monkeypatch, capsys):
+    """table=3 data=hots_sim from nothing: hots_sim generated and its GT-mask features extracted (fine-tune and test
+    splits), then the SynHOTS models of ckpt_dir=checkpoints/mini trained on data=mini as Table 2 trains them."""
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    cmds = _record_commands(monkeypatch)
+    with pytest.raises(_Stop):
+        reproduce.main(["table=3", "data=hots_sim"])
+    assert cmds == [["scripts/generate_data.py", "data=hots_sim"],
+                    ["scripts/extract_features.py", "data=hots_sim", "encoder=efficientnet_lite0", "segmentation=gt",
+                     "splits=[train,val]", "progress=false"],
+                    ["scripts/generate_data.py", "data=mini"],
+                    ["scripts/extract_features.py", "data=mini", "encoder=efficientnet_lite0", "segmentation=depth",
+                     "splits=[train,val,gen_test]", "progress=false"],
+                    ["scripts/manip_pairs.py", "data=mini"],
+                    ["train.py", "experiment=table2_nsman", "data=mini", "callbacks.progress=null"]]
+    assert "checkpoints/mini: no SynHOTS grounders / tagger / reinforce checkpoints yet; training them on data=mini" \
+        in capsys.readouterr().out
+    cmds.clear()  # a ckpt_dir outside checkpoints/<preset>/ is not trained: its missing file is named
+    _, err = _run_exit_2(["table=3", "data=hots_sim", f"ckpt_dir={tmp_path}/mine"], capsys)
+    assert cmds == [] and f"{tmp_path}/mine/grounders.ckpt" in err
 
 
 # ---------------------------------------------------------------------- Tables 5 / 6: the robot trials, tiny
