@@ -50,7 +50,14 @@ the table can be computed (the lines above it say what is missing and which opti
   labelled examples per instance, trains them from scratch on all of them, and scores every row and the GT row
   on the 86 test scenes (Cat / Col / Mat top-1, REF and VQA execution with the SynHOTS tagger + parser);
   runs keyed by their settings under ``checkpoints/hots_sim/table3/``. Options: ``ckpt_dir``, ``epochs`` (30),
-  ``seed``, ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``.
+  ``seed``, ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``. From a fresh clone it makes what
+  is missing first: data/hots_sim and its features, and (``ckpt_dir=checkpoints/<preset>``) the SynHOTS
+  grounders / tagger / reinforce as Table 2 trains them.
+
+``table=3 hots_root=<HOTS_v1>`` (real HOTS, or ``data/hots_sim/HOTS_v1``, hots_sim's export in the released
+  layout): :mod:`nsman.data.hots_import` reads the root with :mod:`nsman.data.hots` (every file validated first)
+  into ``data/hots`` (the 22 / 86 split of ``nsman.data.hots.hots_splits``, the features of each instance mask),
+  then the same fine-tune runs and rows; Cat / Col / Mat only (HOTS publishes no questions: REF / VQA read "-").
 
 ``table=9`` (J@1 of the referred object's top-1 grasp): :mod:`nsman.eval.grasp_j1` on ``data/<data>``'s REF
   questions of ``val`` and ``gen_test`` (the question set of Tables 7 / 8). Rows: NS-MAN (the full pipeline of
@@ -63,9 +70,9 @@ the table can be computed (the lines above it say what is missing and which opti
   ``n_questions``, ``models`` (nsman, nsvqa; the GT object row always). The OCID-VLG columns, CROG and OWG are
   n/c; with ``ocid_vlg_root=...`` nothing is computed: the output lists what the OCID-VLG run lacks, exit 2.
 
-``table=3 hots_root=<HOTS_v1>`` (real HOTS) and ``table=9 ocid_vlg_root=...`` (J@1 on OCID-VLG): nothing can be
-  computed here; the output lists what is missing (``hots_root=<HOTS_v1>`` / ``ocid_vlg_root=...``, their
-  on-disk layout, and the pieces nsman lacks) and the run exits 2.
+``table=9 ocid_vlg_root=...`` (J@1 on OCID-VLG) and ``table=3`` on a dataset that is not HOTS-like: nothing can be
+  computed; the output lists what is missing (``ocid_vlg_root=...`` / ``hots_root=<HOTS_v1>``, their on-disk
+  layout, and the pieces nsman lacks) and the run exits 2.
 
 ``figure=5``: ``nsman.pipelines.figure5.run(options)`` with every other ``key=value`` as ``options``
   (e.g. ``figure=5 data=mini budget=quick``; that module documents its own options).
@@ -255,6 +262,9 @@ def ensure_dataset(data: str, logs: Path, features: tuple[str, str] | None = Non
 
     dataset = ROOT / "data" / data
     if not all((dataset / "questions" / f"{s}.jsonl").is_file() for s in splits):
+        imported = preset(data).get("imported")
+        if imported:
+            raise MissingInput(f"{rel(dataset)}: no questions (data={data} is imported, not generated: {imported})")
         print(f"{rel(dataset)}: not generated yet; generating it (configs/data/{data}.yaml)", flush=True)
         run_logged(["scripts/generate_data.py", f"data={data}"], logs / f"generate_{data}.log")
     if features:
@@ -657,27 +667,17 @@ HOTS_LAYOUT = ("HOTS_v1/scene/RGB/<s>.png, scene/InstanceSegmentation/Segmentati
                "class_names.txt} and object/<cls>/<n>.png crops (docs: REALDATA.md section 1)")
 
 
-def hots_notes(root: str) -> list[str]:
-    if not root:
-        head = f"real HOTS scenes and object crops: set hots_root=/path/to/HOTS_v1, laid out as {HOTS_LAYOUT}"
-    else:
-        scene = Path(root) / "scene"
-        for sub in ("RGB", "InstanceSegmentation/SegmentationObject", "SemanticSegmentation/SegmentationClass"):
-            if not (scene / sub).is_dir():
-                raise MissingInput(f"hots_root={root}: no {scene / sub}/; expected {HOTS_LAYOUT}")
-        from nsman.data.format_problems import errors
-        from nsman.data.hots import hots_scene_ids, validate_hots
+HOTS_REASONING = ("HOTS-Reas. (REF / VQA, and the GT row's): HOTS scene graphs and questions (the paper's 5,676 "
+                  "scene-question pairs over 108 scenes, 22 fine-tune / 86 test) are published in no repository "
+                  "(REALDATA.md section 1); our question engine would need 3D boxes for its relations, and the HOTS "
+                  "layout has no camera model (data=hots_sim has both: its REF / VQA columns are computed)")
 
-        n, bad = len(hots_scene_ids(root)), errors(validate_hots(root))
-        head = (f"real HOTS: hots_root={root} has {n} scenes in scene/RGB/, read by nsman.data.hots"
-                + (f" ({len(bad)} format errors, the first: {bad[0]})" if bad else " (no format errors)"))
-    return [head,
-            "HOTS-Reas. (REF / VQA, and the GT row): HOTS scene graphs and questions (the paper's 5,676 scene-question "
-            "pairs over 108 scenes, 22 fine-tune / 86 test) are published in no repository (REALDATA.md section 1); our "
-            "question engine would need 3D boxes for the relation heuristics, and HOTS has no depth",
-            "HOTS-Perc. and the #Data rows (0 / 1 / 5 / 20 / full examples per instance): fine-tuning the visual "
-            "grounders on HOTS crops needs a HOTS datamodule and fine-tune stage over nsman.data.hots, which nsman "
-            "does not have yet (nor the HOTS-sim domain of issue 18)"]
+
+def hots_notes() -> list[str]:
+    return [f"HOTS scenes: hots_root=/path/to/HOTS_v1 (real HOTS, or data/hots_sim/HOTS_v1, hots_sim's export), laid out "
+            f"as {HOTS_LAYOUT}, imported into data/hots by nsman.data.hots_import: the HOTS-Perc. columns (Cat / Col / "
+            "Mat) of every #Data row; or data=hots_sim, the HOTS-like stand-in (generated when missing): every column",
+            HOTS_REASONING]
 
 
 def grasp_notes(root: str) -> list[str]:
@@ -693,9 +693,9 @@ def grasp_notes(root: str) -> list[str]:
 
 def run_missing_table(table: int, args: dict) -> None:
     if table == 3:
-        notes, paper = hots_notes(args["hots_root"]), PAPER_TABLE3
+        notes, paper = hots_notes(), PAPER_TABLE3
         cols = "#Data | Cat | Col | Mat | REF | VQA"
-        need = "real HOTS (hots_root=/path/to/HOTS_v1), HOTS questions and a HOTS fine-tune stage"
+        need = f"a HOTS root (hots_root=/path/to/HOTS_v1) or a HOTS-like dataset (data=hots_sim), not data={args['data']}"
     else:
         notes, paper = grasp_notes(args["ocid_vlg_root"]), PAPER_TABLE9
         cols = "OCID-VLG val | OCID-VLG test"
@@ -776,25 +776,47 @@ def grasp_markdown(data: str, res: dict, notes: list[str], cmd: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def is_hots_like(data: str) -> bool:
-    """A ``configs/data/`` preset that generates a HOTS-like dataset (``export: hots``, e.g. hots_sim)."""
+def preset(data: str) -> dict:
+    """``configs/data/<data>.yaml`` as a dict."""
     from omegaconf import OmegaConf
 
-    return OmegaConf.load(CONFIGS / "data" / f"{data}.yaml").get("export") == "hots"
+    return OmegaConf.to_container(OmegaConf.load(CONFIGS / "data" / f"{data}.yaml"))
 
 
-def run_hots_sim_table(args: dict) -> None:
-    """Table 3 on a HOTS-like dataset (data=hots_sim): :mod:`nsman.pipelines.table3` trains the missing fine-tune
-    rows and scores the seven rows on its test split."""
+def is_hots_like(data: str) -> bool:
+    """A ``configs/data/`` preset that generates a HOTS-like dataset (``export: hots``, e.g. hots_sim)."""
+    return preset(data).get("export") == "hots"
+
+
+HOTS_DATA = "hots"  # configs/data/hots.yaml: where table=3 hots_root=... imports real HOTS
+
+
+def run_table3(args: dict) -> None:
+    """Table 3: on a HOTS-like dataset (data=hots_sim), or on a HOTS-layout root (hots_root=<HOTS_v1>: real HOTS, or
+    hots_sim's export) imported into data/hots by :mod:`nsman.data.hots_import`. :mod:`nsman.pipelines.table3`
+    trains the missing fine-tune rows and scores the seven rows on the test split (on an import: Cat / Col / Mat,
+    HOTS has no questions)."""
     from nsman.pipelines import table3
 
-    data, out_dir = args["data"], out_dir_of(args)
+    out_dir = out_dir_of(args)
     for k in ("epochs", "seed"):
         if not args[k].isdigit() or (k == "epochs" and int(args[k]) < 1):
             raise ConfigError(f"{k}={args[k]!r}: expected a {'positive' if k == 'epochs' else 'non-negative'} integer")
     if args["segmentation"] not in ("gt", "depth", "maskrcnn"):
         raise ConfigError(f"segmentation={args['segmentation']!r}: expected gt, depth or maskrcnn")
-    ensure_dataset(data, out_dir / "logs", (args["encoder"], args["segmentation"]), ("train", "val"))
+    if args["hots_root"]:
+        from nsman.data.hots_import import import_hots
+
+        if args["segmentation"] != "gt":
+            raise ConfigError(f"segmentation={args['segmentation']!r} with hots_root: only gt (HOTS's instance masks; "
+                              "the other segmenters need depth and a camera model, which the HOTS layout lacks)")
+        data = args["data"] = HOTS_DATA
+        print(f"importing {args['hots_root']} into {rel(ROOT / 'data' / data)} (nsman.data.hots_import)", flush=True)
+        import_hots(args["hots_root"], ROOT / "data" / data, encoder=args["encoder"], log=lambda m: print(m, flush=True))
+        print_notes("Table 3 on a HOTS root: not computable (their cells read -):", [HOTS_REASONING])
+    else:
+        data = args["data"]
+        ensure_dataset(data, out_dir / "logs", (args["encoder"], args["segmentation"]), ("train", "val"))
     ckpt_dir = Path(args["ckpt_dir"])
     ckpt_dir = ckpt_dir if ckpt_dir.is_absolute() else ROOT / ckpt_dir
     source = ckpt_dir.name if ckpt_dir.parent == ROOT / "checkpoints" and ckpt_dir.name in data_presets() else None
@@ -816,9 +838,12 @@ def table3_markdown(data: str, res: dict) -> str:
     lines = [f"## Table 3 on {data}: few-shot transfer of the visual grounders (test split: {res['n_scenes']} scenes, "
              f"{res['n_objects']} objects, {res['n_questions']} questions of which {res['n_ref']} REF)", "",
              f"Fine-tuned on {data}'s train split ({st['epochs']} epochs, seed {st['seed']}, {st['encoder']}-"
-             f"{st['segmentation']} features) from the SynHOTS grounders of {rel(Path(st['pretrained']))}; tagger + "
-             "parser (tagger.ckpt, reinforce.ckpt) unchanged. Cat / Col / Mat: top-1 query accuracy of the matched "
-             "objects; REF: execution accuracy of the REF questions; VQA: of every other question.", "",
+             f"{st['segmentation']} features) from the SynHOTS grounders of {rel(Path(st['pretrained']))}"
+             + ("; tagger + parser (tagger.ckpt, reinforce.ckpt) unchanged. Cat / Col / Mat: top-1 query accuracy of the "
+                "matched objects; REF: execution accuracy of the REF questions; VQA: of every other question."
+                if res["n_questions"] else
+                ". Cat / Col / Mat: top-1 query accuracy of every instance mask's object. No questions (HOTS publishes "
+                "none): REF / VQA not computed."), "",
              "| Method | #Data | Cat | Col | Mat | REF | VQA | train time | checkpoint |",
              "|---|---|---:|---:|---:|---:|---:|---:|---|"]
     for r in res["rows"]:
@@ -946,8 +971,8 @@ def run(argv: list[str]) -> None:
         run_robot_table(table, args)
     elif table in ("7", "8"):
         run_ref_table(int(table), args)
-    elif table == "3" and not args["hots_root"] and is_hots_like(args["data"]):
-        run_hots_sim_table(args)
+    elif table == "3" and (args["hots_root"] or is_hots_like(args["data"])):
+        run_table3(args)
     elif table == "9" and not args["ocid_vlg_root"]:
         run_grasp_table(args)
     else:

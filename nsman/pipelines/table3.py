@@ -23,6 +23,9 @@
    Table 2's REF column (ref + grasp questions), VQA the accuracy over every other question (the paper evaluates "REF
    and VQA tasks separately"). The questions are parsed once; only the backend differs between rows. GT: the same
    parsed programs on the ground-truth scene graphs (SymbolicBackend), Cat / Col / Mat 100 by construction.
+
+   A dataset without questions (``data/hots``, real HOTS imported by :mod:`nsman.data.hots_import`: HOTS publishes
+   none) gets Cat / Col / Mat only; REF / VQA are None and no tagger / parser is read.
 """
 
 from __future__ import annotations
@@ -66,6 +69,11 @@ def reasoning(records: list[dict], correct: list[bool]) -> dict[str, float | Non
     return {"REF": _pct(ref), "VQA": _pct(vqa), "Overall": _pct(correct)}
 
 
+def _shots(name: str) -> str:
+    """A row's #Data cell: the k of ``VG-pretrain (k)``, ``full`` for VG-no-pretrain."""
+    return name[name.index("(") + 1:-1] if "(" in name else "full"
+
+
 def run(root: Path, data: str, ckpt_dir: Path, out_dir: Path, run_logged: Callable[[list[str], Path], float],
         epochs: int = 30, seed: int = 0, encoder: str = "efficientnet_lite0", segmentation: str = "gt",
         n_questions: int | None = None, retrain: bool = False, log=print) -> dict[str, Any]:
@@ -80,10 +88,11 @@ def run(root: Path, data: str, ckpt_dir: Path, out_dir: Path, run_logged: Callab
     from nsman.models.neural_backend import NeuralBackend
     from nsman.models.nsman import NSMAN
     from nsman.models.parser import Parser
-    from nsman.scene.dataset import load_questions, load_scenes
+    from nsman.scene.dataset import load_questions, load_scenes, questions_path
 
     dataset = root / "data" / data
-    pre = {s: ckpt_dir / f"{s}.ckpt" for s in ("grounders", "tagger", "reinforce")}
+    questions = questions_path(dataset, "val").is_file()  # real HOTS has none: Cat / Col / Mat only
+    pre = {s: ckpt_dir / f"{s}.ckpt" for s in ("grounders", "tagger", "reinforce")[: 3 if questions else 1]}
     for s, p in pre.items():
         require_file(p, f"ckpt_dir ({s})", "the SynHOTS checkpoints: python scripts/demo.py data=mini, or "
                      "ckpt_dir=<a folder with grounders.ckpt, tagger.ckpt and reinforce.ckpt>")
@@ -118,34 +127,41 @@ def run(root: Path, data: str, ckpt_dir: Path, out_dir: Path, run_logged: Callab
     torch.set_num_threads(1)
     cache = load_feature_cache(feature_cache_path(dataset, encoder, segmentation, "val"))
     split = build_split(dataset, "val", cache, with_positives=False)
-    records = load_questions(dataset, "val")[: n_questions or None]
-    gt_scenes = load_scenes(dataset, "val", {r["scene_id"] for r in records})
-    parser = Parser.from_checkpoints(str(pre["tagger"]), str(pre["reinforce"]))
-    t0 = time.perf_counter()
-    base = NSMAN(parser, SymbolicBackend.default(), n_best=4)
-    parsed = base.parse_batch([r["words"] for r in records])
-    log(f"parsed {len(records)} test questions in {time.perf_counter() - t0:.0f} s")
+    records = load_questions(dataset, "val")[: n_questions or None] if questions else []
+    no_reasoning = {"REF": None, "VQA": None, "Overall": None}
     rows: list[dict] = []
-    t0 = time.perf_counter()
-    correct, _ = run_parsed(base, records, parsed, gt_scenes)
-    rows.append({"name": "GT", "data": "-", "Cat": 100.0, "Col": 100.0, "Mat": 100.0, **reasoning(records, correct),
-                 "checkpoint": "- (ground-truth scene graphs, SymbolicBackend)", "train_seconds": None,
+    if records:
+        gt_scenes = load_scenes(dataset, "val", {r["scene_id"] for r in records})
+        parser = Parser.from_checkpoints(str(pre["tagger"]), str(pre["reinforce"]))
+        t0 = time.perf_counter()
+        base = NSMAN(parser, SymbolicBackend.default(), n_best=4)
+        parsed = base.parse_batch([r["words"] for r in records])
+        log(f"parsed {len(records)} test questions in {time.perf_counter() - t0:.0f} s")
+        t0 = time.perf_counter()
+        correct, _ = run_parsed(base, records, parsed, gt_scenes)
+        gt = {**reasoning(records, correct), "checkpoint": "- (ground-truth scene graphs, SymbolicBackend)"}
+    else:
+        log(f"no questions in {dataset}/questions/val.jsonl: Cat / Col / Mat only, REF / VQA not computed")
+        t0, gt = time.perf_counter(), {**no_reasoning, "checkpoint": "- (ground-truth labels)"}
+    rows.append({"name": "GT", "data": "-", "Cat": 100.0, "Col": 100.0, "Mat": 100.0, **gt, "train_seconds": None,
                  "eval_seconds": round(time.perf_counter() - t0, 1)})
     for name in ROW_NAMES[1:]:
         c = ckpts[name]
         t0 = time.perf_counter()
         module = load_module(c["checkpoint"], expect=LitGrounders)
         perc = perception_metrics(module, split)
-        model = NSMAN(parser, NeuralBackend(module.model, cache.scenes, use_floor=True, relax_unique=True), cache.scenes,
-                      n_best=4)
-        correct, failed = run_parsed(model, records, parsed)
-        shots = name[name.index("(") + 1:-1] if "(" in name else "full"
-        rows.append({"name": name, "data": shots, "Cat": 100 * perc["acc_category"], "Col": 100 * perc["acc_color"],
-                     "Mat": 100 * perc["acc_material"], **reasoning(records, correct), "failed": failed,
-                     "checkpoint": str(c["checkpoint"]), "train_seconds": c["train_seconds"],
+        row = {"name": name, "data": _shots(name), "Cat": 100 * perc["acc_category"], "Col": 100 * perc["acc_color"],
+               "Mat": 100 * perc["acc_material"], **no_reasoning}
+        if records:
+            model = NSMAN(parser, NeuralBackend(module.model, cache.scenes, use_floor=True, relax_unique=True),
+                          cache.scenes, n_best=4)
+            correct, row["failed"] = run_parsed(model, records, parsed)
+            row.update(reasoning(records, correct))
+        rows.append({**row, "checkpoint": str(c["checkpoint"]), "train_seconds": c["train_seconds"],
                      "eval_seconds": round(time.perf_counter() - t0, 1)})
-        log(f"{name}: Cat {rows[-1]['Cat']:.1f} Col {rows[-1]['Col']:.1f} Mat {rows[-1]['Mat']:.1f} "
-            f"REF {rows[-1]['REF'] or 0:.1f} VQA {rows[-1]['VQA'] or 0:.1f} ({rows[-1]['eval_seconds']:.0f} s)")
+        log(f"{name}: Cat {row['Cat']:.1f} Col {row['Col']:.1f} Mat {row['Mat']:.1f} "
+            + (f"REF {row['REF'] or 0:.1f} VQA {row['VQA'] or 0:.1f} " if records else "")
+            + f"({rows[-1]['eval_seconds']:.0f} s)")
     n_ref = sum(1 for r in records if column_of(r["task"]) == "REF")
     return {"rows": rows, "n_questions": len(records), "n_ref": n_ref, "n_objects": int(split.matched.sum()),
             "n_scenes": len(cache), "settings": {"epochs": epochs, "seed": seed, "encoder": encoder,

@@ -475,6 +475,9 @@ def run(cfg: Any) -> dict[str, Any]:
 
 
 def _run(cfg: Any) -> dict[str, Any]:
+    data = cfg.get("data") or {}
+    if data.get("imported"):  # configs/data/hots.yaml: a real dataset read from its release, not rendered
+        raise ConfigError(f"data={data.get('name')}: imported, not generated: {data['imported']}")
     gcfg = GenConfig.from_cfg(cfg)
     root = Path(gcfg.out_dir)
     if cfg.get("overwrite", False) and gcfg.shard != (0, 1):

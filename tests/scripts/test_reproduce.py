@@ -14,6 +14,7 @@ from tests.compose import ROOT
 spec = importlib.util.spec_from_file_location("reproduce", ROOT / "scripts" / "reproduce.py")
 reproduce = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(reproduce)
+FIXTURE = ROOT / "tests" / "fixtures" / "hots" / "HOTS_v1"  # the released layout (tests/data/test_hots.py)
 
 
 def test_closed_overall_weights_columns_by_their_questions():
@@ -45,7 +46,7 @@ def test_unknown_option_is_refused():
     (["table=1"], "table='1': expected one of 2, 3, 4, 5, 6, 7, 8, 9"),
     (["figure=4"], "figure='4': expected 5"),
     (["table=2", "figure=5"], "give one target"),
-    (["data=bogus"], "data='bogus': expected one of hots_sim, mini, "),
+    (["data=bogus"], "data='bogus': expected one of hots, hots_sim, mini, "),
     (["table=5", "trials=0"], "trials='0': expected a positive integer"),
     (["table=6", "seed=-1"], "seed='-1': expected a non-negative integer"),
     (["table=6", "oracle=gt"], "oracle='gt': expected one of none, parse, grounding"),
@@ -102,22 +103,75 @@ def _run_exit_2(argv, capsys) -> tuple[str, str]:
 
 
 def test_table3_names_what_is_missing(tmp_path, capsys):
-    out, err = _run_exit_2(["table=3"], capsys)
+    out, err = _run_exit_2(["table=3"], capsys)  # data=mini is not HOTS-like, and no hots_root
     assert "table 3: nothing can be computed here" in err and "hots_root=/path/to/HOTS_v1" in err
-    assert "set hots_root=/path/to/HOTS_v1" in out and "SegmentationObject" in out and "HOTS-Reas." in out
+    assert "hots_root=/path/to/HOTS_v1 (real HOTS" in out and "SegmentationObject" in out and "HOTS-Reas." in out
     assert "| VG-pretrain (20) | 20 | 90.5 |" in out  # the paper block, reference only
     _, err = _run_exit_2(["table=3", f"hots_root={tmp_path}"], capsys)  # a root without HOTS's layout
-    assert f"hots_root={tmp_path}: no {tmp_path}/scene/RGB/" in err
+    assert f"{tmp_path}: no HOTS tree here" in err
+    _, err = _run_exit_2(["table=3", f"hots_root={FIXTURE}", "segmentation=depth"], capsys)
+    assert "segmentation='depth' with hots_root: only gt" in err
+
+
+def test_table3_on_a_bad_hots_root_names_every_bad_file(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path / "repo")
     scene = tmp_path / "scene"
     for sub in ("RGB", "InstanceSegmentation/SegmentationObject", "SemanticSegmentation/SegmentationClass"):
         (scene / sub).mkdir(parents=True)
     (scene / "RGB" / "kitchen_5_top_raw_0.png").write_bytes(b"")
-    out, err = _run_exit_2(["table=3", f"hots_root={tmp_path}"], capsys)  # HOTS there: the questions still missing
-    assert f"hots_root={tmp_path} has 1 scenes" in out and "nothing can be computed" in err
-    assert "format errors, the first: " in out and "class_names.txt: file: missing" in out  # checked by nsman.data.hots
-    fixture = ROOT / "tests" / "fixtures" / "hots" / "HOTS_v1"  # the released layout (tests/data/test_hots.py)
-    out, _ = _run_exit_2(["table=3", f"hots_root={fixture}"], capsys)
-    assert f"hots_root={fixture} has 3 scenes in scene/RGB/, read by nsman.data.hots (no format errors)" in out
+    with pytest.raises(SystemExit) as e:
+        reproduce.main(["table=3", f"hots_root={tmp_path}"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "class_names.txt: file: missing" in err and "kitchen_5_top_raw_0.png: image: cannot decode" in err
+    assert not (tmp_path / "repo" / "data" / "hots").exists()  # checked before anything is written
+
+
+def _train_in_process(root, calls: list):
+    """A run_logged that runs ``train.py stage=grounders ...`` in this process (no interpreter start per row)."""
+    from nsman.pipelines.train import run as train
+    from tests.compose import compose_config
+
+    def run(cmd, log):
+        assert cmd[0] == "train.py", cmd
+        calls.append(cmd)
+        overrides = [a for a in cmd[1:] if not a.startswith(("paths.output_dir=", "logger=", "callbacks.progress="))]
+        train(compose_config("train", root, "logger=none", *overrides))
+        return 0.0
+
+    return run
+
+
+def test_table3_on_a_hots_root_imports_it_and_scores_cat_col_mat(tmp_path, monkeypatch, capsys):
+    """table=3 hots_root=<the HOTS fixture>: imported into data/hots through nsman.data.hots, five fine-tune runs, seven
+    rows with Cat / Col / Mat and no REF / VQA (HOTS has no questions). The "SynHOTS" grounders are trained here on the
+    import itself (the fixture's objects, one epoch): the protocol is under test, not the numbers."""
+    from nsman.data.hots_import import import_hots
+    from nsman.pipelines.train import run as train
+    from tests.compose import compose_config
+
+    monkeypatch.setattr(reproduce, "ROOT", tmp_path)
+    import_hots(FIXTURE, tmp_path / "pre" / "hots")
+    train(compose_config("train", tmp_path, "logger=none", "stage=grounders", "data=hots", "trainer.max_epochs=1",
+                         "datamodule.encoder=efficientnet_lite0", "datamodule.segmentation=gt", "datamodule.positives=labels",
+                         "model.text_model=hashing", f"paths.ckpt_dir={tmp_path}/synhots", dataset=tmp_path / "pre" / "hots"))
+    calls: list = []
+    monkeypatch.setattr(reproduce, "run_logged", _train_in_process(tmp_path, calls))
+    argv = ["table=3", f"hots_root={FIXTURE}", f"ckpt_dir={tmp_path}/synhots", "epochs=1"]
+    reproduce.main(argv)
+    out = capsys.readouterr().out
+    js = json.loads((tmp_path / "outputs" / "tables" / "table3_hots.json").read_text())
+    names = [r["name"] for r in js["rows"]]
+    assert names == ["GT", "VG-no-pretrain", *(f"VG-pretrain ({k})" for k in ("0", "1", "5", "20", "full"))]
+    assert js["n_questions"] == 0 and js["n_objects"] == 6 and js["n_scenes"] == 2  # the fixture's two test scenes
+    for r in js["rows"]:
+        assert r["REF"] is None and r["VQA"] is None and all(0.0 <= r[c] <= 100.0 for c in ("Cat", "Col", "Mat")), r
+    assert len(list((tmp_path / "checkpoints" / "hots" / "table3").glob("grounders-*/grounders.ckpt"))) == 5
+    md = (tmp_path / "outputs" / "tables" / "table3_hots.md").read_text()
+    assert "| GT | - | 100.0 | 100.0 | 100.0 | - | - |" in md and "No questions (HOTS publishes none)" in md
+    assert "importing " in out and "HOTS-Reas." in out
+    assert len(calls) == 5 and "val (test): 2 scenes, 6 objects" in out
+    reproduce.main(argv)  # imported and trained once: a rerun reuses both
+    assert len(calls) == 5 and "val (test)" not in capsys.readouterr().out
 
 
 OCID_RECORD = json.loads((ROOT / "tests" / "fixtures" / "ocid_vlg" / "refer" / "multiple" / "train_expressions.json")

@@ -251,3 +251,15 @@ def test_overwrite_with_a_shard_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         run(compose_cfg(tmp_path / "ds", 1, workers=1, shard="1/2", overwrite="true"))
     assert e.value.code == 2 and "overwrite=true with shard=1/2" in capsys.readouterr().err
+
+
+def test_an_imported_preset_is_not_generated(tmp_path, capsys):
+    """data=hots (configs/data/hots.yaml) is real HOTS, read from its release by reproduce.py table=3 hots_root=...:
+    generate_data.py says so, one line, exit 2, and writes nothing."""
+    with initialize_config_dir(config_dir=str(ROOT / "configs"), version_base="1.3"):
+        cfg = compose(config_name="generate", overrides=["data=hots", f"out_dir={tmp_path / 'ds'}"])
+    with pytest.raises(SystemExit) as e:
+        run(OmegaConf.to_container(cfg, resolve=True))
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and "\n" not in err and "data=hots: imported, not generated" in err and "hots_root=" in err
+    assert not (tmp_path / "ds").exists()
