@@ -42,7 +42,10 @@ the table can be computed (the lines above it say what is missing and which opti
   Options: ``retrain``, ``n_questions``, ``models`` (Table 7: nsvqa, nsman), ``ocid_vlg_root``; Table 8 also
   ``clip_weights=<local open_clip weights>`` [``clip_model=ViT-B-32``, ``clip_config=<model JSON>``]: the rows
   "- / CLIP" (parser-free, :mod:`nsman.eval.parser_free`) and "NS-MAN / CLIP" (``eval.py task=parser
-  grounder=clip``) on the ground-truth instance masks in place of SAM's.
+  grounder=clip``) on the ground-truth instance masks in place of SAM's; with ``ocid_vlg_root`` too, the
+  "- / CLIP" row's OCID-VLG val / test cells (``ocid_version``, default novel-classes: every expression over its
+  image's instance masks, :func:`nsman.eval.parser_free.ocid_accuracy`): the one OCID-VLG row that needs no
+  model trained on OCID-VLG.
 
 ``table=3 data=hots_sim`` (few-shot transfer of the visual grounders, on the HOTS-like stand-in domain of
   ``python scripts/generate_data.py data=hots_sim``): :mod:`nsman.pipelines.table3` fine-tunes the SynHOTS
@@ -159,9 +162,10 @@ ROBOT_OPTIONS = {"trials": "20", "seed": "0", "oracle": "none", "grasp": "cleara
 OPTIONS = {  # per table: its options and their defaults (besides COMMON)
     "2": VQA_OPTIONS, "4": VQA_OPTIONS, "3": {"hots_root": "", "ckpt_dir": "checkpoints/mini", "epochs": "30", "seed": "0",
                                                         "encoder": "efficientnet_lite0", "segmentation": "gt", "n_questions": "", "retrain": "false"}, "5": ROBOT_OPTIONS, "6": ROBOT_OPTIONS,
-    "7": {**VQA_OPTIONS, "ocid_vlg_root": ""}, "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": "",
+    "7": {**VQA_OPTIONS, "ocid_vlg_root": "", "ocid_version": "novel-classes"},
+    "8": {"retrain": "false", "n_questions": "", "ocid_vlg_root": "", "ocid_version": "novel-classes",
           "clip_weights": "", "clip_model": "ViT-B-32", "clip_config": ""},
-    "9": {"ocid_vlg_root": "", "retrain": "false", "n_questions": "", "models": ""},
+    "9": {"ocid_vlg_root": "", "ocid_version": "novel-classes", "retrain": "false", "n_questions": "", "models": ""},
 }
 TABLE_MODELS = {"2": MODELS, "4": MODELS, "7": ("nsvqa", "nsman"), "9": ("nsvqa", "nsman")}
 ROBOT_TASKS = {"5": ("grasp",), "6": ("pick_and_place", "sort")}
@@ -502,31 +506,34 @@ def robot_markdown(table: str, data: str, n: int, results: dict, args: dict) -> 
 
 
 # ---------------------------------------------------------------------------------- Tables 7 and 8: SynHOTS-REF
-OCID_LAYOUT = ("<root> = OCID_VLG/OCID_Grasp holding refer/novel-classes/{train,val,test}_expressions.json "
+OCID_LAYOUT = ("<root> = OCID_VLG/OCID_Grasp holding refer/<version>/{train,val,test}_expressions.json "
                "({\"data\": [{question, image_filename \"<seq>,<img>\", target, answer (pixel value in "
                "seg_mask_instances_combi), box, grasps}]}), <seq>/{rgb,depth,seg_mask_instances_combi}/<img>.png and "
                "OCID_sub_class_dict.py (docs: REALDATA.md section 2)")
 NOT_COMPUTED = "n/c"
+OCID_MODELS = ("NS-MAN / NS-VQA trained on OCID-VLG (the paper trains both from scratch on its expressions and programs): "
+               "nsman has neither the program converter (the release's `program` field format is unverified, "
+               "REALDATA.md section 2) nor OCID's concepts (31 classes, 67 instances) in its vocabulary")
 
 
-def ocid_vlg_notes(root: str) -> list[str]:
+def ocid_vlg_notes(root: str, version: str = "novel-classes") -> list[str]:
     """What the OCID-VLG cells need; a given ``ocid_vlg_root`` whose layout is wrong is a MissingInput, its records
     read (and checked field by field) with :mod:`nsman.data.ocid_vlg`."""
     if not root:
-        return [f"OCID-VLG val / test (the novel-classes split): set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp, "
-                f"{OCID_LAYOUT}; nsman.data.ocid_vlg reads it, but NS-MAN / NS-VQA trained on it (the paper trains "
-                "both from scratch on OCID-VLG) nsman does not have yet"]
+        return [f"OCID-VLG val / test (the {version} split): set ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp, "
+                f"{OCID_LAYOUT}; nsman.data.ocid_vlg reads it; Table 8's '- / CLIP' row is then computed on it with "
+                f"clip_weights=...; the NS-MAN / NS-VQA rows need {OCID_MODELS}"]
     from nsman.data.ocid_vlg import expressions_path, read_expressions
 
     counts = {}
     for split in ("train", "val", "test"):
-        p = expressions_path(root, "novel-classes", split)
+        p = expressions_path(root, version, split)
         if not p.is_file():
             raise MissingInput(f"ocid_vlg_root={root}: no {p}; expected {OCID_LAYOUT}")
-        counts[split] = len(read_expressions(root, "novel-classes", split))  # a bad record: file, index and field
-    return [f"OCID-VLG val / test: ocid_vlg_root={root} has refer/novel-classes ({counts['train']} train, "
-            f"{counts['val']} val, {counts['test']} test expressions, read by nsman.data.ocid_vlg), but no model "
-            "trained on it (the paper trains NS-MAN / NS-VQA from scratch on OCID-VLG): not computed"]
+        counts[split] = len(read_expressions(root, version, split))  # a bad record: file, index and field
+    return [f"OCID-VLG val / test: ocid_vlg_root={root} has refer/{version} ({counts['train']} train, "
+            f"{counts['val']} val, {counts['test']} test expressions, read by nsman.data.ocid_vlg); the NS-MAN / "
+            f"NS-VQA rows need {OCID_MODELS}: not computed"]
 
 
 def ref_notes(table: int, clip_weights: str = "") -> list[str]:
@@ -612,6 +619,13 @@ def clip_rows(args: dict, rows: dict) -> None:
         over = [f"grounder.weights={w}", f"grounder.model_name={model}"] + ([f"grounder.model_config={mcfg}"] if mcfg else [])
         out = run_parser(eval_config(data, split, "task=parser", "grounder=clip", *over, *extra))
         with_parser["values"][split] = clean(out["table2"]["REF"])
+    if args["ocid_vlg_root"]:  # parser-free: no model trained on OCID-VLG needed, only its images and masks
+        from nsman.data.ocid_vlg import OCIDVLGDataset
+        from nsman.eval.parser_free import ocid_accuracy
+
+        for split in ("val", "test"):
+            ds = OCIDVLGDataset(args["ocid_vlg_root"], split, args["ocid_version"], with_depth=False)
+            alone["values"][f"ocid_{split}"] = clean(ocid_accuracy(backend, ds, int(nq) if nq else None, progress=True)["accuracy"])
 
 
 def clean(v):
@@ -625,13 +639,16 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
             "gold object (Hungarian mask IoU >= 0.5)")
     lines = [f"## Table {table} on {data}: {what}", "",
              f"SynHOTS-REF here is data/{data}'s REF questions (Table 2's REF column: ref + grasp questions), "
-             "val (seen vocabulary) and gen_test (held-out words), the paper's val / test; OCID-VLG is not used.", "",
+             "val (seen vocabulary) and gen_test (held-out words), the paper's val / test; "
+             + ("OCID-VLG: the rows that need no model trained on it, on its val / test expressions over the "
+                "ground-truth instance masks." if any("ocid_val" in r["values"] for r in rows) else "OCID-VLG is not used."), "",
              f"| Method | SynHOTS-REF val ({data}, {n_ref['val']} q.) | SynHOTS-REF test ({data} gen_test, "
              f"{n_ref['gen_test']} q.) | OCID-VLG val | OCID-VLG test | train time | checkpoint |",
              "|---|---:|---:|---:|---:|---:|---|"]
     for r in rows:
+        ocid = [fmt(r["values"][k]) if k in r["values"] else NOT_COMPUTED for k in ("ocid_val", "ocid_test")]
         lines.append(f"| {r['name']} | {fmt(r['values'].get('val'))} | {fmt(r['values'].get('gen_test'))} | "
-                     f"{NOT_COMPUTED} | {NOT_COMPUTED} | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
+                     f"{ocid[0]} | {ocid[1]} | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
     others = (("gpt-4o (8-shot)",) if table == 7 else
               ("- / CLIP + SAM", "- / SoM-GPT + SAM", "NS-MAN / CLIP + SAM", "NS-MAN / SoM-GPT + SAM"))
     computed = {r["name"].replace(" (GT masks)", " + SAM") for r in rows}
@@ -648,7 +665,7 @@ def ref_markdown(table: int, data: str, rows: list[dict], n_ref: dict[str, int],
 
 def run_ref_table(table: int, args: dict) -> None:
     data, out_dir = args["data"], out_dir_of(args)
-    notes = ocid_vlg_notes(args["ocid_vlg_root"]) + ref_notes(table, args.get("clip_weights", ""))
+    notes = ocid_vlg_notes(args["ocid_vlg_root"], args["ocid_version"]) + ref_notes(table, args.get("clip_weights", ""))
     print_notes(f"Table {table}: not computable here (their cells read {NOT_COMPUTED}):", notes)
     models = {m for m in args.get("models", "").split(",") if m}
     stages = (list(NSVQA) if table == 7 and (not models or "nsvqa" in models) else [])
@@ -680,8 +697,8 @@ def hots_notes() -> list[str]:
             HOTS_REASONING]
 
 
-def grasp_notes(root: str) -> list[str]:
-    return [*ocid_vlg_notes(root),
+def grasp_notes(root: str, version: str = "novel-classes") -> list[str]:
+    return [*ocid_vlg_notes(root, version),
             "J@1 on OCID-VLG: nsman.eval.grasp_j1 scores top-down grasps as rectangles in the table plane; OCID's "
             "grasps are 4-DoF image rectangles, so our grasps would have to be projected into its image (or its "
             "rectangles onto its depth's table plane), and OCID's per-object rectangle lists read as the GT set",
@@ -697,7 +714,7 @@ def run_missing_table(table: int, args: dict) -> None:
         cols = "#Data | Cat | Col | Mat | REF | VQA"
         need = f"a HOTS root (hots_root=/path/to/HOTS_v1) or a HOTS-like dataset (data=hots_sim), not data={args['data']}"
     else:
-        notes, paper = grasp_notes(args["ocid_vlg_root"]), PAPER_TABLE9
+        notes, paper = grasp_notes(args["ocid_vlg_root"], args["ocid_version"]), PAPER_TABLE9
         cols = "OCID-VLG val | OCID-VLG test"
         need = "OCID-VLG (ocid_vlg_root=/path/to/OCID_VLG/OCID_Grasp), a model trained on it and the J@1 metric"
     print_notes(f"Table {table}: no row can be computed here; missing:", notes)

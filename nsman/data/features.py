@@ -19,7 +19,7 @@ from typing import Any
 import torch
 
 from nsman.checkpoint import InputError, atomic_torch_save, load_torch_file
-from nsman.scene.graph import SceneGraph, SceneObject
+from nsman.scene.graph import UNKNOWN, SceneGraph, SceneObject
 
 FORMAT_VERSION = 1
 
@@ -146,5 +146,5 @@ def detection_scene(feats: SceneFeatures, scene_id: str | None = None) -> SceneG
     objs = []
     for j, (oid, box) in enumerate(zip(feats.object_ids.tolist(), feats.boxes.tolist())):
         oid = int(oid) if oid >= 0 else UNMATCHED_ID0 + j
-        objs.append(SceneObject(id=oid, instance="?", category="?", color="?", material="?", box=tuple(box)))
+        objs.append(SceneObject(id=oid, instance=UNKNOWN, category=UNKNOWN, color=UNKNOWN, material=UNKNOWN, box=tuple(box)))
     return SceneGraph(objects=tuple(objs), scene_id=scene_id or feats.scene_id)

@@ -45,6 +45,7 @@ import numpy as np
 
 from nsman.checkpoint import ConfigError, MissingInput
 from nsman.data.format_problems import DataFormatError, Problem, raise_on_errors
+from nsman.scene.graph import UNKNOWN, SceneGraph, SceneObject
 
 VERSIONS = ("multiple", "unique", "novel-instances", "novel-classes")
 SPLITS = ("train", "val", "test")
@@ -310,6 +311,7 @@ class OcidSample:
     box_xyxy: np.ndarray  # (4,) float64 pixels
     grasp_corners: np.ndarray  # (M, 4, 2) as written
     grasp_rects: np.ndarray  # (M, 5) [cx, cy, w, h, theta_deg]
+    instances: np.ndarray | None = None  # (H, W) the image's instance ids (0 background); the target's is ``answer``
 
     @property
     def expression(self) -> str:
@@ -391,10 +393,38 @@ class OCIDVLGDataset(Sequence[OcidSample]):
         cm = self.class_map
         return OcidSample(record=r, target_class=cm.class_of(r.target) if cm else None,
                           target_idx=cm.instances.get(r.target) if cm else None, rgb=rgb, depth=depth, mask=mask,
-                          box_xyxy=r.box_xyxy, grasp_corners=r.grasps, grasp_rects=grasp_rects(r.grasps))
+                          box_xyxy=r.box_xyxy, grasp_corners=r.grasps, grasp_rects=grasp_rects(r.grasps), instances=inst)
 
     def __iter__(self) -> Iterator[OcidSample]:
         return (self[i] for i in range(len(self)))
+
+
+# ---------------------------------------------------------------------------------------- as a scene
+@dataclass(frozen=True)
+class OcidScene(SceneGraph):
+    """One OCID image as a scene graph: an object per instance id of seg_mask_instances_combi (its id the pixel
+    value, so a record's ``answer`` is an object id), attributes unknown (OCID-VLG has no attribute labels; a model
+    grounds them), the pixel box as ``bbox2d``, an image-plane box stand-in (the layout has no camera model). The
+    ``rgb`` and the instance map ``masks`` travel with it: what a grounder of mask crops reads."""
+
+    rgb: np.ndarray | None = None
+    masks: np.ndarray | None = None  # (H, W) instance ids
+
+
+def scene_of(sample: OcidSample) -> OcidScene:
+    """The :class:`OcidScene` of a sample read with rgb and the mask (``with_rgb``, ``with_mask``)."""
+    from nsman.data.hots import image_plane_box
+
+    if sample.rgb is None or sample.instances is None:
+        raise ConfigError("scene_of: the sample was read without its rgb or instance mask (with_rgb / with_mask)")
+    inst, (h, w) = sample.instances, sample.instances.shape
+    objects = []
+    for oid in (int(v) for v in np.unique(inst) if v > 0):
+        ys, xs = np.nonzero(inst == oid)
+        bbox = (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+        objects.append(SceneObject(id=oid, instance=UNKNOWN, category=UNKNOWN, color=UNKNOWN, material=UNKNOWN,
+                                   box=image_plane_box(bbox, w, h), bbox2d=bbox))
+    return OcidScene(objects=tuple(objects), scene_id=sample.record.image_filename, rgb=sample.rgb, masks=inst)
 
 
 # ---------------------------------------------------------------------------------------- validation

@@ -12,7 +12,7 @@ segmentation.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from nsman.eval.question_types import column_of
@@ -38,16 +38,35 @@ def ref_accuracy(backend, records: list[dict], scenes: Mapping[str, Any], progre
     """Accuracy (%) of ``backend.ground`` on the REF questions of ``records`` over their ``scenes``
     (scene id -> SceneGraph): {"n", "correct", "accuracy", "per_question": [(id, predicted, gold)]}."""
     refs = ref_records(records)
-    it = refs
+    items = ((r.get("id"), scenes[r["scene_id"]], r["question"], gold_object(r["answer"])) for r in refs)
+    return grounding_accuracy(backend, items, len(refs), progress)
+
+
+def ocid_accuracy(backend, dataset, limit: int | None = None, progress: bool = False) -> dict:
+    """:func:`ref_accuracy` on OCID-VLG (an :class:`nsman.data.ocid_vlg.OCIDVLGDataset` read with rgb and masks):
+    every expression over its image's instance masks (:func:`nsman.data.ocid_vlg.scene_of`), right when the named
+    instance is the record's ``answer`` (with ground-truth masks, the paper's IoU > 0.5 is exactly that)."""
+    from nsman.data.ocid_vlg import scene_of
+
+    n = min(len(dataset), limit) if limit else len(dataset)
+
+    def items():
+        for i in range(n):
+            sample = dataset[i]
+            yield sample.record.question_index, scene_of(sample), sample.expression, sample.record.answer
+
+    return grounding_accuracy(backend, items(), n, progress)
+
+
+def grounding_accuracy(backend, items: Iterable[tuple[Any, Any, str, int]], n: int, progress: bool = False) -> dict:
+    """The loop of both: ``items`` = (question id, scene, expression, gold object id), ``n`` of them."""
     if progress:
         from tqdm import tqdm
 
-        it = tqdm(refs, desc="parser-free REF", unit="q")
+        items = tqdm(items, total=n, desc="parser-free REF", unit="q")
     rows, correct = [], 0
-    for r in it:
-        pred = int(backend.ground(scenes[r["scene_id"]], r["question"]))
-        gold = gold_object(r["answer"])
+    for qid, scene, text, gold in items:
+        pred = int(backend.ground(scene, text))
         correct += pred == gold
-        rows.append((r.get("id"), pred, gold))
-    n = len(refs)
+        rows.append((qid, pred, gold))
     return {"n": n, "correct": correct, "accuracy": 100.0 * correct / n if n else None, "per_question": rows}

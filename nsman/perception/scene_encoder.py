@@ -28,9 +28,7 @@ from nsman.perception.crops import masked_crops
 from nsman.perception.geometry import HeightmapSpec, object_box, object_heightmap, scene_heightmap, world_points
 from nsman.perception.segmentation import Segmentation, make_segmenter
 from nsman.scene.camera import Camera
-from nsman.scene.graph import Grasp, SceneGraph, SceneObject, Workspace
-
-UNKNOWN = "?"
+from nsman.scene.graph import UNKNOWN, Grasp, SceneGraph, SceneObject, Workspace
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,9 @@ class Grasp:
     position: tuple[float, float, float] | None = None
 
 
+UNKNOWN = "?"  # the attribute of a perceived object (no label): a model grounds it
+
+
 @dataclass(frozen=True)
 class SceneObject:
     id: int  # instance id, as in mask.png (0 is background)

@@ -30,3 +30,60 @@ def test_ref_accuracy_over_the_ref_column(tiny_clip):  # noqa: F811
     assert out["n"] == 3 and out["correct"] == 2 and out["accuracy"] == pytest.approx(200 / 3)
     assert out["per_question"] == [("q0", 4, 4), ("q1", 2, 2), ("q2", 1, 2)]
     assert ref_accuracy(b, records[3:], {sid: scene})["accuracy"] is None  # no REF question: no accuracy
+
+
+# ---------------------------------------------------------------------------------------------- OCID-VLG
+OCID = __import__("pathlib").Path(__file__).resolve().parents[1] / "fixtures" / "ocid_vlg"
+
+
+class Largest:
+    """A stand-in grounder: names the object with the most pixels, and records what it was shown."""
+
+    def __init__(self):
+        self.seen = []
+
+    def ground(self, scene, text):
+        import numpy as np
+
+        self.seen.append((scene, text))
+        return max(scene.ids, key=lambda i: int((np.asarray(scene.masks) == i).sum()))
+
+
+def test_ocid_accuracy_grounds_every_expression_over_its_instance_masks():
+    import numpy as np
+    from PIL import Image
+
+    from nsman.data.ocid_vlg import OCIDVLGDataset
+    from nsman.eval.parser_free import ocid_accuracy
+
+    ds = OCIDVLGDataset(OCID, "train", "multiple", with_depth=False)
+    b = Largest()
+    out = ocid_accuracy(b, ds)
+    assert out["n"] == len(ds) == len(b.seen) == 3
+    for (scene, text), sample, (qid, pred, gold) in zip(b.seen, ds, out["per_question"]):
+        inst = np.asarray(Image.open(sample.record.image_path(OCID, "mask")))
+        ids = sorted(int(v) for v in np.unique(inst) if v > 0)
+        assert list(scene.ids) == ids and text == sample.expression and scene.scene_id == sample.record.image_filename
+        assert qid == sample.record.question_index and gold == sample.record.answer
+        assert pred == max(ids, key=lambda i: int((inst == i).sum()))
+        for o in scene.objects:  # the pixel box of each instance
+            ys, xs = np.nonzero(inst == o.id)
+            assert o.bbox2d == (xs.min(), ys.min(), xs.max() + 1, ys.max() + 1) and o.category == "?"
+    assert out["correct"] == sum(p == g for _, p, g in out["per_question"])
+    assert ocid_accuracy(b, ds, limit=1)["n"] == 1
+
+
+def test_ocid_accuracy_with_a_real_clip_model_on_the_crops(tiny_clip):  # noqa: F811
+    """The tiny random open_clip model through CLIPBackend: the crops come from the OCID scene's own rgb + masks."""
+    from nsman.data.ocid_vlg import OCIDVLGDataset, scene_of
+    from nsman.eval.parser_free import ocid_accuracy
+
+    ds = OCIDVLGDataset(OCID, "train", "multiple", with_depth=False)
+    b = backend_for(tiny_clip)
+    out = ocid_accuracy(b, ds)
+    assert out["n"] == 3 and 0.0 <= out["accuracy"] <= 100.0
+    scenes = {s.record.image_filename: scene_of(s) for s in ds}  # one crop embedding per image and instance
+    assert set(b._image_cache) == {(sid, i) for sid, sc in scenes.items() for i in sc.ids}
+    for (_, pred, _), s in zip(out["per_question"], ds):  # the argmax of the crops' similarity to the expression
+        sc = scenes[s.record.image_filename]
+        assert pred == sc.ids[int(b.ref_scores(sc, s.expression).argmax())]

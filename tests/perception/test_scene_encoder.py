@@ -7,8 +7,9 @@ import pytest
 import torch
 
 from nsman.perception.matching import gt_masks, match
-from nsman.perception.scene_encoder import UNKNOWN, SceneEncoder
+from nsman.perception.scene_encoder import SceneEncoder
 from nsman.scene.dataset import ImageError, camera_from_meta, load_meta, read_rgbd
+from nsman.scene.graph import UNKNOWN
 from nsman.scene.io import load_scene
 
 torch.set_num_threads(1)

@@ -35,6 +35,16 @@ def test_markdown_rows_name_checkpoints_and_dash_missing_columns():
     assert math.isclose(reproduce.PAPER_TABLE2["NS-MAN (ours)"][-1], 96.9)
 
 
+def test_table8_markdown_fills_the_ocid_cells_a_row_computed():
+    rows = [{"name": "NS-MAN (full pipeline)", "checkpoint": "c", "train_seconds": None, "values": {"val": 90.0, "gen_test": 80.0}},
+            {"name": "- / CLIP (GT masks)", "checkpoint": "w", "train_seconds": None,
+             "values": {"val": 30.0, "gen_test": 31.0, "ocid_val": 25.0, "ocid_test": 20.5}}]
+    md = reproduce.ref_markdown(8, "mini", rows, {"val": 10, "gen_test": 9}, ["a note"])
+    assert "| NS-MAN (full pipeline) | 90.0 | 80.0 | n/c | n/c |" in md
+    assert "| - / CLIP (GT masks) | 30.0 | 31.0 | 25.0 | 20.5 |" in md and "OCID-VLG: the rows that need no model" in md
+    assert "OCID-VLG is not used" in reproduce.ref_markdown(8, "mini", rows[:1], {"val": 10, "gen_test": 9}, [])
+
+
 def test_unknown_option_is_refused():
     with pytest.raises(ConfigError, match="usage"):
         reproduce.parse_args(["tabel=2"])
@@ -200,7 +210,8 @@ def test_table9_names_what_is_missing(tmp_path, monkeypatch, capsys):
     _, err = _run_exit_2(["table=9", f"ocid_vlg_root={tmp_path}"], capsys)
     assert f"no {tmp_path}/refer/novel-classes/train_expressions.json" in err
     out, _ = _run_exit_2(["table=9", f"ocid_vlg_root={_ocid_root(tmp_path)}"], capsys)
-    assert "(3 train, 2 val, 1 test expressions, read by nsman.data.ocid_vlg)" in out and "no model" in out
+    assert "(3 train, 2 val, 1 test expressions, read by nsman.data.ocid_vlg)" in out
+    assert "NS-MAN / NS-VQA trained on OCID-VLG" in out and "program converter" in out
 
 
 class _Stop(Exception):
@@ -422,13 +433,20 @@ def test_table8_clip_rows_on_the_ground_truth_masks(curriculum, tmp_path, monkey
             Image.fromarray(rgb).save(d / "rgb.png")
             Image.fromarray(mask).save(d / "mask.png")
     monkeypatch.setattr(reproduce, "ROOT", root)
-    reproduce.main(["table=8", f"clip_weights={weights}", f"clip_model={MODEL}", f"clip_config={cfg}", "n_questions=60"])
+    ocid = ROOT / "tests" / "fixtures" / "ocid_vlg"  # the released layout: the parser-free row runs on it too
+    reproduce.main(["table=8", f"clip_weights={weights}", f"clip_model={MODEL}", f"clip_config={cfg}", "n_questions=60",
+                    f"ocid_vlg_root={ocid}", "ocid_version=multiple"])
     text = capsys.readouterr().out
     js = json.loads((root / "outputs" / "tables" / "table8_mini.json").read_text())
     names = [r["name"] for r in js["rows"]]
     assert names == ["NS-MAN (full pipeline)", "- / CLIP (GT masks)", "NS-MAN / CLIP (GT masks)"]
     for r in js["rows"]:
-        assert set(r["values"]) == {"val", "gen_test"} and all(v is None or 0.0 <= v <= 100.0 for v in r["values"].values())
+        assert {"val", "gen_test"} <= set(r["values"]) and all(v is None or 0.0 <= v <= 100.0 for v in r["values"].values())
     md = (root / "outputs" / "tables" / "table8_mini.md").read_text().split("Paper (Table 8")[0]  # ours, not the paper's
     assert "| - / CLIP (GT masks) |" in md and "| - / CLIP + SAM |" not in md and "| - / SoM-GPT + SAM | n/c" in md
+    clip = next(r for r in js["rows"] if r["name"] == "- / CLIP (GT masks)")
+    assert set(clip["values"]) == {"val", "gen_test", "ocid_val", "ocid_test"}  # OCID-VLG's val / test: 1 each
+    assert all(clip["values"][k] in (0.0, 100.0) for k in ("ocid_val", "ocid_test"))
+    row = next(line for line in md.splitlines() if line.startswith("| - / CLIP (GT masks) |")).split(" | ")
+    assert "n/c" not in row[3:5] and "| NS-MAN (full pipeline) |" in md and "NS-MAN / NS-VQA trained on OCID-VLG" in md
     assert "ground-truth instance masks" in text
