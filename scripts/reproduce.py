@@ -53,7 +53,7 @@ the table can be computed (the lines above it say what is missing and which opti
   labelled examples per instance, trains them from scratch on all of them, and scores every row and the GT row
   on the 86 test scenes (Cat / Col / Mat top-1, REF and VQA execution with the SynHOTS tagger + parser);
   runs keyed by their settings under ``checkpoints/hots_sim/table3/``. Options: ``ckpt_dir``, ``epochs`` (30),
-  ``seed``, ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``. From a fresh clone it makes what
+  ``seed`` (0; a comma list, e.g. ``seed=0,1,2``: every seed's runs, the cells mean ± sample std), ``encoder``, ``segmentation`` (gt), ``n_questions``, ``retrain``. From a fresh clone it makes what
   is missing first: data/hots_sim and its features, and (``ckpt_dir=checkpoints/<preset>``) the SynHOTS
   grounders / tagger / reinforce as Table 2 trains them.
 
@@ -816,9 +816,11 @@ def run_table3(args: dict) -> None:
     from nsman.pipelines import table3
 
     out_dir = out_dir_of(args)
-    for k in ("epochs", "seed"):
-        if not args[k].isdigit() or (k == "epochs" and int(args[k]) < 1):
-            raise ConfigError(f"{k}={args[k]!r}: expected a {'positive' if k == 'epochs' else 'non-negative'} integer")
+    if not args["epochs"].isdigit() or int(args["epochs"]) < 1:
+        raise ConfigError(f"epochs={args['epochs']!r}: expected a positive integer")
+    seeds = args["seed"].split(",")
+    if not all(x.isdigit() for x in seeds) or len(set(seeds)) < len(seeds):
+        raise ConfigError(f"seed={args['seed']!r}: expected a non-negative integer or a comma list of distinct ones (0,1,2)")
     if args["segmentation"] not in ("gt", "depth", "maskrcnn"):
         raise ConfigError(f"segmentation={args['segmentation']!r}: expected gt, depth or maskrcnn")
     if args["hots_root"]:
@@ -841,12 +843,18 @@ def run_table3(args: dict) -> None:
         print(f"{rel(ckpt_dir)}: no SynHOTS {' / '.join(NSMAN)} checkpoints yet; training them on data={source}", flush=True)
         train_missing(list(NSMAN), {**args, "data": source, "retrain": "false"})
     t0 = time.perf_counter()
-    res = table3.run(ROOT, data, ckpt_dir, out_dir, run_logged, epochs=int(args["epochs"]), seed=int(args["seed"]),
-                     encoder=args["encoder"], segmentation=args["segmentation"], n_questions=int(args["n_questions"]) if args["n_questions"] else None,
-                     retrain=args["retrain"].lower() in ("1", "true", "yes"), log=lambda m: print(m, flush=True))
+    results = []
+    for seed in seeds:  # each seed's fine-tune runs are keyed by their settings: a seed already run is reused
+        if len(seeds) > 1:
+            print(f"\nseed {seed}", flush=True)
+        results.append(table3.run(ROOT, data, ckpt_dir, out_dir, run_logged, epochs=int(args["epochs"]), seed=int(seed),
+                                  encoder=args["encoder"], segmentation=args["segmentation"],
+                                  n_questions=int(args["n_questions"]) if args["n_questions"] else None,
+                                  retrain=args["retrain"].lower() in ("1", "true", "yes"), log=lambda m: print(m, flush=True)))
+        for r in results[-1]["rows"]:
+            r["checkpoint"] = rel(Path(r["checkpoint"])) if r["checkpoint"].startswith("/") else r["checkpoint"]
+    res = results[0] if len(results) == 1 else table3.over_seeds(results)
     res["wall_seconds"] = round(time.perf_counter() - t0, 1)
-    for r in res["rows"]:
-        r["checkpoint"] = rel(Path(r["checkpoint"])) if r["checkpoint"].startswith("/") else r["checkpoint"]
     write_table(out_dir, 3, data, table3_markdown(data, res), {"table": 3, "data": data, **res, "paper": PAPER_TABLE3})
 
 
@@ -854,7 +862,9 @@ def table3_markdown(data: str, res: dict) -> str:
     st = res["settings"]
     lines = [f"## Table 3 on {data}: few-shot transfer of the visual grounders (test split: {res['n_scenes']} scenes, "
              f"{res['n_objects']} objects, {res['n_questions']} questions of which {res['n_ref']} REF)", "",
-             f"Fine-tuned on {data}'s train split ({st['epochs']} epochs, seed {st['seed']}, {st['encoder']}-"
+             f"Fine-tuned on {data}'s train split ({st['epochs']} epochs, "
+             + (f"seeds {', '.join(map(str, st['seed']))}: mean ± sample std" if isinstance(st["seed"], list)
+                else f"seed {st['seed']}") + f", {st['encoder']}-"
              f"{st['segmentation']} features) from the SynHOTS grounders of {rel(Path(st['pretrained']))}"
              + ("; tagger + parser (tagger.ckpt, reinforce.ckpt) unchanged. Cat / Col / Mat: top-1 query accuracy of the "
                 "matched objects; REF: execution accuracy of the REF questions; VQA: of every other question."
@@ -863,8 +873,12 @@ def table3_markdown(data: str, res: dict) -> str:
                 "none): REF / VQA not computed."), "",
              "| Method | #Data | Cat | Col | Mat | REF | VQA | train time | checkpoint |",
              "|---|---|---:|---:|---:|---:|---:|---:|---|"]
+    def cell(r, c):
+        sd = r.get(f"{c}_std")
+        return fmt(r[c]) + (f" ± {sd:.1f}" if sd is not None else "")
+
     for r in res["rows"]:
-        lines.append(f"| {r['name']} | {r['data']} | " + " | ".join(fmt(r[c]) for c in ("Cat", "Col", "Mat", "REF", "VQA"))
+        lines.append(f"| {r['name']} | {r['data']} | " + " | ".join(cell(r, c) for c in ("Cat", "Col", "Mat", "REF", "VQA"))
                      + f" | {fmt_time(r['train_seconds'])} | {r['checkpoint']} |")
     lines += ["", "Paper (Table 3, real HOTS; reference only, not measured here):", "",
               "| Method | #Data | Cat | Col | Mat | REF | VQA |", "|---|---|---:|---:|---:|---:|---:|"]

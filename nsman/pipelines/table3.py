@@ -166,3 +166,36 @@ def run(root: Path, data: str, ckpt_dir: Path, out_dir: Path, run_logged: Callab
     return {"rows": rows, "n_questions": len(records), "n_ref": n_ref, "n_objects": int(split.matched.sum()),
             "n_scenes": len(cache), "settings": {"epochs": epochs, "seed": seed, "encoder": encoder,
                                                   "segmentation": segmentation, "pretrained": str(ckpt_dir)}}
+
+
+COLUMNS = ("Cat", "Col", "Mat", "REF", "VQA", "Overall")
+
+
+def over_seeds(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """:func:`run`'s results for several seeds as one: each row's cells the mean over the seeds, ``<col>_std`` the
+    sample standard deviation (None for one seed or a column a seed lacks), ``per_seed`` every seed's value, the
+    fine-tune time the sum; ``settings.seed`` the list of seeds."""
+    import statistics
+
+    first = results[0]
+    rows = []
+    for i, row in enumerate(first["rows"]):
+        runs = [r["rows"][i] for r in results]
+        assert all(x["name"] == row["name"] for x in runs), "rows differ between seeds"
+        out = {"name": row["name"], "data": row["data"], "per_seed": {}}
+        for c in COLUMNS:
+            vals = [x.get(c) for x in runs]
+            ok = all(v is not None for v in vals)
+            out[c] = statistics.fmean(vals) if ok else None
+            out[f"{c}_std"] = statistics.stdev(vals) if ok and len(vals) > 1 else None
+            out["per_seed"][c] = vals
+        times = [x["train_seconds"] for x in runs]
+        out["train_seconds"] = sum(times) if all(t is not None for t in times) else None
+        checkpoints = list(dict.fromkeys(x["checkpoint"] for x in runs))
+        out["checkpoint"] = checkpoints[0] if len(checkpoints) == 1 else f"{len(checkpoints)} runs ({checkpoints[0]}, ...)"
+        out["checkpoints"] = [x["checkpoint"] for x in runs]
+        rows.append(out)
+    seeds = [r["settings"]["seed"] for r in results]
+    return {**{k: v for k, v in first.items() if k not in ("rows", "settings")}, "rows": rows,
+            "settings": {**first["settings"], "seed": seeds}}
+

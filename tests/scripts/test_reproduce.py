@@ -45,6 +45,18 @@ def test_table8_markdown_fills_the_ocid_cells_a_row_computed():
     assert "OCID-VLG is not used" in reproduce.ref_markdown(8, "mini", rows[:1], {"val": 10, "gen_test": 9}, [])
 
 
+def test_table3_markdown_over_seeds_and_the_seed_list():
+    from nsman.pipelines.table3 import over_seeds
+    from tests.pipelines.test_table3 import _result
+
+    res = over_seeds([_result(s, [100.0, 80 + 4 * s, 60, 70, 80, 90, 90], [90.0] * 7) for s in (0, 1, 2)])
+    md = reproduce.table3_markdown("hots_sim", res)
+    assert "seeds 0, 1, 2: mean ± sample std" in md and "| VG-no-pretrain | - | 84.0 ± 4.0 | 50.0 ± 0.0 |" in md
+    for bad in ("0,0", "0,x", "-1"):
+        with pytest.raises(ConfigError, match=f"seed='{bad}': expected a non-negative integer or a comma list"):
+            reproduce.run_table3({**reproduce.COMMON, **reproduce.OPTIONS["3"], "table": "3", "data": "hots_sim", "seed": bad})
+
+
 def test_unknown_option_is_refused():
     with pytest.raises(ConfigError, match="usage"):
         reproduce.parse_args(["tabel=2"])
