@@ -1,6 +1,7 @@
 """Train one curriculum stage: ``python train.py stage=<name> [data=mini] [trainer=cpu] [overrides...]``.
 
-Thin Hydra entry point; the work is :func:`nsman.pipelines.train.run`.
+Thin Hydra entry point; the work is :func:`nsman.pipelines.train.run`. The collector's thresholds:
+:func:`nsman.pipelines.run_entry_point`.
 """
 
 import hydra
@@ -15,4 +16,6 @@ def main(cfg: DictConfig) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    from nsman.pipelines import run_entry_point
+
+    run_entry_point(main)
