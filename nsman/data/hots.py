@@ -61,7 +61,7 @@ import numpy as np
 from nsman.checkpoint import ConfigError, MissingInput
 from nsman.data.format_problems import DataFormatError, Problem, errors, raise_on_errors
 from nsman.domain.catalogue import Catalogue, Instance, hots
-from nsman.scene.graph import SceneGraph, SceneObject
+from nsman.scene.graph import SceneGraph, SceneObject, pixel_box
 
 IdSource = Literal["names", "catalogue"]
 DepthUnit = Literal["mm", "m"]
@@ -486,9 +486,7 @@ def _build_scene(scene_dir: Path, sid: str, table: ClassTable | None, catalogue:
         if isinstance(resolved, str):
             problems.append(Problem(cls_path, f"instance {iid}", resolved))
             continue
-        ys, xs = np.nonzero(mask)
-        box = (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
-        rows.append((iid, cid, resolved, box, mask))
+        rows.append((iid, cid, resolved, pixel_box(mask), mask))
 
     xml_path = scene_dir / XML_DIR / f"{sid}.xml"
     xml_boxes: list[tuple | None] = [None] * len(rows)

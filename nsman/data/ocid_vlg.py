@@ -45,7 +45,7 @@ import numpy as np
 
 from nsman.checkpoint import ConfigError, MissingInput
 from nsman.data.format_problems import DataFormatError, Problem, raise_on_errors
-from nsman.scene.graph import UNKNOWN, SceneGraph, SceneObject
+from nsman.scene.graph import UNKNOWN, SceneGraph, SceneObject, pixel_box
 
 VERSIONS = ("multiple", "unique", "novel-instances", "novel-classes")
 SPLITS = ("train", "val", "test")
@@ -420,8 +420,7 @@ def scene_of(sample: OcidSample) -> OcidScene:
     inst, (h, w) = sample.instances, sample.instances.shape
     objects = []
     for oid in (int(v) for v in np.unique(inst) if v > 0):
-        ys, xs = np.nonzero(inst == oid)
-        bbox = (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+        bbox = pixel_box(inst == oid)
         objects.append(SceneObject(id=oid, instance=UNKNOWN, category=UNKNOWN, color=UNKNOWN, material=UNKNOWN,
                                    box=image_plane_box(bbox, w, h), bbox2d=bbox))
     return OcidScene(objects=tuple(objects), scene_id=sample.record.image_filename, rgb=sample.rgb, masks=inst)

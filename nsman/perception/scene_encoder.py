@@ -28,7 +28,7 @@ from nsman.perception.crops import masked_crops
 from nsman.perception.geometry import HeightmapSpec, object_box, object_heightmap, scene_heightmap, world_points
 from nsman.perception.segmentation import Segmentation, make_segmenter
 from nsman.scene.camera import Camera
-from nsman.scene.graph import UNKNOWN, Grasp, SceneGraph, SceneObject, Workspace
+from nsman.scene.graph import UNKNOWN, Grasp, SceneGraph, SceneObject, Workspace, pixel_box
 
 
 @dataclass(frozen=True)
@@ -144,13 +144,12 @@ class SceneEncoder:
         objects = []
         for i, b in enumerate(boxes_a):
             (x, y, z), _ = ws.metric_box(b)
-            ys, xs = np.nonzero(masks[i])
             g = None
             if grasps is not None:
                 g = _image_grasp(camera, grasps[i], float(obj_pts[i][:, 2].max()))
             objects.append(SceneObject(id=i + 1, instance=UNKNOWN, category=UNKNOWN, color=UNKNOWN, material=UNKNOWN,
                                        box=tuple(float(v) for v in b), pose=(float(x), float(y), float(z), 0.0),
-                                       bbox2d=(float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1)),
+                                       bbox2d=pixel_box(masks[i]),
                                        grasp=g))
         gt_ids = seg.gt_ids[keep] if seg.gt_ids is not None else None
         return PerceivedScene(objects=tuple(objects), workspace=ws, scene_id=scene_id, visual=visual, grasps=grasps,

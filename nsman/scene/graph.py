@@ -54,6 +54,12 @@ class Grasp:
 UNKNOWN = "?"  # the attribute of a perceived object (no label): a model grounds it
 
 
+def pixel_box(mask: np.ndarray) -> tuple[float, float, float, float]:
+    """The ``bbox2d`` of a non-empty (H, W) bool mask: (u0, v0, u1, v1) pixels, u1 / v1 one past the last pixel."""
+    vs, us = np.nonzero(mask)
+    return float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1)
+
+
 @dataclass(frozen=True)
 class SceneObject:
     id: int  # instance id, as in mask.png (0 is background)

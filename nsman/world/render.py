@@ -31,7 +31,7 @@ import numpy as np  # noqa: E402
 
 from nsman.domain.catalogue import Catalogue, synhots  # noqa: E402
 from nsman.scene.camera import Camera  # noqa: E402
-from nsman.scene.graph import Grasp, SceneGraph, Workspace  # noqa: E402
+from nsman.scene.graph import Grasp, SceneGraph, Workspace, pixel_box  # noqa: E402
 from nsman.world.assets import ObjectAsset, catalogue_assets  # noqa: E402
 from nsman.world.grasp import plan_topdown  # noqa: E402
 from nsman.world.looks import SYNHOTS, SceneLook, kelvin_rgb, look_rng, noisy_depth, noisy_rgb, surface_texture  # noqa: E402
@@ -419,8 +419,7 @@ class SceneRenderer:
             pos = self.data.xpos[b]
             sel = mask == o.id
             if sel.any():
-                vv, uu = np.nonzero(sel)
-                bbox2d = (float(uu.min()), float(vv.min()), float(uu.max() + 1), float(vv.max() + 1))
+                bbox2d = pixel_box(sel)
             else:
                 uv, _ = self.camera.project(box_corners(lo, hi))
                 bbox2d = (float(uv[:, 0].min()), float(uv[:, 1].min()), float(uv[:, 0].max()), float(uv[:, 1].max()))
