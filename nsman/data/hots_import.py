@@ -33,15 +33,11 @@ from nsman.checkpoint import ConfigError
 from nsman.data.features import FeatureCache, SceneFeatures, feature_cache_path, save_feature_cache
 from nsman.data.format_problems import raise_on_errors
 from nsman.data.hots import HOTSScenes, hots_root, validate_hots
+from nsman.scene.dataset import load_meta
 from nsman.scene.io import atomic_write_text, save_scene
 
 FORMAT = "HOTS_v1 (nsman.data.hots)"
 SPLIT_OF = {"train": "finetune", "val": "test"}  # our split -> the HOTS split it holds
-
-
-def _recorded(dataset_dir: Path) -> dict | None:
-    path = dataset_dir / "meta.json"
-    return json.loads(path.read_text()) if path.is_file() else None
 
 
 def import_hots(root: str | Path, dataset_dir: str | Path, *, encoder: str = "efficientnet_lite0", seed: int = 0,
@@ -54,7 +50,7 @@ def import_hots(root: str | Path, dataset_dir: str | Path, *, encoder: str = "ef
 
     root, dataset_dir = hots_root(root).resolve(), Path(dataset_dir)
     options = {"seed": int(seed), "id_source": id_source, "depth_unit": depth_unit}
-    meta = _recorded(dataset_dir)
+    meta = load_meta(dataset_dir) if (dataset_dir / "meta.json").is_file() else None  # a malformed one: named
     if meta is not None and (meta.get("imported_from") != str(root) or meta.get("options") != options):
         raise ConfigError(f"{dataset_dir}/meta.json: imported from {meta.get('imported_from')} with "
                           f"{meta.get('options')}, not {root} with {options}; delete {dataset_dir} to import again")
