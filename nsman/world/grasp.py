@@ -72,8 +72,11 @@ def plan_topdown_candidates(points: np.ndarray, gripper: GripperSpec = GripperSp
 
 
 def _search(points: np.ndarray, gripper: GripperSpec, keep: bool = False):
-    """(the best grasp, [(key, grasp) of every feasible candidate] when ``keep``)."""
-    kept: list[tuple[tuple, TopDownGrasp]] = []
+    """(the best grasp, [(key, grasp) of every feasible candidate] when ``keep``).
+
+    A candidate is one run (merged across finger-thin gaps) of one pad position of one angle; all are
+    scored at once. The best is the first, in (angle, pad position, run) order, with the largest key
+    ``(quality, antipodal, -width)``; ``kept`` lists the feasible ones in that order."""
     pts = np.asarray(points, float)
     top = float(pts[:, 2].max())
     depth = min(gripper.max_depth, 0.5 * top)
@@ -82,74 +85,92 @@ def _search(points: np.ndarray, gripper: GripperSpec, keep: bool = False):
     radius = max(float(np.linalg.norm(pts[:, :2] - centroid, axis=1).max()), 1e-3)
     pad = max(1, int(round(gripper.pad_width / CELL)))
     gap_cells = max(1, int(round(gripper.finger_thickness / CELL)))
-    best: tuple[tuple[float, bool, float], TopDownGrasp] | None = None  # ((quality, antipodal, -width), grasp)
-    rel = pts[:, :2] - centroid
     high = pts[pts[:, 2] >= zg]  # only what stands above the grasp height can touch the pads
     rel = high[:, :2] - centroid
-    for k in range(gripper.n_angles):
-        th = math.pi * k / gripper.n_angles
-        d = np.array([math.cos(th), math.sin(th)])  # closing direction
-        n = np.array([-d[1], d[0]])  # along the jaw
-        a, b = rel @ d, rel @ n
-        a0, b0_ = a.min(), b.min()
-        ia = ((a - a0) / CELL).astype(int)
-        ib = ((b - b0_) / CELL).astype(int)
-        occ = np.zeros((ib.max() + 1, ia.max() + 1), bool)
-        occ[ib, ia] = True
-        nb, na = occ.shape
-        cols = np.arange(na)
-        starts = np.arange(0, max(1, nb - pad + 1), max(1, pad // 2))
-        cum = np.vstack([np.zeros((1, na), np.int32), np.cumsum(occ, axis=0, dtype=np.int32)])
-        prof_all = np.zeros((len(starts), na + 2), np.int8)
-        prof_all[:, 1:-1] = (cum[np.minimum(starts + pad, nb)] - cum[starts]) > 0
-        edges = np.diff(prof_all, axis=1)
-        run_rows, run_s = np.nonzero(edges == 1)
-        _, run_e = np.nonzero(edges == -1)  # row-major order: pairs with the starts
-        by_row: dict[int, list[tuple[int, int]]] = {}
-        for r_, s_, e_ in zip(run_rows.tolist(), run_s.tolist(), run_e.tolist()):
-            by_row.setdefault(r_, []).append((s_, e_))
-        for r_, runs in by_row.items():
-            b0 = int(starts[r_])
-            band = occ[b0 : b0 + pad]
-            # merge runs separated by less than a finger's thickness: a finger cannot go between them
-            merged = [list(runs[0])]
-            for s, e in runs[1:]:
-                if s - merged[-1][1] < gap_cells:
-                    merged[-1][1] = e
-                else:
-                    merged.append([s, e])
-            rows_any = band.any(1)
-            for s, e in merged:
-                width = (e - s) * CELL
-                fits = width + 2 * gripper.clearance <= gripper.max_opening
-                if best is not None and not fits and best[0][0] > 0:
-                    continue
-                rows = band[:, s:e]
-                covered = rows.any(1) & rows_any
-                r_idx = np.nonzero(covered)[0]
-                coverage = len(r_idx) / pad
-                if len(r_idx) >= 2 and r_idx[-1] > r_idx[0]:
-                    sub = rows[covered]
-                    first = np.where(sub, cols[None, : e - s], e - s).min(1)
-                    last = np.where(sub, cols[None, : e - s], -1).max(1)
-                    db = float(r_idx[-1] - r_idx[0])
-                    # contact faces: their tilt from the jaw (the friction cone) at both fingers
-                    tilt = max(math.atan(abs(first[-1] - first[0]) / db), math.atan(abs(last[-1] - last[0]) / db))
-                else:
-                    tilt = math.pi / 2
-                antipodal = coverage * max(0.0, 1.0 - tilt / FRICTION_CONE) if coverage >= 0.5 else 0.0
-                ok = antipodal > 0
-                fits = fits and ok
-                ca = a0 + (s + e) / 2 * CELL
-                cb = b0_ + (b0 + pad / 2) * CELL
-                c = centroid + ca * d + cb * n
-                central = max(0.0, 1.0 - math.hypot(c[0] - centroid[0], c[1] - centroid[1]) / radius)
-                q = (0.4 * central + 0.3 * (1 - width / gripper.max_opening) + 0.3 * antipodal) if fits else 0.0
-                key = (min(max(q, 0.0), 1.0), ok, -width)
-                if keep and key[0] > 0:
-                    kept.append((key, TopDownGrasp(float(c[0]), float(c[1]), float(max(zg, 0.004)), th, float(width), key[0])))
-                if best is None or key > best[0]:
-                    g = TopDownGrasp(float(c[0]), float(c[1]), float(max(zg, 0.004)), th, float(width), key[0])
-                    best = (key, g)
-    assert best is not None  # points always occupy at least one cell at the top height
-    return best[1], kept
+    n_ang = gripper.n_angles
+    ths = [math.pi * k / n_ang for k in range(n_ang)]
+    dirs = np.array([[math.cos(th), math.sin(th)] for th in ths])  # (angles, 2) closing directions
+    norms = np.stack([-dirs[:, 1], dirs[:, 0]], 1)  # (angles, 2) along the jaw
+    # per angle: the points along the closing direction (a) and the jaw (b), their minima, and the cells they
+    # fall in (one matrix-vector product per angle: a batched one may round differently and move a point's cell)
+    a = np.stack([rel @ d for d in dirs])  # (angles, points)
+    b = np.stack([rel @ n for n in norms])
+    a0, b0_ = a.min(1), b.min(1)
+    ia = ((a - a0[:, None]) / CELL).astype(int)
+    ib = ((b - b0_[:, None]) / CELL).astype(int)
+    na, nb = ia.max(1) + 1, ib.max(1) + 1  # each angle's heightmap size (columns along a, rows along b)
+    # occupancy (angles, rows, columns), all angles in one array: cells past an angle's own map are
+    # empty, with ``pad`` more empty rows where a pad hangs over the map's edge
+    n_cols = int(na.max())
+    occ = np.zeros((n_ang, int(nb.max()) + pad, n_cols), bool)
+    occ[np.arange(n_ang)[:, None], ib, ia] = True
+    # pad positions: rows b0, b0 + pad // 2, ... while the pad fits the angle's map (at least one)
+    step = max(1, pad // 2)
+    starts = np.arange(0, max(1, int(nb.max()) - pad + 1), step)
+    valid = starts[None, :] < np.maximum(1, nb - pad + 1)[:, None]  # (angles, pad positions)
+    cum = np.zeros((n_ang, occ.shape[1] + 1, n_cols), np.int32)
+    np.cumsum(occ, axis=1, dtype=np.int32, out=cum[:, 1:])
+    # profile (angles, pad positions, columns): a column holds something under the pad; bordered by zeros
+    prof = np.zeros((n_ang, len(starts), n_cols + 2), np.int8)
+    prof[:, :, 1:-1] = ((cum[:, starts + pad] - cum[:, starts]) > 0) & valid[:, :, None]
+    edges = np.diff(prof, axis=2)
+    run_k, run_r, run_s = np.nonzero(edges == 1)  # runs [s, e): (angle, pad position, column) order
+    run_e = np.nonzero(edges == -1)[2]
+    # merge runs (of one pad position) separated by less than a finger's thickness: a finger cannot go between them
+    new = np.ones(len(run_s), bool)
+    new[1:] = (run_k[1:] != run_k[:-1]) | (run_r[1:] != run_r[:-1]) | (run_s[1:] - run_e[:-1] >= gap_cells)
+    first_run = np.nonzero(new)[0]
+    last_run = np.r_[first_run[1:], len(run_s)] - 1
+    # the candidates: angle, merged run [s, e), first pad row b0
+    k_c, s, e, b0 = run_k[first_run], run_s[first_run], run_e[last_run], starts[run_r[first_run]]
+    # first / last contact column of each run in each of its pad rows (candidates, pad), looked up among the
+    # occupied cells' flat indices (sorted): the first at or after (row, s) / the last before (row, e)
+    cells = np.flatnonzero(occ)
+    row0 = (k_c[:, None] * occ.shape[1] + b0[:, None] + np.arange(pad)) * n_cols  # flat index of (row, 0)
+    i_first = np.searchsorted(cells, row0 + s[:, None])
+    i_last = np.searchsorted(cells, row0 + e[:, None]) - 1
+    covered = i_last >= i_first  # pad rows the run occupies
+    first = cells[np.minimum(i_first, len(cells) - 1)] - row0  # (meaningful where covered)
+    last = cells[i_last] - row0
+    i = np.arange(len(s))
+    j0 = covered.argmax(1)  # first / last covered pad row
+    j1 = pad - 1 - covered[:, ::-1].argmax(1)
+    n_cov = covered.sum(1)
+    coverage = n_cov / pad
+    width = (e - s) * CELL
+    # contact faces: their tilt from the jaw (the friction cone) at both fingers, between the first and last
+    # covered pad rows (math.atan value by value: np.arctan may differ in the last bit)
+    slanted = n_cov >= 2
+    ii, jj0, jj1 = i[slanted], j0[slanted], j1[slanted]
+    db = (jj1 - jj0).astype(float)
+    t_first = np.abs(first[ii, jj1] - first[ii, jj0]) / db
+    t_last = np.abs(last[ii, jj1] - last[ii, jj0]) / db
+    ratios, inv = np.unique(np.r_[t_first, t_last], return_inverse=True)
+    atans = np.array([math.atan(v) for v in ratios.tolist()], float)[inv]
+    tilt = np.full(len(s), math.pi / 2)
+    tilt[slanted] = np.maximum(atans[: len(ii)], atans[len(ii):])
+    antipodal = np.where(coverage >= 0.5, coverage * np.maximum(0.0, 1.0 - tilt / FRICTION_CONE), 0.0)
+    ok = antipodal > 0
+    fits = (width + 2 * gripper.clearance <= gripper.max_opening) & ok
+    # grasp centres (candidates, 2)
+    ca = a0[k_c] + (s + e) / 2 * CELL
+    cb = b0_[k_c] + (b0 + pad / 2) * CELL
+    c = centroid + ca[:, None] * dirs[k_c] + cb[:, None] * norms[k_c]
+    # quality of the feasible ones, 0 for the rest (math.hypot value by value: np.hypot may differ in the last bit)
+    f = np.nonzero(fits)[0]
+    dist = np.array(list(map(math.hypot, (c[f, 0] - centroid[0]).tolist(), (c[f, 1] - centroid[1]).tolist())), float)
+    central = np.maximum(0.0, 1.0 - dist / radius)
+    q = np.zeros(len(s))
+    q[f] = np.minimum(np.maximum(0.4 * central + 0.3 * (1 - width[f] / gripper.max_opening) + 0.3 * antipodal[f], 0.0), 1.0)
+    z = float(max(zg, 0.004))
+
+    def grasp(j: int) -> tuple[tuple[float, bool, float], TopDownGrasp]:
+        key = (float(q[j]), bool(ok[j]), -float(width[j]))
+        return key, TopDownGrasp(float(c[j, 0]), float(c[j, 1]), z, ths[k_c[j]], float(width[j]), key[0])
+
+    # the first candidate with the largest (quality, antipodal, -width)
+    best = np.nonzero(q == q.max())[0]  # points always occupy at least one cell at the top height
+    best = best[ok[best] == ok[best].max()]
+    best = best[width[best] == width[best].min()]
+    kept = [grasp(j) for j in np.nonzero(q > 0)[0].tolist()] if keep else []
+    return grasp(int(best[0]))[1], kept
