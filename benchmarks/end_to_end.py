@@ -46,6 +46,11 @@ class _Timed:
         finally:
             self.acc[self.key] += time.perf_counter() - t
 
+    def __getattr__(self, name):  # the wrapped callable's attributes (e.g. DepthSegmenter.accepts_points)
+        if name == "fn":  # (not set yet: no recursion)
+            raise AttributeError(name)
+        return getattr(self.fn, name)
+
 
 class _TimedEncoder:
     """A visual encoder whose ``encode`` is timed; every other attribute is the encoder's."""

@@ -10,10 +10,11 @@ def masked_crop(rgb: np.ndarray, mask: np.ndarray, size: int, pad: float = 0.1, 
     """(H, W, 3) uint8 + (H, W) bool -> (size, size, 3) uint8."""
     import cv2
 
-    ys, xs = np.nonzero(mask)
-    if len(ys) == 0:
+    from nsman.scene.graph import pixel_box
+
+    if not mask.any():
         return np.full((size, size, 3), background, np.uint8)
-    v0, v1, u0, u1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+    u0, v0, u1, v1 = (np.intp(b) for b in pixel_box(mask))  # numpy ints, as np.nonzero gave
     side = int(np.ceil(max(v1 - v0, u1 - u0) * (1 + 2 * pad))) + 1
     cv, cu = (v0 + v1) // 2, (u0 + u1) // 2
     top, left = cv - side // 2, cu - side // 2

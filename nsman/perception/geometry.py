@@ -23,27 +23,60 @@ def world_points(depth_m: np.ndarray, camera: Camera) -> tuple[np.ndarray, np.nd
     return camera.backproject(depth_m), depth_m > 0
 
 
+def masked_points(points: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """``points[mask]`` for (..., 3) points and a bool mask of their leading shape: the same rows in the same
+    (row-major) order, gathered with np.compress (several times faster than boolean indexing of (H, W, 3))."""
+    mask = np.asarray(mask)
+    if mask.dtype != bool or mask.shape != points.shape[:-1]:
+        return points[mask]
+    return np.compress(mask.ravel(), points.reshape(-1, points.shape[-1]), axis=0)
+
+
+def percentile0(a: np.ndarray, q: float):
+    """``np.percentile(a, q, axis=0)`` (method 'linear') for a float64 1-D or 2-D array and a Python number ``q``:
+    numpy's own steps (the same copy, partition and interpolation, so the same bits) without its dispatch
+    overhead, which dominates on the few hundred points of one object. Anything else (another dtype, NaNs, q
+    out of range) is np.percentile's."""
+    if type(q) not in (int, float) or type(a) is not np.ndarray or a.dtype != np.float64 or a.ndim not in (1, 2) \
+            or len(a) == 0 or not 0 <= q / 100 <= 1:
+        return np.percentile(a, q, axis=0)
+    n = len(a)
+    v = (n - 1) * (q / 100)  # numpy: (n - 1) * true_divide(q, 100)
+    lo = hi = -1 if v >= n - 1 else int(np.floor(v))
+    if v < n - 1:
+        hi = lo + 1
+    arr = a.copy()
+    arr.partition(np.unique(np.array([0, -1, lo, hi], np.intp)), axis=0)
+    if np.isnan(arr[-1]).any():
+        return np.percentile(a, q, axis=0)
+    t = float(v - lo)
+    prev, nxt = arr[lo], arr[hi]
+    d = nxt - prev
+    return nxt - d * (1 - t) if t >= 0.5 else prev + d * t
+
+
 def fit_table_plane(points: np.ndarray, valid: np.ndarray, camera: Camera, iters: int = 64,
                     tol: float = 0.004, seed: int = 0) -> np.ndarray:
     """RANSAC plane (a, b, c, d) with unit normal pointing towards the camera, refined by least squares.
 
     The table is the dominant plane of a tabletop view; heights above it are ``points @ n + d``.
     """
-    p = points[valid].reshape(-1, 3)
-    if len(p) < 3:
+    idx = np.flatnonzero(valid)  # points[valid] without gathering all of them: only the subsample is read
+    if len(idx) < 3:
         raise ValueError("depth image has fewer than 3 valid pixels: cannot fit the table plane")
     rng = np.random.default_rng(seed)
-    sub = p[rng.choice(len(p), size=min(len(p), 4000), replace=False)]
+    sub = points.reshape(-1, 3)[idx[rng.choice(len(idx), size=min(len(idx), 4000), replace=False)]]
+    # the hypotheses' triples are drawn in the order of the loop they replace (one rng.choice per iteration)
+    tri = sub[np.array([rng.choice(len(sub), 3, replace=False) for _ in range(iters)], np.intp).reshape(-1, 3)]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])  # row-wise: np.cross's elementwise formula
     best, best_n = None, -1
-    for _ in range(iters):
-        a, b, c = sub[rng.choice(len(sub), 3, replace=False)]
-        n = np.cross(b - a, c - a)
+    for a, n in zip(tri[:, 0], normals):
         norm = np.linalg.norm(n)
         if norm < 1e-9:
             continue
-        n /= norm
+        n = n / norm
         d = -n @ a
-        cnt = int((np.abs(sub @ n + d) < tol).sum())
+        cnt = int(np.count_nonzero(np.abs(sub @ n + d) < tol))
         if cnt > best_n:
             best, best_n = (n, d), cnt
     n, d = best
@@ -58,7 +91,9 @@ def fit_table_plane(points: np.ndarray, valid: np.ndarray, camera: Camera, iters
 
 
 def heights_above(points: np.ndarray, plane: np.ndarray) -> np.ndarray:
-    return points @ plane[:3] + plane[3]
+    h = points @ plane[:3]
+    h += plane[3]  # (in place: points @ n + d without a second (H, W) array)
+    return h
 
 
 # Amodal correction of the visible box (metres): rows = features of :func:`box_features`
@@ -98,8 +133,8 @@ BOX_CORRECTION = load_box_correction()
 
 
 def _visible_extent(pts: np.ndarray, lo_q: float, hi_q: float) -> tuple[np.ndarray, np.ndarray, float]:
-    lo = np.percentile(pts, lo_q, axis=0)
-    hi = np.percentile(pts, hi_q, axis=0)
+    lo = percentile0(pts, lo_q)
+    hi = percentile0(pts, hi_q)
     return lo, hi, max(float(hi[2]), 0.005)
 
 
@@ -107,7 +142,10 @@ def box_features(pts: np.ndarray, camera_pos, lo_q: float = 2.0, hi_q: float = 9
     """(5,) features of the visible points for :data:`BOX_CORRECTION`: [1, sx, sy, top, top * tan], tan the
     horizontal-over-vertical distance from the camera to the visible box centre at its top (how much of the
     back the top hides)."""
-    lo, hi, top = _visible_extent(pts, lo_q, hi_q)
+    return _extent_features(*_visible_extent(pts, lo_q, hi_q), camera_pos)
+
+
+def _extent_features(lo: np.ndarray, hi: np.ndarray, top: float, camera_pos) -> np.ndarray:
     cam = np.asarray(camera_pos, float)
     cy = (lo[1] + hi[1]) / 2
     tan = (cy - cam[1]) / max(cam[2] - top, 1e-3)
@@ -141,10 +179,24 @@ def object_box(pts: np.ndarray, workspace: Workspace, lo_q: float = 2.0, hi_q: f
     """
     if len(pts) == 0:
         raise ValueError("object has no valid depth pixels")
-    lo, hi, top = _visible_extent(pts, lo_q, hi_q)
+    return _extent_box(*_visible_extent(pts, lo_q, hi_q), workspace, camera_pos, correction)
+
+
+def object_boxes(pts: np.ndarray, workspace: Workspace, camera_pos=None, lo_q: float = 2.0, hi_q: float = 98.0,
+                 correction: np.ndarray | None = None) -> tuple[tuple[float, ...], tuple[float, ...] | None]:
+    """(:func:`object_box` without ``camera_pos``, the same with it (None when ``camera_pos`` is None)): the
+    visible and the amodal box of one object from one computation of its visible extent."""
+    if len(pts) == 0:
+        raise ValueError("object has no valid depth pixels")
+    ext = _visible_extent(pts, lo_q, hi_q)
+    return _extent_box(*ext, workspace), None if camera_pos is None else _extent_box(*ext, workspace, camera_pos, correction)
+
+
+def _extent_box(lo: np.ndarray, hi: np.ndarray, top: float, workspace: Workspace, camera_pos=None,
+                correction: np.ndarray | None = None) -> tuple[float, ...]:
     lo_, hi_ = np.array([lo[0], lo[1], 0.0]), np.array([hi[0], hi[1], top])
     if camera_pos is not None:
-        d = box_features(pts, camera_pos, lo_q, hi_q) @ (BOX_CORRECTION if correction is None else correction)
+        d = _extent_features(lo, hi, top, camera_pos) @ (BOX_CORRECTION if correction is None else correction)
         lo_[:2] += d[[0, 2]]
         hi_ += d[[1, 3, 4]]
     size = np.maximum(hi_ - lo_, 0.005)
@@ -171,22 +223,26 @@ def scene_heightmap(points: np.ndarray, valid: np.ndarray, workspace: Workspace,
 
     H = int(np.ceil(workspace.depth / spec.cell))
     W = int(np.ceil(workspace.width / spec.cell))
-    p = points[valid]
-    col = np.floor((p[:, 0] + workspace.width / 2) / spec.cell).astype(int)
-    row = np.floor(p[:, 1] / spec.cell).astype(int)
-    ok = (col >= 0) & (col < W) & (row >= 0) & (row < H)
-    z = np.clip(p[ok, 2], 0, None).astype(np.float32)
-    flat = row[ok] * W + col[ok]
+    # per pixel (no gather of the valid points first), compared before the cast: the same cells, same order
+    col = np.floor((points[..., 0] + workspace.width / 2) / spec.cell)
+    row = np.floor(points[..., 1] / spec.cell)
+    ok = valid & (col >= 0) & (col < W) & (row >= 0) & (row < H)
+    z = np.clip(points[..., 2][ok], 0, None).astype(np.float32)
+    flat = row[ok].astype(int) * W + col[ok].astype(int)
     hm = np.zeros(H * W, np.float32)
     np.maximum.at(hm, flat, z)
-    hm = hm.reshape(H, W)
     lab = None
     if labels is not None:
-        lv = labels[valid][ok]
-        order = np.argsort(z, kind="stable")  # later (higher) writes win
+        lv = labels[ok]
         lab = np.zeros(H * W, np.int32)
-        lab[flat[order]] = lv[order]
+        if np.isnan(z).any():  # (no max to compare with) the highest point of a cell, ties: the last one
+            order = np.argsort(z, kind="stable")  # later (higher) writes win
+            lab[flat[order]] = lv[order]
+        else:  # the same without sorting: a cell's points at its max height, in index order (the last one wins)
+            top = np.flatnonzero(z == hm[flat])
+            lab[flat[top]] = lv[top]
         lab = lab.reshape(H, W)
+    hm = hm.reshape(H, W)
     filled = cv2.dilate(hm, np.ones((3, 3), np.uint8))
     empty = hm == 0
     hm = np.where(empty, filled, hm)

@@ -25,7 +25,14 @@ import numpy as np
 import torch
 
 from nsman.perception.crops import masked_crops
-from nsman.perception.geometry import HeightmapSpec, object_box, object_heightmap, scene_heightmap, world_points
+from nsman.perception.geometry import (
+    HeightmapSpec,
+    masked_points,
+    object_boxes,
+    object_heightmap,
+    scene_heightmap,
+    world_points,
+)
 from nsman.perception.segmentation import Segmentation, make_segmenter
 from nsman.scene.camera import Camera
 from nsman.scene.graph import UNKNOWN, Grasp, SceneGraph, SceneObject, Workspace, pixel_box
@@ -115,17 +122,24 @@ class SceneEncoder:
         if rgb.shape[:2] != depth_m.shape or depth_m.shape != (camera.height, camera.width):
             raise ValueError(f"encode: rgb {rgb.shape[:2]}, depth {depth_m.shape} and camera "
                              f"{(camera.height, camera.width)} must have one size")
-        seg = segmentation if segmentation is not None else self.segmenter(rgb, depth_m, camera, gt_mask=gt_mask)
         pts, valid = world_points(depth_m, camera)
+        if segmentation is not None:
+            seg = segmentation
+        elif getattr(self.segmenter, "accepts_points", False):  # it back-projects the same depth: give it the points
+            seg = self.segmenter(rgb, depth_m, camera, gt_mask=gt_mask, points=(pts, valid))
+        else:
+            seg = self.segmenter(rgb, depth_m, camera, gt_mask=gt_mask)
         ws = self.workspace
         keep, boxes, vis_boxes, obj_pts = [], [], [], []
         for k, m in enumerate(seg.masks):
-            p = pts[m & valid]
+            p = masked_points(pts, m & valid)
             if len(p) < 3:
                 continue  # no depth: cannot place it in 3D
             keep.append(k)
-            vis_boxes.append(object_box(p, ws))  # visible extent: heightmap crops / grasps (as in training)
-            boxes.append(object_box(p, ws, camera_pos=camera.pos) if self.amodal_boxes else vis_boxes[-1])
+            # visible extent: heightmap crops / grasps (as in training); amodal: the scene graph's boxes
+            vis, amodal = object_boxes(p, ws, camera_pos=camera.pos if self.amodal_boxes else None)
+            vis_boxes.append(vis)
+            boxes.append(amodal if self.amodal_boxes else vis)
             obj_pts.append(p)
         masks = seg.masks[keep]
         boxes_a = np.asarray(boxes, np.float64).reshape(-1, 6)

@@ -89,13 +89,15 @@ class DepthSegmenter:
     smooth: int = 5  # px (3 or 5)
     noise_k: float = 4.0
     workspace: Workspace = field(default_factory=Workspace)
+    accepts_points = True  # (not a field) __call__ takes points=world_points(depth_m, camera) from its caller
 
-    def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None) -> Segmentation:
+    def __call__(self, rgb, depth_m, camera: Camera, gt_mask=None, points=None) -> Segmentation:
+        """``points``: ``world_points(depth_m, camera)`` when the caller has them (the SceneEncoder reuses them)."""
         import cv2
 
         from nsman.perception.geometry import fit_table_plane, heights_above, world_points
 
-        pts, valid = world_points(depth_m, camera)
+        pts, valid = world_points(depth_m, camera) if points is None else points
         plane = fit_table_plane(pts, valid, camera)
         h = heights_above(pts, plane)
         min_height = self.min_height
@@ -121,22 +123,23 @@ class DepthSegmenter:
         edge[:-1, :] |= dy
         raw = (fg & ~edge).astype(np.uint8)
         core = cv2.morphologyEx(raw, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
-        n, lab, stats, _ = cv2.connectedComponentsWithStats(core, connectivity=4)
-        keep = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= self.min_area]
+        n, lab = cv2.connectedComponents(core, connectivity=4)  # (the labels of connectedComponentsWithStats)
+        keep = np.flatnonzero(np.bincount(lab.ravel(), minlength=n)[1:] >= self.min_area) + 1
         remap = np.zeros(n, np.int32)
         remap[keep] = np.arange(1, len(keep) + 1)
         lab, thin = self._thin_cores(remap[lab], raw, pts, fg)
         if lab.max() == 0:
             return Segmentation(np.zeros((0, *d.shape), bool), np.zeros(0))
         lab = self._merge_enclosed(lab, int(lab.max()), fg, pts)
-        keep = [k for k in range(1, lab.max() + 1)]
+        K = int(lab.max())
         full = self._assign_rest(lab, fg, pts)
-        masks = np.stack([full == k for k in keep])
-        area = masks.reshape(len(masks), -1).sum(1)
-        ok = (area >= self.min_area) | ((area >= self.thin_area) & masks[:, thin].any(1))
+        masks = full[None] == np.arange(1, K + 1, dtype=full.dtype)[:, None, None]  # (K, H, W): full == k
+        area = np.bincount(full.ravel(), minlength=K + 1)[1:]
+        ok = (area >= self.min_area) | ((area >= self.thin_area) & (np.bincount(full[thin], minlength=K + 1)[1:] > 0))
         masks = masks[ok]
         # score: share of the component's pixels that stand clearly above the table
-        scores = np.array([float((h[mk] > 2 * min_height).mean()) for mk in masks])
+        high = np.bincount(full[h > 2 * min_height], minlength=K + 1)[1:]
+        scores = np.array([float(v) for v in high[ok] / area[ok]])
         return Segmentation(masks, scores)
 
     def _thin_cores(self, lab: np.ndarray, raw: np.ndarray, pts: np.ndarray, fg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -155,27 +158,40 @@ class DepthSegmenter:
         thin = np.zeros(lab.shape, bool)
         if not self.thin_area:
             return lab, thin
-        nr, rlab, rstats, _ = cv2.connectedComponentsWithStats(raw, connectivity=8)
+        nr, rlab = cv2.connectedComponents(raw, connectivity=8)
         has_core = np.zeros(nr, bool)
         has_core[rlab[lab > 0]] = True
-        new = [r for r in range(1, nr) if not has_core[r] and rstats[r, cv2.CC_STAT_AREA] >= self.thin_area]
+        area = np.bincount(rlab.ravel(), minlength=nr)
+        new = np.flatnonzero(~has_core[1:] & (area[1:] >= self.thin_area)) + 1
+        new = new.tolist()
         if not new:
             return lab, thin
         from scipy.spatial import cKDTree
+
+        from nsman.perception.geometry import masked_points
 
         _, flab = cv2.connectedComponents(fg.astype(np.uint8), connectivity=8)
         comps = {r: flab == flab[rlab == r][0] for r in new}
         other = (fg & ~np.logical_or.reduce(list(comps.values()))) | (lab > 0)
         if other.any():
-            tree = cKDTree(pts[other])
-            new = [r for r in new if tree.query(pts[comps[r]], distance_upper_bound=self.detached)[0].min() > self.detached]
-        from scipy.sparse.csgraph import connected_components
+            po = masked_points(pts, other)
+            far = []
+            for r in new:
+                pr = masked_points(pts, comps[r])
+                # the points of `other` that can lie within detached of the piece's (a box around it; exact)
+                near = ((po >= pr.min(0) - 2 * self.detached) & (po <= pr.max(0) + 2 * self.detached)).all(1)
+                if not near.any() or cKDTree(po[near]).query(pr, distance_upper_bound=self.detached)[0].min() > self.detached:
+                    far.append(r)
+            new = far
+        group = [0] * len(new)
+        if len(new) > 1:
+            from scipy.sparse.csgraph import connected_components
 
-        near = np.zeros((len(new), len(new)), bool)  # single linkage within line_gap, as _clean_cores links points
-        for i in range(len(new)):
-            for j in range(i):
-                near[i, j] = _min_dist(pts[rlab == new[i]], pts[rlab == new[j]]) < self.line_gap
-        _, group = connected_components(near, directed=False)  # labels in order of each group's first piece
+            near = np.zeros((len(new), len(new)), bool)  # single linkage within line_gap, as _clean_cores links points
+            for i in range(len(new)):
+                for j in range(i):
+                    near[i, j] = _min_dist(masked_points(pts, rlab == new[i]), masked_points(pts, rlab == new[j])) < self.line_gap
+            _, group = connected_components(near, directed=False)  # labels in order of each group's first piece
         lab = lab.copy()
         nxt = int(lab.max()) + 1
         for r, g in zip(new, group):
@@ -187,8 +203,9 @@ class DepthSegmenter:
     def table_noise(self, h: np.ndarray, valid: np.ndarray) -> float:
         """Robust standard deviation (m) of the heights of the valid pixels within ``noise_band`` of the table
         plane: 1.4826 x their median absolute height (objects, far above, do not count)."""
-        near = np.abs(h[valid]) < self.noise_band
-        return float(1.4826 * np.median(np.abs(h[valid][near]))) if near.any() else 0.0
+        a = np.abs(h[valid])
+        near = a < self.noise_band
+        return float(1.4826 * np.median(a[near])) if near.any() else 0.0
 
     def _smoothed(self, depth_m: np.ndarray, valid: np.ndarray) -> np.ndarray:
         """``depth_m`` median-filtered over ``smooth`` x ``smooth`` pixels; a no-return pixel stays 0 and is
@@ -210,28 +227,51 @@ class DepthSegmenter:
         its surrounding ring is mostly that neighbour, or when their top-down footprints overlap (two
         objects cannot share table space; one object's inside lies within its own outline)."""
         import cv2
+        from scipy.ndimage import find_objects
 
         kernel = np.ones((9, 9), np.uint8)
-        for k in sorted(range(1, n + 1), key=lambda k: (lab == k).sum()):
-            own = (lab == k).astype(np.uint8)
-            ring = (cv2.dilate(own, kernel) > 0) & (own == 0) & ((lab > 0) | ~fg)  # edge pixels do not vote
-            vals = lab[ring]
+        r = kernel.shape[0] // 2  # the ring lies within r px of the piece: each piece is handled in its box + r
+        H, W = lab.shape
+        lab = lab.copy()  # merged in place, piece by piece (inside each piece's box)
+        area = np.bincount(lab.ravel(), minlength=n + 1)
+        boxes: list = [None] + [None if b is None else [b[0].start, b[0].stop, b[1].start, b[1].stop]
+                                for b in find_objects(lab, n)]
+
+        def points_of(k):
+            y0, y1, x0, x1 = boxes[k]
+            return pts[y0:y1, x0:x1][lab[y0:y1, x0:x1] == k]  # row-major, as pts[lab == k]
+
+        for k in sorted(range(1, n + 1), key=lambda k: area[k]):
+            if boxes[k] is None:  # absent or merged into another already: no ring
+                continue
+            y0, y1, x0, x1 = boxes[k]
+            Y0, Y1, X0, X1 = max(y0 - r, 0), min(y1 + r, H), max(x0 - r, 0), min(x1 + r, W)
+            win = lab[Y0:Y1, X0:X1]
+            own = win == k
+            ring = (cv2.dilate(own.astype(np.uint8), kernel) > 0) & ~own & ((win > 0) | ~fg[Y0:Y1, X0:X1])  # edge pixels do not vote
+            vals = win[ring]
             if len(vals) == 0:
                 continue
             counts = np.bincount(vals, minlength=n + 1)
             counts[k] = 0
             counts[0] = 0
-            pk = pts[lab == k]
+            pk = pts[Y0:Y1, X0:X1][own]
             for other in [int(o) for o in np.argsort(-counts, kind="stable") if counts[o] > 0]:
-                po = pts[lab == other]
+                po = points_of(other)
                 first = other == int(counts.argmax())
                 if (first and counts[other] >= self.enclosed * len(vals)) or self._same_shape(pk, po) or (
                         first and self._footprint_overlap(pk, po) >= self.overlap and not self._overlap_veto(pk, po)):
-                    lab = np.where(lab == k, other, lab)
+                    box = lab[y0:y1, x0:x1]
+                    box[box == k] = other
+                    b = boxes[other]
+                    boxes[other] = [min(b[0], y0), max(b[1], y1), min(b[2], x0), max(b[3], x1)]
+                    boxes[k] = None
                     break
-        ids = np.unique(lab[lab > 0])
+        ids = [k for k in range(1, n + 1) if boxes[k] is not None]  # np.unique(lab[lab > 0])
         if len(ids) == 0:
             return lab
+        if len(ids) == n:  # nothing merged, none absent: 1..n already
+            return lab.astype(np.int32, copy=False)
         remap = np.zeros(n + 1, np.int32)
         remap[ids] = np.arange(1, len(ids) + 1)
         return remap[lab]
@@ -245,12 +285,14 @@ class DepthSegmenter:
         if self.assign == "3d":
             from scipy.spatial import cKDTree
 
+            from nsman.perception.geometry import masked_points
+
             lab = self._clean_cores(lab, pts)
             core = lab > 0
             rest = fg & ~core
             full = np.where(core & fg, lab, 0)
             if rest.any():
-                _, j = cKDTree(pts[core]).query(pts[rest])
+                _, j = cKDTree(masked_points(pts, core)).query(masked_points(pts, rest))
                 full[rest] = lab[core][j]
             return full
         _, idx = cv2.distanceTransformWithLabels((lab == 0).astype(np.uint8), cv2.DIST_L2, 3, labelType=cv2.DIST_LABEL_PIXEL)
@@ -261,32 +303,83 @@ class DepthSegmenter:
 
     def _clean_cores(self, lab: np.ndarray, pts: np.ndarray) -> np.ndarray:
         """Keep each component's largest 3D cluster (points linked within ``link`` m); the other pixels
-        (e.g. one pixel of a can's top 4-connected to a pen lying behind it) go back to the pool."""
-        from scipy.sparse import coo_matrix
-        from scipy.sparse.csgraph import connected_components
-        from scipy.spatial import cKDTree
+        (e.g. one pixel of a can's top 4-connected to a pen lying behind it) go back to the pool.
+
+        The clusters are those of the graph of all point pairs within ``link`` (ties: the cluster of the first
+        pixel in row-major order), found without listing its pairs: image-neighbour pixels of one component
+        within ``link`` are linked first (one pass over the image); a component that is one such piece is one
+        cluster; in the others, only the pieces off the largest are searched for 3D neighbours."""
+        import cv2
 
         lab = lab.copy()
-        for k in range(1, int(lab.max()) + 1):
-            ys, xs = np.nonzero(lab == k)
-            if len(ys) < 2:
-                continue
-            p = pts[ys, xs]
-            pairs = cKDTree(p).query_pairs(self.link, output_type="ndarray")
-            if len(pairs) == 0:
-                continue
-            g = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(p), len(p)))
-            _, cl = connected_components(g, directed=False)
-            big = np.bincount(cl).argmax()
-            lab[ys[cl != big], xs[cl != big]] = 0
+        core = lab > 0
+        if not core.any():
+            return lab
+        rows, cols = np.flatnonzero(core.any(1)), np.flatnonzero(core.any(0))
+        y0, x0 = rows[0], cols[0]
+        L = lab[y0:rows[-1] + 1, x0:cols[-1] + 1]  # a view: pixels dropped below are dropped from lab
+        P = pts[y0:rows[-1] + 1, x0:cols[-1] + 1]
+        h, w = L.shape
+        r2 = self.link * self.link
+        # 4-neighbour links (same component, within link) on a (2h - 1, 2w - 1) grid: pixel (y, x) at (2y, 2x),
+        # its links to the right / below at (2y, 2x + 1) / (2y + 1, 2x); the pieces are the grid's components
+        lf, pf = L.ravel(), P.reshape(-1, 3)
+        at = np.flatnonzero(lf)
+        y, x = np.divmod(at, w)
+        g = np.zeros((2 * h - 1, 2 * w - 1), np.uint8)
+        g[2 * y, 2 * x] = 1
+        for dy, dx in ((0, 1), (1, 0)):
+            a = np.flatnonzero((x + dx < w) & (y + dy < h))  # pixels with a neighbour there ...
+            a = a[lf[at[a] + dy * w + dx] == lf[at[a]]]  # ... of the same component
+            a = a[_sq_dist(pf[at[a] + dy * w + dx], pf[at[a]]) <= r2]  # ... within link
+            g[2 * y[a] + dy, 2 * x[a] + dx] = 1
+        npiece, piece = cv2.connectedComponents(g, connectivity=4)
+        piece = piece[::2, ::2]
+        owner = np.zeros(npiece, np.int64)
+        owner[piece.ravel()[at]] = lf[at]
+        split = np.flatnonzero(np.bincount(owner[1:]) > 1)  # components of more than one piece
+        if len(split) == 0:
+            return lab
+        from scipy.ndimage import find_objects
+        from scipy.spatial import cKDTree
+
+        boxes = find_objects(L, int(split[-1]))
+        for k in split.tolist():
+            by, bx = boxes[k - 1]
+            ys, xs = np.nonzero(L[by, bx] == k)  # row-major, as np.nonzero(lab == k)
+            ys += by.start
+            xs += bx.start
+            p = P[ys, xs]
+            ids = piece[ys, xs]
+            size = np.bincount(ids)
+            lut = np.cumsum(size > 0) - 1
+            pc, size = lut[ids], size[size > 0]  # each point's piece 0..m-1, the pieces' sizes
+            m = len(size)
+            # every link between two pieces has an end off the largest piece: those points' neighbours
+            q = np.flatnonzero(pc != size.argmax())
+            nb = cKDTree(p).query_ball_point(p[q], self.link)
+            lens = np.fromiter(map(len, nb), np.intp, len(nb))
+            if m == len(p) and (lens == 1).all():
+                continue  # no pair within link at all: left as it is
+            edges = np.unique(np.repeat(pc[q], lens) * m + pc[np.concatenate(nb).astype(np.intp)])
+            cl = _union_roots(m, edges // m, edges % m)[pc]  # each point's cluster
+            size = np.bincount(cl, minlength=m)
+            first = np.full(m, len(p))
+            np.minimum.at(first, cl, np.arange(len(p)))
+            # the largest cluster; ties: the one with the first point (connected_components numbers them so)
+            best = np.flatnonzero(size == size.max())
+            big = best[np.argmin(first[best])]
+            L[ys[cl != big], xs[cl != big]] = 0
         return lab
 
     def _same_shape(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Two pieces of one object by shape: a container's wall and inside whose tops (rim) lie on one
         small circle, or a flat elongated object (a knife's blade and handle) whose union is one line."""
+        from nsman.perception.geometry import percentile0
+
         if len(a) < 3 or len(b) < 3:
             return False
-        ha, hb = np.percentile(a[:, 2], 95), np.percentile(b[:, 2], 95)
+        ha, hb = percentile0(a[:, 2], 95), percentile0(b[:, 2], 95)
         if min(ha, hb) > self.tall and abs(ha - hb) < self.rim_dz:
             res, r = rim_circle(a, b)
             if res < self.rim_residual and r < self.rim_radius:
@@ -298,9 +391,11 @@ class DepthSegmenter:
     def _overlap_veto(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Footprint overlap alone does not merge pieces whose tops differ in height (one object standing
         next to / on another) or two tall pieces whose rims fit no common circle (two touching containers)."""
+        from nsman.perception.geometry import percentile0
+
         if len(a) < 3 or len(b) < 3:
             return False
-        ha, hb = np.percentile(a[:, 2], 95), np.percentile(b[:, 2], 95)
+        ha, hb = percentile0(a[:, 2], 95), percentile0(b[:, 2], 95)
         if abs(ha - hb) > self.top_dz:
             return True
         return bool(min(ha, hb) > self.tall and rim_circle(a, b)[0] > self.veto_rim)
@@ -329,7 +424,9 @@ def rim_circle(a: np.ndarray, b: np.ndarray, band: float = 0.01) -> tuple[float,
     A = np.c_[2 * t, np.ones(len(t))]
     c, *_ = np.linalg.lstsq(A, (t ** 2).sum(1), rcond=None)
     r = float(np.sqrt(max(c[2] + c[0] ** 2 + c[1] ** 2, 0.0)))
-    return float(np.percentile(np.abs(np.linalg.norm(t - c[:2], axis=1) - r), 90)), r
+    from nsman.perception.geometry import percentile0
+
+    return float(percentile0(np.abs(np.linalg.norm(t - c[:2], axis=1) - r), 90)), r
 
 
 def _line_residual(a: np.ndarray, b: np.ndarray) -> float:
@@ -337,7 +434,34 @@ def _line_residual(a: np.ndarray, b: np.ndarray) -> float:
     t = np.concatenate([a[:, :2], b[:, :2]]).astype(np.float64)
     t = t - t.mean(0)
     _, _, vt = np.linalg.svd(t, full_matrices=False)
-    return float(np.percentile(np.abs(t @ vt[1]), 95))
+    from nsman.perception.geometry import percentile0
+
+    return float(percentile0(np.abs(t @ vt[1]), 95))
+
+
+def _union_roots(m: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(m,) root of each of m nodes joined by the edges (a[i], b[i]) (union-find; a root is its set's smallest node)."""
+    root = list(range(m))
+
+    def find(i):
+        while root[i] != i:
+            root[i] = root[root[i]]
+            i = root[i]
+        return i
+    for i, j in zip(a.tolist(), b.tolist()):
+        i, j = find(i), find(j)
+        if i != j:
+            root[max(i, j)] = min(i, j)
+    return np.array([find(i) for i in range(m)], np.intp)
+
+
+def _sq_dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances of (..., 3) points, summed as cKDTree sums them: (dx^2 + dy^2) + dz^2."""
+    d = a - b
+    d *= d
+    out = d[..., 0] + d[..., 1]
+    out += d[..., 2]
+    return out
 
 
 def _min_dist(a: np.ndarray, b: np.ndarray, n: int = 300) -> float:

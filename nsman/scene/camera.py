@@ -11,6 +11,7 @@ depth.png holds the z coordinate in that camera frame (millimetres).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -36,13 +37,9 @@ class Camera:
 
     @property
     def rotation(self) -> np.ndarray:
-        """Columns: camera x (right), y (down), z (forward) in world coordinates (OpenCV)."""
-        fwd = np.asarray(self.target, float) - np.asarray(self.pos, float)
-        fwd /= np.linalg.norm(fwd)
-        right = np.cross(fwd, [0.0, 0.0, 1.0])
-        right /= np.linalg.norm(right)
-        down = np.cross(fwd, right)
-        return np.stack([right, down, fwd], 1)
+        """Columns: camera x (right), y (down), z (forward) in world coordinates (OpenCV). Read-only (cached
+        per pose)."""
+        return _rotation(np.asarray(self.pos, float).tobytes() + np.asarray(self.target, float).tobytes())
 
     @property
     def cam_to_world(self) -> np.ndarray:
@@ -61,11 +58,15 @@ class Camera:
     def backproject(self, depth_m: np.ndarray) -> np.ndarray:
         """(H, W) depth in metres -> (H, W, 3) world points (what a later issue uses to rebuild boxes)."""
         h, w = depth_m.shape
-        v, u = np.mgrid[0:h, 0:w] + 0.5
-        x = (u - self.width / 2) / self.fy * depth_m
-        y = (v - self.height / 2) / self.fy * depth_m
-        cam = np.stack([x, y, depth_m], -1)
-        return cam @ self.rotation.T + np.asarray(self.pos)
+        rx, ry = _pixel_rays(self.width, self.height, self.fy, h, w)  # (u + 0.5 - cx) / f, (v + 0.5 - cy) / f
+        cam = np.empty((h, w, 3), np.result_type(rx, depth_m))  # np.stack([rx * depth_m, ry * depth_m, depth_m], -1)
+        np.multiply(rx, depth_m, out=cam[..., 0])
+        np.multiply(ry, depth_m, out=cam[..., 1])
+        cam[..., 2] = depth_m
+        out = cam @ self.rotation.T
+        for i, p in enumerate(np.asarray(self.pos)):  # + pos, column by column (a (3,) broadcast is slower)
+            out[..., i] += p
+        return out
 
     def to_meta(self) -> dict:
         K = self.K
@@ -80,3 +81,28 @@ class Camera:
             "convention": "OpenCV camera frame (x right, y down, z forward); pixel centres at (u+0.5, v+0.5); "
                           "world = robot-base frame, z up from the table top; depth.png = camera z in mm, 0 = no return",
         }
+
+
+@functools.lru_cache(maxsize=8)
+def _rotation(pose: bytes) -> np.ndarray:
+    """:attr:`Camera.rotation` of the float64 bytes of pos + target (exact key: no rounding, signed zeros kept)."""
+    pos, target = np.frombuffer(pose, float).reshape(2, 3)
+    fwd = target - pos
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    down = np.cross(fwd, right)
+    r = np.stack([right, down, fwd], 1)
+    r.setflags(write=False)
+    return r
+
+
+@functools.lru_cache(maxsize=8)
+def _pixel_rays(width, height, fy: float, h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """(h, w) float64 x / z and y / z of the pixel centres' rays (what :meth:`Camera.backproject` multiplies by
+    the depth), computed once per camera and image size; read-only."""
+    v, u = np.mgrid[0:h, 0:w] + 0.5
+    rx, ry = (u - width / 2) / fy, (v - height / 2) / fy
+    rx.setflags(write=False)
+    ry.setflags(write=False)
+    return rx, ry

@@ -56,8 +56,10 @@ UNKNOWN = "?"  # the attribute of a perceived object (no label): a model grounds
 
 def pixel_box(mask: np.ndarray) -> tuple[float, float, float, float]:
     """The ``bbox2d`` of a non-empty (H, W) bool mask: (u0, v0, u1, v1) pixels, u1 / v1 one past the last pixel."""
-    vs, us = np.nonzero(mask)
-    return float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1)
+    vs, us = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))  # the rows / columns with a pixel
+    if len(vs) == 0:
+        raise ValueError("pixel_box: empty mask")
+    return float(us[0]), float(vs[0]), float(us[-1] + 1), float(vs[-1] + 1)
 
 
 @dataclass(frozen=True)
