@@ -204,11 +204,10 @@ class LitParser(NSManModule):
         if dropout > 0:
             ids = [[UNK if q.spans[j] is None and random.random() < dropout else t for j, t in enumerate(row)]
                    for q, row in zip(queries, ids)]
-        lengths = torch.tensor([max(len(r), 1) for r in ids])
-        src = torch.full((len(ids), int(lengths.max())), PAD, dtype=torch.long)
-        for b, row in enumerate(ids):
-            src[b, : len(row)] = torch.tensor(row if row else [UNK])
-        return src.to(self.device), lengths
+        sizes = [max(len(r), 1) for r in ids]  # an empty query: one PAD position of length 1
+        n = max(sizes)
+        src = torch.tensor([r + [PAD] * (n - len(r)) for r in ids], dtype=torch.long)
+        return src.to(self.device), torch.tensor(sizes)
 
     def _tgt(self, targets: list[tuple[str, ...]]):
         rows = [[START] + self.out_vocab.encode(t) + [END] for t in targets]
@@ -309,11 +308,11 @@ class LitParser(NSManModule):
             answers = self.answer_sets(chunk)
             c = self.constraint(rep, [a for a in answers for _ in range(k)])
             ids, scores, alpha = self.net.beam(src, lengths, k, self.hparams.max_len, c)
-            ids, scores, alpha = ids.cpu().tolist(), scores.cpu(), alpha.cpu().numpy()
+            ids, scores, alpha = ids.cpu().tolist(), scores.cpu().tolist(), alpha.cpu().numpy()
             beams: list[list[ParsedAbstract]] = []
             for b, q in enumerate(chunk):
-                cands = [self._parsed(q, ids[b][j], alpha[b, j], float(scores[b, j])) for j in range(k)
-                         if not torch.isinf(scores[b, j])]
+                cands = [self._parsed(q, ids[b][j], alpha[b, j], scores[b][j]) for j in range(k)
+                         if not math.isinf(scores[b][j])]
                 seen, uniq = set(), []
                 for p in cands:
                     if tuple(p.tokens) not in seen:
@@ -378,9 +377,8 @@ class LitParser(NSManModule):
             return
         qs = [queries[i] for i, _ in rows]
         seqs = [self.out_vocab.encode(t) + [END] for _, t in rows]
-        ids = torch.full((len(seqs), max(map(len, seqs))), PAD, dtype=torch.long)
-        for b, r in enumerate(seqs):
-            ids[b, : len(r)] = torch.tensor(r)
+        n = max(map(len, seqs))
+        ids = torch.tensor([r + [PAD] * (n - len(r)) for r in seqs], dtype=torch.long)
         c = self.constraint(qs, None if answers is None else [answers[i] for i, _ in rows])
         allowed = None if c is None else c.masks_along(ids)
         src, lengths = self._src(qs)

@@ -153,11 +153,11 @@ def test_finished_rows_are_skipped_without_changing_any_decoding(monkeypatch):
     (g_ids, g_alpha), (b_ids, b_scores, b_alpha) = run()
     assert min(calls) < max(calls)  # rows dropped out as they finished
 
-    def every_row(enc, mask, tok, state, done):
+    def every_row(enc, mask, tok, state, live):
         logits, alpha, state = step(enc, mask, tok, state)
         return logits.squeeze(1), alpha, state
 
-    monkeypatch.setattr(net, "_live_step", every_row)
+    monkeypatch.setattr(net, "_rows_step", every_row)
     (g2, ga2), (b2, bs2, ba2) = run()
     assert torch.equal(g_ids, g2) and torch.equal(b_ids, b2) and torch.equal(b_scores, bs2)
     live = g_ids != PAD  # attention of a finished row is not defined by either; compare where decoding ran
@@ -285,3 +285,115 @@ def test_teacher_forcing_over_rows_of_different_lengths_gives_each_rows_own_deco
     for n, p in net.named_parameters():
         if n in grads:
             assert torch.allclose(grads[n], p.grad, atol=1e-5), n
+
+
+def test_grammar_states_are_shared_per_vocabulary_and_depth_and_keyed_by_the_answer_classes():
+    """The grammar's states and rows are kept once per (output vocabulary, depth) for every constraint: a
+    constraint restricted to another answer class, or of another depth, gets its own rows, and each row is
+    the one built afresh (no cache at all)."""
+    from nsman.dsl.primitives import Type
+    from nsman.models.components import grammar as g
+
+    q = _query("are there more mugs than bowls ?", "O O O B-CAT O B-CAT O")
+    prefix = ("scene", "filter_category[CAT]", "count", "scene", "filter_category[CAT]", "count")
+
+    def after_prefix(n=6, **kw):
+        c = DecodeConstraint(TOKENS, [q], **kw)
+        for t in prefix[:n]:
+            c.advance([TOKENS.index(t)])
+        return c
+
+    greater, less, free = (after_prefix(answers=[a]) for a in (frozenset({"greater"}), frozenset({"less"}), None))
+    assert greater._states is less._states is free._states
+    assert after_prefix(max_depth=1)._states is not free._states
+    assert {"greater"} <= _allowed(greater) and "less" not in _allowed(greater)
+    assert {"less"} <= _allowed(less) and "greater" not in _allowed(less)
+    assert {"greater", "less"} <= _allowed(free)
+    assert "scene" not in _allowed(after_prefix(3, max_depth=1)) and "scene" in _allowed(after_prefix(3))
+    assert greater.stacks == [(Type.INT, Type.INT)] and greater.left == [(0,) * 6]
+    cached = [c.mask() for c in (greater, less, free)]
+    assert all(torch.equal(c.forbidden(), ~m) for c, m in zip((greater, less, free), cached))
+    g._states.cache_clear()  # a fresh table: the same rows
+    fresh = [after_prefix(answers=[a]).mask() for a in (frozenset({"greater"}), frozenset({"less"}), None)]
+    assert all(torch.equal(a, b) for a, b in zip(cached, fresh))
+    # finished rows allow everything (forbid nothing); reorder moves states and ends together
+    c = DecodeConstraint(TOKENS, [q, q])
+    c.advance([TOKENS.index("scene"), TOKENS.index("<END>")])
+    assert c.done == [False, True] and bool(c.mask()[1].all()) and not bool(c.forbidden()[1].any())
+    c.reorder([1, 0])
+    assert c.done == [True, False] and c.stacks[1] == (Type.OBJSET,)
+
+
+def test_an_allowed_row_depends_on_unbound_counts_up_to_two_only():
+    """States that differ only in unbound counts above 2 share their row (grammar.row_key): the rows built
+    for the exact counts and for the capped ones agree."""
+    import random
+
+    from nsman.dsl.primitives import Type
+    from nsman.models.components import grammar as g
+
+    c = DecodeConstraint(TOKENS, [_query("what color is the mug ?", "O O O O B-CAT O")])
+    stacks = sorted({st[0] for st in g._state_graph(4)[0]}, key=str)
+    ends = [None] + [g.ends_of(frozenset(a)) for a in ({Type.BOOL}, {Type.INT}, {"greater"}, {"grasp"}, {Type.COLOR, Type.OBJ})]
+    rnd = random.Random(0)
+    for _ in range(1500):
+        key = (rnd.choice(stacks), tuple(rnd.choice((0, 0, 1, 2, 3, 5)) for _ in range(6)), rnd.choice(ends))
+        assert torch.equal(c._compute_row(*key), c._compute_row(*g.row_key(key))), key
+
+
+def _reference_beam(net: Seq2Seq, src, lengths, k, max_len, constraint=None):
+    """Beam search as it was written first: every step's token ids and attention concatenated onto the kept
+    beams' (reindexed by parent), finished beams as a tensor mask."""
+    enc, state = net.encode(src, lengths)
+    b, s = src.shape
+    enc, mask, state = enc.repeat_interleave(k, 0), (src != PAD).repeat_interleave(k, 0), state.repeat_interleave(k, 1)
+    scores = torch.full((b, k), float("-inf"))
+    scores[:, 0] = 0.0
+    tok = torch.full((b * k, 1), 1, dtype=torch.long)
+    done = torch.zeros(b * k, dtype=torch.bool)
+    ids, alphas = torch.zeros((b * k, 0), dtype=torch.long), torch.zeros((b * k, 0, s))
+    for _ in range(max_len):
+        logits, alpha, state = net._live_step(enc, mask, tok, state, done)
+        logits[:, PAD] = float("-inf")
+        logits[:, 1] = float("-inf")
+        if constraint is not None:
+            logits = logits.masked_fill(~constraint.mask(), float("-inf"))
+        logp = logits.log_softmax(-1)
+        logp[done] = float("-inf")
+        logp[done, PAD] = 0.0
+        v = logp.shape[-1]
+        scores, flat = (scores.reshape(b * k, 1) + logp).reshape(b, k * v).topk(k, dim=-1)
+        parent = (flat // v + torch.arange(b)[:, None] * k).reshape(-1)
+        dead = torch.isinf(scores).reshape(-1)
+        t = (flat % v).reshape(-1).masked_fill(dead, PAD)
+        state = state[:, parent]
+        ids = torch.cat([ids[parent], t[:, None]], 1)
+        alphas = torch.cat([alphas[parent], alpha[parent]], 1)
+        done = done[parent]
+        if constraint is not None:
+            constraint.reorder(parent.tolist())
+            constraint.advance(t.tolist())
+        done = done | (t == END) | (t == PAD) | dead
+        tok = t[:, None]
+        if bool(done.all()):
+            break
+    return ids.reshape(b, k, -1), scores, alphas.reshape(b, k, ids.shape[1], s)
+
+
+def test_beam_bookkeeping_gives_the_step_by_step_concatenation_bit_for_bit():
+    """The beam keeps parents and tokens in lists and gathers ids and attention once at the end: the same ids,
+    scores and attention, bit for bit, as concatenating them onto the kept beams at every step (beams that
+    finish early, inputs with fewer than k programs, with and without the grammar)."""
+    qs = [_query("what color is the mug ?", "O O O O B-CAT O"), _query("how many red bowls are there ?",
+                                                                       "O O B-COL B-CAT O O O"),
+          _query("are there more mugs than red bowls ?", "O O O B-CAT O B-COL B-CAT O")]
+    src = torch.tensor([[4, 5, 6, 7, 8, 9, 0, 0], [4, 5, 10, 7, 8, 9, 0, 0], [4, 5, 6, 7, 8, 10, 11, 9]])
+    lengths = torch.tensor([6, 6, 8])
+    for seed in range(3):
+        torch.manual_seed(seed)
+        net = Seq2Seq(12, len(TOKENS), hidden=16, embed=8).eval()
+        for k, max_len, grammar in ((1, 30, True), (3, 30, True), (5, 30, True), (3, 4, True), (3, 30, False)):
+            got, want = (f(net, src, lengths, k, max_len, DecodeConstraint(TOKENS, [q for q in qs for _ in range(k)])
+                           if grammar else None) for f in (Seq2Seq.beam, _reference_beam))
+            for a, b in zip(got, want):
+                assert a.dtype == b.dtype and a.shape == b.shape and a.is_contiguous() and torch.equal(a, b), (seed, k)

@@ -474,3 +474,22 @@ def test_a_relation_needs_a_spatial_word():
     left = "the cup to the left of the mug".split()
     tags = "O B-CAT B-REL I-REL I-REL I-REL O B-CAT".split()
     assert anchor_relations(left, tags, heads, frozenset(left)) == tags
+
+
+def test_viterbi_tables_are_built_once_per_forbid_repeat_and_never_written():
+    """decode's transition / start tables are kept per ``forbid_repeat`` (each setting its own, whichever
+    ran first) and decoding leaves them as built."""
+    from nsman.models.components import tagger as tg
+
+    a = _logits([{"B-CAT": 3.0, "I-CAT": 1.0}, {"B-CAT": 3.0, "I-CAT": 2.0}])
+    valid = torch.ones(1, 2, dtype=torch.bool)
+    tg._viterbi_tables.cache_clear()
+    for _ in range(2):
+        assert tg.decode(a[None], valid, [2]) == [["B-CAT", "I-CAT"]]
+        assert tg.decode(a[None], valid, [2], forbid_repeat=False) == [["B-CAT", "B-CAT"]]
+    for repeat in (True, False):
+        trans, start, only_o = tg._viterbi_tables(repeat)
+        ok = tg.iob_transitions() & ~tg.repeat_transitions() if repeat else tg.iob_transitions()
+        assert torch.equal(trans, torch.where(ok, 0.0, float("-inf")))
+        assert torch.equal(torch.isinf(start), torch.tensor([t.startswith("I-") for t in TAGS]))
+        assert only_o[0] == 0 and bool(torch.isinf(only_o[1:]).all())

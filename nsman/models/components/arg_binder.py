@@ -15,6 +15,7 @@ attended candidate; a slot with no candidate at all is a :class:`BindingError`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -33,6 +34,7 @@ class Binding:
     position: int  # abstract-query position bound
 
 
+@lru_cache(maxsize=1024)
 def slot_tag(token: str) -> str | None:
     """``filter_color[COL]`` -> ``COL``; a primitive without argument -> None."""
     name = token.split("[", 1)[0]

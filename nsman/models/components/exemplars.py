@@ -21,6 +21,7 @@ examples and the sentence encoder.
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from collections.abc import Sequence
 from typing import NamedTuple
@@ -175,8 +176,9 @@ class ExemplarPrior:
         cos = neighbours.cos.masked_fill(~same, float("-inf"))
         out: list[list[str]] = []
         seen: set[tuple[str, ...]] = set()
-        for i in torch.argsort(cos, descending=True)[: max(8 * m, 32)].tolist():
-            if len(out) >= m or torch.isinf(cos[i]):
+        order = torch.argsort(cos, descending=True)[: max(8 * m, 32)]
+        for i, c in zip(order.tolist(), cos[order].tolist()):
+            if len(out) >= m or math.isinf(c):
                 break
             key = tuple(self.steps[i])
             if key not in seen:

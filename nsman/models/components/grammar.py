@@ -21,6 +21,7 @@ teacher-forced training loss (:func:`gold_masks`), so training and decoding shar
 
 from __future__ import annotations
 
+import threading
 from functools import lru_cache
 from typing import NamedTuple
 
@@ -196,9 +197,54 @@ def completable(stack: tuple[Type, ...], left: tuple[int, ...], max_depth: int =
     return (stack, _flags(left)) in _completable_states(max_depth, ends_of(None if answers is None else frozenset(answers)))
 
 
+class _States:
+    """The grammar states met while decoding with one output vocabulary and depth, shared by every
+    :class:`DecodeConstraint` of them (states recur across sequences and batches): each (type stack,
+    unbound counts, answer ends) once, by number, with its allowed-token row (and its negation) once
+    built, and the state each (state, token) step leads to. A number is all a sequence carries from step
+    to step, so a step costs a lookup, not a state's hash (its type stack hashes Python-level enums).
+
+    A row is built once per :func:`row_key`: what is allowed next depends on an unbound count only up to
+    2 (is a phrase of the tag left; is one left after binding one more), so states that differ only in
+    counts above 2 share their row."""
+
+    def __init__(self, tokens: tuple[str, ...]):
+        self.names = [t.split("[", 1)[0] for t in tokens]
+        self.sig: list[Sig | None] = [None if n not in PRIMITIVES else _signature(PRIMITIVES[n]) for n in self.names]
+        self.keys: list[tuple] = []  # state number -> (type stack, unbound counts, Ends or None)
+        self.number: dict[tuple, int] = {}
+        self.allowed: list[torch.Tensor | None] = []  # [1, V] bool, by state number (None: not looked up yet)
+        self.forbidden: list[torch.Tensor | None] = []  # its negation
+        self.rows: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}  # row_key -> (allowed, forbidden)
+        self.after: dict[tuple[int, int], int] = {}  # (state, token id of a primitive) -> state
+        self._lock = threading.Lock()
+
+    def of(self, key: tuple) -> int:
+        """The number of a state, a new one for a state not met before (under a lock: the app decodes on
+        several threads; a number is published once its state is stored)."""
+        n = self.number.get(key)
+        if n is None:
+            with self._lock:
+                n = self.number.get(key)
+                if n is None:
+                    n = len(self.keys)
+                    self.keys.append(key)
+                    self.allowed.append(None)
+                    self.forbidden.append(None)
+                    self.number[key] = n
+        return n
+
+
+def row_key(key: tuple) -> tuple:
+    """A grammar state (type stack, unbound counts, ends) as far as its allowed-token row depends on it:
+    each count capped at 2 (:class:`_States`)."""
+    stack, left, ends = key
+    return stack, tuple(c if c < 2 else 2 for c in left), ends
+
+
 @lru_cache(maxsize=8)
-def _row_cache(tokens: tuple[str, ...], max_depth: int) -> dict:
-    return {}
+def _states(tokens: tuple[str, ...], max_depth: int) -> _States:
+    return _States(tokens)
 
 
 class DecodeConstraint:
@@ -213,22 +259,37 @@ class DecodeConstraint:
         self.tokens = list(out_tokens)
         self.max_depth = max_depth
         self.end = self.tokens.index(END_TOKEN)
+        self._states = _states(tuple(self.tokens), max_depth)
         # per output token: its primitive's name and signature (None for the specials)
-        self.names = [t.split("[", 1)[0] for t in self.tokens]
-        self.sig: list[Sig | None] = [None if n not in PRIMITIVES else _signature(PRIMITIVES[n]) for n in self.names]
-        self.stacks: list[tuple[Type, ...]] = [() for _ in queries]
-        self.left: list[tuple[int, ...]] = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
-        self.done = [False] * len(queries)
+        self.names, self.sig = self._states.names, self._states.sig
+        left = [tuple(sum(t == c for t in q.tokens) for c in CONCEPT_TAGS) for q in queries]
         if answers is not None and len(answers) != len(queries):
             raise ValueError(f"answers: {len(answers)} entries for {len(queries)} queries")
         ends = [None if a is None else ends_of(frozenset(a)) for a in (answers if answers is not None else [None] * len(queries))]
-        self.answers: list[Ends | None] = [  # a set this query cannot end in restricts nothing
-            None if e is None or ((), _flags(left)) not in _completable_states(max_depth, e) else e
-            for e, left in zip(ends, self.left)
+        ends = [  # a set this query cannot end in restricts nothing
+            None if e is None or ((), _flags(lf)) not in _completable_states(max_depth, e) else e
+            for e, lf in zip(ends, left)
         ]
-        # states recur across sequences and batches: one row per (type stack, unbound counts, answer types)
-        self._rows = _row_cache(tuple(self.tokens), max_depth)
+        # per sequence: the number of its grammar state (:class:`_States`), and whether it has ended
+        self._state = [self._states.of(((), lf, e)) for lf, e in zip(left, ends)]
+        self.done = [False] * len(queries)
         self._all: torch.Tensor | None = None
+        self._none: torch.Tensor | None = None
+
+    @property
+    def stacks(self) -> list[tuple[Type, ...]]:
+        """Per sequence, the type stack of its decoded prefix."""
+        return [self._states.keys[s][0] for s in self._state]
+
+    @property
+    def left(self) -> list[tuple[int, ...]]:
+        """Per sequence, how many phrases of each tag (``CONCEPT_TAGS`` order) are still unbound."""
+        return [self._states.keys[s][1] for s in self._state]
+
+    @property
+    def answers(self) -> list[Ends | None]:
+        """Per sequence, how its program may end (None: any way)."""
+        return [self._states.keys[s][2] for s in self._state]
 
     def allowed(self, b: int) -> list[bool]:
         """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
@@ -240,57 +301,94 @@ class DecodeConstraint:
             if self._all is None:
                 self._all = torch.ones((1, len(self.tokens)), dtype=torch.bool)
             return self._all
-        key = (self.stacks[b], self.left[b], self.answers[b])
-        row = self._rows.get(key)
+        s = self._state[b]
+        row = self._states.allowed[s]
+        return row if row is not None else self._build(s)
+
+    def _not_row(self, b: int) -> torch.Tensor:
+        """[1, V] bool: the negation of :meth:`_row`."""
+        if self.done[b]:
+            if self._none is None:
+                self._none = torch.zeros((1, len(self.tokens)), dtype=torch.bool)
+            return self._none
+        s = self._state[b]
+        row = self._states.forbidden[s]
         if row is None:
-            stack, left, ends = key
-            good = _completable_states(self.max_depth, ends)
-            out = [False] * len(self.tokens)
-            for i, sig in enumerate(self.sig):
-                if sig is None:
-                    continue
-                if ends is not None and sig[1] in TERMINAL and self.names[i] not in ends.names:
-                    continue  # a terminal step the answer classes do not allow (less where only greater is)
-                nxt = _step(stack, left, sig, self.max_depth)
-                out[i] = nxt is not None and (nxt[0], _flags(nxt[1])) in good
-            done = len(stack) == 1 and not any(left) and (ends is None or stack[0] in ends.types)
-            out[self.end] = done or not any(out)
-            row = self._rows[key] = torch.tensor([out], dtype=torch.bool)
+            self._build(s)
+            row = self._states.forbidden[s]
         return row
+
+    def _build(self, s: int) -> torch.Tensor:
+        """The allowed-token row of grammar state ``s`` (stored in the shared :class:`_States`, built once
+        per :func:`row_key`)."""
+        key = self._states.keys[s]
+        rk = row_key(key)
+        rows = self._states.rows.get(rk)
+        if rows is None:
+            row = self._compute_row(*key)
+            rows = self._states.rows[rk] = (row, ~row)
+        self._states.allowed[s], self._states.forbidden[s] = rows
+        return rows[0]
+
+    def _compute_row(self, stack: tuple[Type, ...], left: tuple[int, ...], ends: Ends | None) -> torch.Tensor:
+        """[1, V] bool: the tokens the grammar allows after a prefix in this state."""
+        good = _completable_states(self.max_depth, ends)
+        out = [False] * len(self.tokens)
+        for i, sig in enumerate(self.sig):
+            if sig is None:
+                continue
+            if ends is not None and sig[1] in TERMINAL and self.names[i] not in ends.names:
+                continue  # a terminal step the answer classes do not allow (less where only greater is)
+            nxt = _step(stack, left, sig, self.max_depth)
+            out[i] = nxt is not None and (nxt[0], _flags(nxt[1])) in good
+        done = len(stack) == 1 and not any(left) and (ends is None or stack[0] in ends.types)
+        out[self.end] = done or not any(out)
+        return torch.tensor([out], dtype=torch.bool)
 
     def mask(self, device=None) -> torch.Tensor:
         """[B, V] bool: True where the token is allowed next."""
-        if not self.stacks:
+        if not self._state:
             return torch.zeros((0, len(self.tokens)), dtype=torch.bool, device=device)
-        return torch.cat([self._row(b) for b in range(len(self.stacks))]).to(device)
+        return torch.cat([self._row(b) for b in range(len(self._state))]).to(device)
+
+    def forbidden(self, device=None) -> torch.Tensor:
+        """[B, V] bool: ``~mask()``, True where the token is not allowed next (each state's row built once)."""
+        if not self._state:
+            return torch.zeros((0, len(self.tokens)), dtype=torch.bool, device=device)
+        return torch.cat([self._not_row(b) for b in range(len(self._state))]).to(device)
 
     def reorder(self, rows) -> None:
         """Row ``i`` takes the state of row ``rows[i]`` (beam search keeps the best continuations)."""
-        self.stacks = [self.stacks[r] for r in rows]
-        self.left = [self.left[r] for r in rows]
-        self.answers = [self.answers[r] for r in rows]
+        self._state = [self._state[r] for r in rows]
         self.done = [self.done[r] for r in rows]
 
     def masks_along(self, ids: torch.Tensor) -> torch.Tensor:
         """[B, T, V] bool: the tokens allowed at each step of the given sequences (``ids`` [B, T], PAD after
         <END>), consuming them (a token the grammar forbids is consumed all the same)."""
         rows = []
+        steps = ids.t().tolist()
         for t in range(ids.shape[1]):
             rows.append(self.mask())
-            self.advance(ids[:, t].tolist())
+            self.advance(steps[t])
         return torch.stack(rows, 1).to(ids.device)
 
     def advance(self, ids) -> None:
         """Consume one chosen token id per sequence."""
+        states, after = self._states, self._states.after
         for b, i in enumerate(ids):
             if self.done[b]:
                 continue
             i = int(i)
-            sig = self.sig[i] if 0 <= i < len(self.sig) else None
-            if sig is None:  # <END> (or a special): the sequence is over
-                self.done[b] = True
-                continue
-            self.stacks[b], self.left[b] = _apply(self.stacks[b], self.left[b], sig)
+            s = self._state[b]
+            nxt = after.get((s, i))
+            if nxt is None:
+                sig = self.sig[i] if 0 <= i < len(self.sig) else None
+                if sig is None:  # <END> (or a special): the sequence is over
+                    self.done[b] = True
+                    continue
+                stack, left, ends = states.keys[s]
+                nxt = after[(s, i)] = states.of((*_apply(stack, left, sig), ends))
+            self._state[b] = nxt
 
 
 def gold_masks(out_tokens: list[str], queries: list[Abstracted], targets: torch.Tensor, max_depth: int = 4) -> torch.Tensor:

@@ -73,9 +73,13 @@ class Seq2Seq(nn.Module):
         self.out = nn.Linear(2 * hidden, n_out)  # Theta_pi over [h_dec; a]
         self.drop = nn.Dropout(dropout)
 
+    def _drop(self, x: torch.Tensor) -> torch.Tensor:
+        """``self.drop(x)``; in eval mode ``x`` itself without the module call (what dropout returns then)."""
+        return self.drop(x) if self.drop.training else x
+
     def encode(self, src: torch.Tensor, lengths: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """(encoder states [B, S, H], decoder initial state [layers, B, H])."""
-        x = self.drop(self.embed_in(src))
+        x = self._drop(self.embed_in(src))
         packed = nn.utils.rnn.pack_padded_sequence(x, lengths.cpu(), batch_first=True, enforce_sorted=False)
         h, last = self.encoder(packed)
         h, _ = nn.utils.rnn.pad_packed_sequence(h, batch_first=True, total_length=src.shape[1])
@@ -84,12 +88,12 @@ class Seq2Seq(nn.Module):
         return h, init
 
     def _step(self, enc: torch.Tensor, mask: torch.Tensor, tgt_in: torch.Tensor, state: torch.Tensor):
-        dec, state = self.decoder(self.drop(self.embed_out(tgt_in)), state)  # [B, T, H]
+        dec, state = self.decoder(self._drop(self.embed_out(tgt_in)), state)  # [B, T, H]
         scores = torch.einsum("bsh,bth->bts", enc, self.attn(dec))
         scores = scores.masked_fill(~mask.unsqueeze(1), float("-inf"))
         alpha = scores.softmax(-1)  # [B, T, S]
         ctx = torch.einsum("bts,bsh->bth", alpha, enc)
-        logits = self.out(self.drop(torch.cat([dec, ctx], dim=-1)))
+        logits = self.out(self._drop(torch.cat([dec, ctx], dim=-1)))
         return logits, alpha, state
 
     def _live_step(self, enc, mask, tok, state, done):
@@ -97,10 +101,14 @@ class Seq2Seq(nn.Module):
         (logits [N, V], attention [N, 1, S], state); finished rows get -inf logits, zero attention and
         their state unchanged (every decoding ignores them: they continue with PAD)."""
         live = (~done).nonzero().squeeze(1)
-        if len(live) == len(done):
+        return self._rows_step(enc, mask, tok, state, None if len(live) == len(done) else live)
+
+    def _rows_step(self, enc, mask, tok, state, live: torch.Tensor | None):
+        """:meth:`_live_step` of the rows ``live`` (their indices; None: every row)."""
+        if live is None:
             logits, alpha, state = self._step(enc, mask, tok, state)
             return logits.squeeze(1), alpha, state
-        n, s = len(done), enc.shape[1]
+        n, s = enc.shape[0], enc.shape[1]
         out_logits = torch.full((n, self.out.out_features), float("-inf"), device=enc.device, dtype=enc.dtype)
         out_alpha = torch.zeros((n, 1, s), device=enc.device, dtype=enc.dtype)
         state = state.clone()
@@ -126,27 +134,28 @@ class Seq2Seq(nn.Module):
         """
         enc, state = self.encode(src, lengths)
         mask = src != PAD
-        b = src.shape[0]
-        tok = torch.full((b, 1), START, dtype=torch.long, device=src.device)
+        b, dev = src.shape[0], src.device
+        tok = torch.full((b, 1), START, dtype=torch.long, device=dev)
         ids, alphas = [], []
-        done = torch.zeros(b, dtype=torch.bool, device=src.device)
+        done = [False] * b
         for _ in range(max_len):
-            logits, alpha, state = self._live_step(enc, mask, tok, state, done)
-            logits = logits.unsqueeze(1)
-            logits[:, :, PAD] = float("-inf")
-            logits[:, :, START] = float("-inf")
+            live = (torch.tensor([i for i, d in enumerate(done) if not d], dtype=torch.long, device=dev)
+                    if any(done) else None)
+            logits, alpha, state = self._rows_step(enc, mask, tok, state, live)
+            logits[:, PAD:START + 1] = float("-inf")  # PAD, START
             if constraint is not None:
-                logits = logits.masked_fill(~constraint.mask(logits.device).unsqueeze(1), float("-inf"))
-            tok = logits.argmax(-1)
-            tok = tok.masked_fill(done.unsqueeze(1), PAD)
+                logits = logits.masked_fill(constraint.forbidden(logits.device), float("-inf"))
+            t = [PAD if d else x for x, d in zip(logits.argmax(-1).tolist(), done)]
             if constraint is not None:
-                constraint.advance(tok.squeeze(1).tolist())
-            ids.append(tok)
+                constraint.advance(t)
+            ids.append(t)
             alphas.append(alpha)
-            done = done | (tok.squeeze(1) == END)
-            if bool(done.all()):
+            done = [d or x == END for d, x in zip(done, t)]
+            tok = torch.tensor(t, dtype=torch.long, device=dev)[:, None]
+            if all(done):
                 break
-        return torch.cat(ids, 1), torch.cat(alphas, 1)
+        alpha = torch.cat(alphas, 1)
+        return torch.tensor(ids, dtype=torch.long, device=dev).t().contiguous(), alpha
 
     @torch.no_grad()
     def beam(self, src: torch.Tensor, lengths: torch.Tensor, k: int, max_len: int = 40, constraint=None):
@@ -155,46 +164,67 @@ class Seq2Seq(nn.Module):
 
         ``constraint`` must hold ``B * k`` rows (each query repeated ``k`` times, input-major); it is
         reordered along with the beams. With k = 1 the result is the greedy decoding.
+
+        The bookkeeping is in Python lists (a step's parents and tokens are read once): the token ids and
+        attention rows of the kept beams are gathered once at the end, walking back along the parents.
         """
         enc, state = self.encode(src, lengths)
         b, s = src.shape
+        n, dev = b * k, src.device
         enc = enc.repeat_interleave(k, 0)
         mask = (src != PAD).repeat_interleave(k, 0)
         state = state.repeat_interleave(k, 1)
-        scores = torch.full((b, k), float("-inf"), device=src.device)
+        scores = torch.full((b, k), float("-inf"), device=dev)
         scores[:, 0] = 0.0  # one live beam per input at the start
-        tok = torch.full((b * k, 1), START, dtype=torch.long, device=src.device)
-        done = torch.zeros(b * k, dtype=torch.bool, device=src.device)
-        ids = torch.zeros((b * k, 0), dtype=torch.long, device=src.device)
-        alphas = torch.zeros((b * k, 0, s), device=src.device)
+        tok = torch.full((n, 1), START, dtype=torch.long, device=dev)
+        done = [False] * n
+        finished = None  # [1, V] the log-probs of a finished beam's step: PAD at no cost, nothing else
+        steps: list[tuple[list[int], list[int], torch.Tensor]] = []  # per step: parents, tokens, attention [N, 1, S]
         for _ in range(max_len):
-            logits, alpha, state = self._live_step(enc, mask, tok, state, done)
-            logits[:, PAD] = float("-inf")
-            logits[:, START] = float("-inf")
+            live = (torch.tensor([i for i, d in enumerate(done) if not d], dtype=torch.long, device=dev)
+                    if any(done) else None)
+            logits, alpha, state = self._rows_step(enc, mask, tok, state, live)
+            logits[:, PAD:START + 1] = float("-inf")  # PAD, START
             if constraint is not None:
-                logits = logits.masked_fill(~constraint.mask(logits.device), float("-inf"))
+                logits = logits.masked_fill(constraint.forbidden(logits.device), float("-inf"))
             logp = logits.log_softmax(-1)
-            # a finished beam continues with PAD at no cost
-            logp[done] = float("-inf")
-            logp[done, PAD] = 0.0
             v = logp.shape[-1]
-            total = (scores.reshape(b * k, 1) + logp).reshape(b, k * v)
+            if any(done):  # a finished beam continues with PAD at no cost
+                if finished is None:
+                    finished = torch.full((1, v), float("-inf"), device=logp.device, dtype=logp.dtype)
+                    finished[0, PAD] = 0.0
+                logp = torch.where(torch.tensor(done, device=logp.device)[:, None], finished, logp)
+            total = (scores.reshape(n, 1) + logp).reshape(b, k * v)
             scores, flat = total.topk(k, dim=-1)
-            parent = (flat // v + torch.arange(b, device=src.device)[:, None] * k).reshape(-1)
-            dead = torch.isinf(scores).reshape(-1)  # fewer than k allowed continuations: no beam here
-            t = (flat % v).reshape(-1).masked_fill(dead, PAD)
-            state = state[:, parent]
-            ids = torch.cat([ids[parent], t[:, None]], 1)
-            alphas = torch.cat([alphas[parent], alpha[parent]], 1)
-            done = done[parent]
+            flat_ids = flat.reshape(-1).tolist()
+            dead = torch.isinf(scores).reshape(-1).tolist()  # fewer than k allowed continuations: no beam here
+            parent = [f // v + (i // k) * k for i, f in enumerate(flat_ids)]
+            t = [PAD if d else f % v for f, d in zip(flat_ids, dead)]
+            state = state[:, torch.tensor(parent, dtype=torch.long, device=dev)]
+            steps.append((parent, t, alpha))
+            done = [done[p] or x == END or x == PAD or d for p, x, d in zip(parent, t, dead)]
             if constraint is not None:
-                constraint.reorder(parent.tolist())
-                constraint.advance(t.tolist())
-            done = done | (t == END) | (t == PAD) | dead
-            tok = t[:, None]
-            if bool(done.all()):
+                constraint.reorder(parent)
+                constraint.advance(t)
+            tok = torch.tensor(t, dtype=torch.long, device=dev)[:, None]
+            if all(done):
                 break
-        return ids.reshape(b, k, -1), scores, alphas.reshape(b, k, ids.shape[1], s)
+        if not steps:
+            return (torch.zeros((b, k, 0), dtype=torch.long, device=dev), scores,
+                    torch.zeros((b, k, 0, s), device=dev))
+        # walk back from the kept beams: at step j, row r took token t[r] after the beam of row parent[r],
+        # whose attention that step was
+        rows, tokens, at = list(range(n)), [], []
+        for parent, t, _ in reversed(steps):
+            tokens.append([t[r] for r in rows])
+            rows = [parent[r] for r in rows]
+            at.append(rows)
+        tokens.reverse()
+        at.reverse()
+        ids = torch.tensor(tokens, dtype=torch.long, device=dev).t().contiguous()  # [N, T]
+        alphas = torch.cat([a for _, _, a in steps], 1)  # [N, T, S], row by the step's own rows
+        alphas = alphas[torch.tensor(at, dtype=torch.long, device=dev).t().contiguous(), torch.arange(len(steps), device=dev)]
+        return ids.reshape(b, k, -1), scores, alphas.reshape(b, k, len(steps), s)
 
     def sample(self, src: torch.Tensor, lengths: torch.Tensor, max_len: int = 40, constraint=None, repeats: int = 1):
         """Sampled decoding for REINFORCE: (token ids [B * repeats, T], log-probs [B * repeats, T],

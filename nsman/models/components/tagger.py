@@ -11,6 +11,8 @@ Both taggers take pre-split lower-case words and return word-level logits ``[B, 
 
 from __future__ import annotations
 
+import functools
+
 import torch
 from torch import nn
 
@@ -35,16 +37,16 @@ class TransformerTagger(nn.Module):
         enc = self.tokenizer(words, is_split_into_words=True, padding=True, truncation=True,
                              max_length=self.max_length, return_tensors="pt")
         n_words = max(len(w) for w in words)
-        first = torch.zeros(len(words), n_words, dtype=torch.long)
-        valid = torch.zeros(len(words), n_words, dtype=torch.bool)
+        first = [[0] * n_words for _ in words]
+        valid = [[False] * n_words for _ in words]
         for b in range(len(words)):
-            seen = set()
             for pos, wid in enumerate(enc.word_ids(b)):
-                if wid is not None and wid not in seen:
-                    seen.add(wid)
-                    first[b, wid] = pos
-                    valid[b, wid] = True
-        return {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"], "first": first, "valid": valid}
+                if wid is not None and not valid[b][wid]:  # a word's first sub-token
+                    first[b][wid] = pos
+                    valid[b][wid] = True
+        return {"input_ids": enc["input_ids"], "attention_mask": enc["attention_mask"],
+                "first": torch.tensor(first, dtype=torch.long).reshape(len(words), n_words),
+                "valid": torch.tensor(valid, dtype=torch.bool).reshape(len(words), n_words)}
 
     def forward(self, words: list[list[str]]) -> tuple[torch.Tensor, torch.Tensor]:
         """(word logits [B, W, 13], valid word mask [B, W]); a word cut by truncation is invalid."""
@@ -130,38 +132,55 @@ def decode(logits: torch.Tensor, valid: torch.Tensor, lengths: list[int], type_b
         extra = type_bonus.float().to(emit.device).repeat_interleave(2, -1)  # [B, W, 12]: B-X, I-X per type
         concept = emit[..., 1:]
         emit = torch.cat([emit[..., :1], (concept + extra).log_softmax(-1) + concept.logsumexp(-1, keepdim=True)], -1)
-    only_o = torch.full((k,), float("-inf"))
-    only_o[0] = 0.0
+    trans, start, only_o = _viterbi_tables(bool(forbid_repeat))
     emit = torch.where(valid[..., None], emit, only_o)
     if allowed is not None:
         ok_tag = allowed.to(emit.device).clone()
         ok_tag[..., 0] = True
         emit = torch.where(ok_tag, emit, float("-inf"))
-    ok = iob_transitions()
-    if forbid_repeat:
-        ok = ok & ~repeat_transitions()
-    trans = torch.where(ok, 0.0, float("-inf"))  # [K_prev, K_cur]
-    start = torch.tensor([0.0 if not t.startswith("I-") else float("-inf") for t in TAGS])
     score = emit[:, 0] + start
     back = []
+    shortest = min(lengths, default=0)  # every query is still live before this word
+    step = trans[None]  # [1, K_prev, K_cur]
     for t in range(1, n):
-        cand = score[:, :, None] + trans[None]  # [B, K_prev, K_cur]
+        cand = score[:, :, None] + step  # [B, K_prev, K_cur]
         best, arg = cand.max(1)
+        if t < shortest:
+            score = best + emit[:, t]
+            back.append(arg)
+            continue
         live = torch.tensor([t < m for m in lengths])[:, None]
         score = torch.where(live, best + emit[:, t], score)  # past a query's end its score stays put
         back.append(torch.where(live, arg, torch.arange(k).expand(b, k)))
+    last = score.argmax(-1).tolist()
+    back_ids = torch.stack(back).tolist() if back else []  # [W - 1][B][K]
     out = []
     for i, m in enumerate(lengths):
         if m == 0:
             out.append([])
             continue
-        j = int(score[i].argmax())
+        j = last[i]
         path = [j]
         for t in range(m - 1, 0, -1):
-            j = int(back[t - 1][i, j])
+            j = back_ids[t - 1][i][j]
             path.append(j)
         out.append([TAGS[x] for x in reversed(path)])
     return out
+
+
+@functools.cache
+def _viterbi_tables(forbid_repeat: bool) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """:func:`decode`'s constant tensors, built once (read only): the transition scores ``[K_prev, K_cur]``
+    (0 allowed, -inf not), the start scores ``[K]`` (no ``I-X`` opens a query) and the emission row of an
+    invalid word ``[K]`` (``O`` only)."""
+    ok = iob_transitions()
+    if forbid_repeat:
+        ok = ok & ~repeat_transitions()
+    trans = torch.where(ok, 0.0, float("-inf"))  # [K_prev, K_cur]
+    start = torch.tensor([0.0 if not t.startswith("I-") else float("-inf") for t in TAGS])
+    only_o = torch.full((len(TAGS),), float("-inf"))
+    only_o[0] = 0.0
+    return trans, start, only_o
 
 
 # Closed-class words that open a noun phrase: an unseen word tagged O right after one of them and right before a
