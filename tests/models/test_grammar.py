@@ -353,7 +353,8 @@ def _reference_beam(net: Seq2Seq, src, lengths, k, max_len, constraint=None):
     done = torch.zeros(b * k, dtype=torch.bool)
     ids, alphas = torch.zeros((b * k, 0), dtype=torch.long), torch.zeros((b * k, 0, s))
     for _ in range(max_len):
-        logits, alpha, state = net._live_step(enc, mask, tok, state, done)
+        live = (~done).nonzero().squeeze(1)
+        logits, alpha, state = net._rows_step(enc, mask, tok, state, None if len(live) == len(done) else live)
         logits[:, PAD] = float("-inf")
         logits[:, 1] = float("-inf")
         if constraint is not None:

@@ -96,15 +96,10 @@ class Seq2Seq(nn.Module):
         logits = self.out(self._drop(torch.cat([dec, ctx], dim=-1)))
         return logits, alpha, state
 
-    def _live_step(self, enc, mask, tok, state, done):
-        """One decoding step of the rows not ``done`` only (a finished beam's row costs nothing):
-        (logits [N, V], attention [N, 1, S], state); finished rows get -inf logits, zero attention and
-        their state unchanged (every decoding ignores them: they continue with PAD)."""
-        live = (~done).nonzero().squeeze(1)
-        return self._rows_step(enc, mask, tok, state, None if len(live) == len(done) else live)
-
     def _rows_step(self, enc, mask, tok, state, live: torch.Tensor | None):
-        """:meth:`_live_step` of the rows ``live`` (their indices; None: every row)."""
+        """One decoding step of the rows ``live`` only (their indices; None: every row; a finished beam's
+        row costs nothing): (logits [N, V], attention [N, 1, S], state); the other rows get -inf logits,
+        zero attention and their state unchanged (every decoding ignores them: they continue with PAD)."""
         if live is None:
             logits, alpha, state = self._step(enc, mask, tok, state)
             return logits.squeeze(1), alpha, state
