@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from nsman.scene.graph import pixel_box
+
 
 def masked_crop(rgb: np.ndarray, mask: np.ndarray, size: int, pad: float = 0.1, background: int = 0) -> np.ndarray:
     """(H, W, 3) uint8 + (H, W) bool -> (size, size, 3) uint8."""
     import cv2
-
-    from nsman.scene.graph import pixel_box
 
     if not mask.any():
         return np.full((size, size, 3), background, np.uint8)

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nsman.perception.geometry import fit_table_plane, heights_above, masked_points, percentile0, world_points
 from nsman.scene.camera import Camera
 from nsman.scene.graph import Workspace
 
@@ -95,8 +96,6 @@ class DepthSegmenter:
         """``points``: ``world_points(depth_m, camera)`` when the caller has them (the SceneEncoder reuses them)."""
         import cv2
 
-        from nsman.perception.geometry import fit_table_plane, heights_above, world_points
-
         pts, valid = world_points(depth_m, camera) if points is None else points
         plane = fit_table_plane(pts, valid, camera)
         h = heights_above(pts, plane)
@@ -167,8 +166,6 @@ class DepthSegmenter:
         if not new:
             return lab, thin
         from scipy.spatial import cKDTree
-
-        from nsman.perception.geometry import masked_points
 
         _, flab = cv2.connectedComponents(fg.astype(np.uint8), connectivity=8)
         comps = {r: flab == flab[rlab == r][0] for r in new}
@@ -285,8 +282,6 @@ class DepthSegmenter:
         if self.assign == "3d":
             from scipy.spatial import cKDTree
 
-            from nsman.perception.geometry import masked_points
-
             lab = self._clean_cores(lab, pts)
             core = lab > 0
             rest = fg & ~core
@@ -375,8 +370,6 @@ class DepthSegmenter:
     def _same_shape(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Two pieces of one object by shape: a container's wall and inside whose tops (rim) lie on one
         small circle, or a flat elongated object (a knife's blade and handle) whose union is one line."""
-        from nsman.perception.geometry import percentile0
-
         if len(a) < 3 or len(b) < 3:
             return False
         ha, hb = percentile0(a[:, 2], 95), percentile0(b[:, 2], 95)
@@ -391,8 +384,6 @@ class DepthSegmenter:
     def _overlap_veto(self, a: np.ndarray, b: np.ndarray) -> bool:
         """Footprint overlap alone does not merge pieces whose tops differ in height (one object standing
         next to / on another) or two tall pieces whose rims fit no common circle (two touching containers)."""
-        from nsman.perception.geometry import percentile0
-
         if len(a) < 3 or len(b) < 3:
             return False
         ha, hb = percentile0(a[:, 2], 95), percentile0(b[:, 2], 95)
@@ -424,8 +415,6 @@ def rim_circle(a: np.ndarray, b: np.ndarray, band: float = 0.01) -> tuple[float,
     A = np.c_[2 * t, np.ones(len(t))]
     c, *_ = np.linalg.lstsq(A, (t ** 2).sum(1), rcond=None)
     r = float(np.sqrt(max(c[2] + c[0] ** 2 + c[1] ** 2, 0.0)))
-    from nsman.perception.geometry import percentile0
-
     return float(percentile0(np.abs(np.linalg.norm(t - c[:2], axis=1) - r), 90)), r
 
 
@@ -434,8 +423,6 @@ def _line_residual(a: np.ndarray, b: np.ndarray) -> float:
     t = np.concatenate([a[:, :2], b[:, :2]]).astype(np.float64)
     t = t - t.mean(0)
     _, _, vt = np.linalg.svd(t, full_matrices=False)
-    from nsman.perception.geometry import percentile0
-
     return float(percentile0(np.abs(t @ vt[1]), 95))
 
 

@@ -213,8 +213,8 @@ class _States:
         self.sig: list[Sig | None] = [None if n not in PRIMITIVES else _signature(PRIMITIVES[n]) for n in self.names]
         self.keys: list[tuple] = []  # state number -> (type stack, unbound counts, Ends or None)
         self.number: dict[tuple, int] = {}
-        self.allowed: list[torch.Tensor | None] = []  # [1, V] bool, by state number (None: not looked up yet)
-        self.forbidden: list[torch.Tensor | None] = []  # its negation
+        # by state number: its ([1, V] bool allowed-token row, the row's negation); None: not looked up yet
+        self.row: list[tuple[torch.Tensor, torch.Tensor] | None] = []
         self.rows: dict[tuple, tuple[torch.Tensor, torch.Tensor]] = {}  # row_key -> (allowed, forbidden)
         self.after: dict[tuple[int, int], int] = {}  # (state, token id of a primitive) -> state
         self._lock = threading.Lock()
@@ -229,8 +229,7 @@ class _States:
                 if n is None:
                     n = len(self.keys)
                     self.keys.append(key)
-                    self.allowed.append(None)
-                    self.forbidden.append(None)
+                    self.row.append(None)
                     self.number[key] = n
         return n
 
@@ -273,8 +272,7 @@ class DecodeConstraint:
         # per sequence: the number of its grammar state (:class:`_States`), and whether it has ended
         self._state = [self._states.of(((), lf, e)) for lf, e in zip(left, ends)]
         self.done = [False] * len(queries)
-        self._all: torch.Tensor | None = None
-        self._none: torch.Tensor | None = None
+        self._ended: tuple[torch.Tensor, torch.Tensor] | None = None  # an ended sequence's rows: all allowed, its negation
 
     @property
     def stacks(self) -> list[tuple[Type, ...]]:
@@ -295,40 +293,28 @@ class DecodeConstraint:
         """The output tokens sequence ``b`` may emit next (everything once it has ended)."""
         return self._row(b)[0].tolist()
 
-    def _row(self, b: int) -> torch.Tensor:
-        """[1, V] bool: :meth:`allowed` as a tensor, cached per grammar state."""
+    def _row(self, b: int, negated: bool = False) -> torch.Tensor:
+        """[1, V] bool: :meth:`allowed` as a tensor (``negated``: its negation), cached per grammar state."""
         if self.done[b]:
-            if self._all is None:
-                self._all = torch.ones((1, len(self.tokens)), dtype=torch.bool)
-            return self._all
+            if self._ended is None:
+                row = torch.ones((1, len(self.tokens)), dtype=torch.bool)
+                self._ended = (row, ~row)
+            return self._ended[negated]
         s = self._state[b]
-        row = self._states.allowed[s]
-        return row if row is not None else self._build(s)
+        rows = self._states.row[s]
+        return (rows if rows is not None else self._build(s))[negated]
 
-    def _not_row(self, b: int) -> torch.Tensor:
-        """[1, V] bool: the negation of :meth:`_row`."""
-        if self.done[b]:
-            if self._none is None:
-                self._none = torch.zeros((1, len(self.tokens)), dtype=torch.bool)
-            return self._none
-        s = self._state[b]
-        row = self._states.forbidden[s]
-        if row is None:
-            self._build(s)
-            row = self._states.forbidden[s]
-        return row
-
-    def _build(self, s: int) -> torch.Tensor:
-        """The allowed-token row of grammar state ``s`` (stored in the shared :class:`_States`, built once
-        per :func:`row_key`)."""
+    def _build(self, s: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The (allowed-token row, its negation) of grammar state ``s`` (stored in the shared :class:`_States`,
+        built once per :func:`row_key`)."""
         key = self._states.keys[s]
         rk = row_key(key)
         rows = self._states.rows.get(rk)
         if rows is None:
             row = self._compute_row(*key)
             rows = self._states.rows[rk] = (row, ~row)
-        self._states.allowed[s], self._states.forbidden[s] = rows
-        return rows[0]
+        self._states.row[s] = rows
+        return rows
 
     def _compute_row(self, stack: tuple[Type, ...], left: tuple[int, ...], ends: Ends | None) -> torch.Tensor:
         """[1, V] bool: the tokens the grammar allows after a prefix in this state."""
@@ -347,15 +333,16 @@ class DecodeConstraint:
 
     def mask(self, device=None) -> torch.Tensor:
         """[B, V] bool: True where the token is allowed next."""
-        if not self._state:
-            return torch.zeros((0, len(self.tokens)), dtype=torch.bool, device=device)
-        return torch.cat([self._row(b) for b in range(len(self._state))]).to(device)
+        return self._rows(False, device)
 
     def forbidden(self, device=None) -> torch.Tensor:
         """[B, V] bool: ``~mask()``, True where the token is not allowed next (each state's row built once)."""
+        return self._rows(True, device)
+
+    def _rows(self, negated: bool, device) -> torch.Tensor:
         if not self._state:
             return torch.zeros((0, len(self.tokens)), dtype=torch.bool, device=device)
-        return torch.cat([self._not_row(b) for b in range(len(self._state))]).to(device)
+        return torch.cat([self._row(b, negated) for b in range(len(self._state))]).to(device)
 
     def reorder(self, rows) -> None:
         """Row ``i`` takes the state of row ``rows[i]`` (beam search keeps the best continuations)."""
